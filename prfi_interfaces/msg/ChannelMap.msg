@@ -1,0 +1,27 @@
+# Everything a planner needs to evaluate the capacity c(q, q') between any two points:
+# the region, the flying limits, a 3-D absorption field on a regular voxel grid, which
+# voxels are obstacles or no-fly, and the link budget. Published latched by channel_map_node.
+#
+# Voxel (ix, iy, iz) covers [origin + i * voxel_size, origin + (i + 1) * voxel_size) on each
+# axis. Arrays are flattened in C order over (ix, iy, iz): index = (ix * ny + iy) * nz + iz.
+
+std_msgs/Header header          # frame_id: the map frame (ENU, metres); stamp: publication time
+uint32 revision                 # increases by one with every change of the map
+string scene_name               # name of the loaded scene
+
+geometry_msgs/Point region_min  # lowest corner of the region of interest, m
+geometry_msgs/Point region_max  # highest corner of the region of interest, m
+float64 min_fly_height_m        # lowest allowed UAV altitude above ground, m
+float64 max_fly_height_m        # highest allowed UAV altitude above ground, m
+
+geometry_msgs/Point origin      # corner of voxel (0, 0, 0), m
+float64[3] voxel_size_m         # voxel edge lengths along x, y, z, m
+uint32[3] dims                  # number of voxels along x, y, z (nx, ny, nz)
+float32[] absorption_db_per_m   # nx*ny*nz absorption values, dB/m (0 in free air)
+
+uint8 FLAG_OBSTACLE=1           # the voxel is inside a building or other obstacle
+uint8 FLAG_NO_FLY=2             # UAVs must not enter the voxel
+uint8[] cell_flags              # nx*ny*nz bit sets of the FLAG_* constants
+
+Box[] no_fly_zones              # the no-fly boxes as configured (also marked in cell_flags)
+RadioProfile radio              # link budget

@@ -1,0 +1,1 @@
+"""Mission library: MAVLink items, geodesy, upload protocol and mission files (no ROS)."""

@@ -1,0 +1,1 @@
+"""Thin rclpy adapters over the planning and mission libraries."""

@@ -1,0 +1,1 @@
+"""Pure planning library: scenes, channels, relay rates, PRFI and baselines (no ROS)."""
