@@ -53,8 +53,10 @@ def test_node_process_stops_cleanly_on_sigint(ros_env, tmp_path):
     client = RosClient()
     try:
         client.wait_for(
-            lambda: "planner_node" in client.node.get_node_names()
-            and client.node.count_subscribers("/channel_map") >= 1,
+            lambda: (
+                "planner_node" in client.node.get_node_names()
+                and client.node.count_subscribers("/channel_map") >= 1
+            ),
             timeout_s=20.0,
             what="planner_node on the graph",
         )
