@@ -11,13 +11,18 @@ string scene_name               # name of the loaded scene
 
 geometry_msgs/Point region_min  # lowest corner of the region of interest, m
 geometry_msgs/Point region_max  # highest corner of the region of interest, m
-float64 min_fly_height_m        # lowest allowed UAV altitude above ground, m
-float64 max_fly_height_m        # highest allowed UAV altitude above ground, m
+float64 min_fly_height_m        # lowest allowed UAV altitude, m (z in the map frame)
+float64 max_fly_height_m        # highest allowed UAV altitude, m (z in the map frame)
+
+# The scene's flight grid: points at region_min + i * step for i = 0 .. count - 1.
+# Exactly one of the two is set: counts (step = region extent / count) or spacing (m).
+uint32[3] flight_grid_counts    # grid points along x, y, z (0, 0, 0 when spacing is given)
+float64[3] flight_grid_spacing_m  # grid step along x, y, z, m (0, 0, 0 when counts are given)
 
 geometry_msgs/Point origin      # corner of voxel (0, 0, 0), m
 float64[3] voxel_size_m         # voxel edge lengths along x, y, z, m
 uint32[3] dims                  # number of voxels along x, y, z (nx, ny, nz)
-float32[] absorption_db_per_m   # nx*ny*nz absorption values, dB/m (0 in free air)
+float64[] absorption_db_per_m   # nx*ny*nz absorption values, dB/m (>= 0; 0 in free air)
 
 uint8 FLAG_OBSTACLE=1           # the voxel is inside a building or other obstacle
 uint8 FLAG_NO_FLY=2             # UAVs must not enter the voxel
