@@ -1,0 +1,91 @@
+"""The paper's benchmarks 1–3 (Sec. IV), flown at a fixed height h.
+
+h is 41 m in the paper city, i.e. 1 m above the tallest building in general (raised to the
+minimum fly height if that is higher). All UAVs take off vertically at the BS to h, then:
+
+* benchmark 1 (one UAV): flies to the midpoint between [x_BS, y_BS, h] and [x_UE, y_UE, h];
+* benchmark 2 (K UAVs; the paper's K = 2): UAV-k flies to the point a fraction k/(K+1) of
+  the way from above the BS to above the UE (2/3·BS + 1/3·UE and 1/3·BS + 2/3·UE for K = 2);
+* benchmark 3 (two UAVs): UAV-1 stays above the BS, UAV-2 flies to above the UE.
+
+Each flies at v_max and stops where the UE rate (on the evaluation channel) is maximum along
+its trajectory. The benchmarks ignore r_CC and no-fly zones by construction; their
+evaluation says whether they stayed feasible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from prfi_ros.planning.channels import Channel
+from prfi_ros.planning.errors import InvalidArgumentError
+from prfi_ros.planning.evaluation import positions_at, sample_times
+from prfi_ros.planning.rates import relay_rates
+from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.trajectory import Trajectory
+
+
+def benchmark_height(scene: Scene, height_m: float | None = None) -> float:
+    """The benchmarks' flight height (m): 1 m above the tallest obstacle by default."""
+    h = scene.tallest_obstacle_m + 1.0 if height_m is None else float(height_m)
+    h = max(h, scene.min_fly_height)
+    if h > scene.max_fly_height:
+        raise InvalidArgumentError(
+            "benchmark_height_m",
+            f"benchmark height {h:g} m is above the maximum fly height {scene.max_fly_height:g} m",
+        )
+    return h
+
+
+def _straight(points: list[np.ndarray], v_max: float) -> Trajectory:
+    pts = np.asarray(points, dtype=float)
+    keep = np.ones(pts.shape[0], dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0
+    pts = pts[keep]
+    dt = np.linalg.norm(np.diff(pts, axis=0), axis=1) / v_max
+    return Trajectory(np.concatenate([[0.0], np.cumsum(dt)]), pts)
+
+
+def benchmark_trajectories(
+    name: str,
+    scene: Scene,
+    bs: np.ndarray,
+    ue: np.ndarray,
+    relays: int,
+    v_max_mps: float,
+    height_m: float | None = None,
+) -> list[Trajectory]:
+    """Untruncated trajectories of benchmark ``name`` (``benchmark1`` … ``benchmark3``)."""
+    h = benchmark_height(scene, height_m)
+    bs = np.asarray(bs, dtype=float)
+    ue = np.asarray(ue, dtype=float)
+    top_bs = np.array([bs[0], bs[1], h])
+    top_ue = np.array([ue[0], ue[1], h])
+    if name == "benchmark1":
+        return [_straight([bs, top_bs, 0.5 * (top_bs + top_ue)], v_max_mps)]
+    if name == "benchmark2":
+        return [
+            _straight(
+                [bs, top_bs, (1 - f) * top_bs + f * top_ue],
+                v_max_mps,
+            )
+            for f in (np.arange(1, relays + 1) / (relays + 1))
+        ]
+    if name == "benchmark3":
+        return [_straight([bs, top_bs], v_max_mps), _straight([bs, top_bs, top_ue], v_max_mps)]
+    raise InvalidArgumentError("planner", f"unknown benchmark {name!r}")
+
+
+def stop_at_best_rate(
+    trajectories: list[Trajectory],
+    channel: Channel,
+    bs: np.ndarray,
+    ue: np.ndarray,
+    r_cc_bps: float,
+    dt_s: float,
+) -> list[Trajectory]:
+    """Truncate all UAVs at the (first) time of maximum UE rate along their trajectories."""
+    times = sample_times(trajectories, dt_s)
+    _, r_ue = relay_rates(channel, bs, positions_at(trajectories, times), ue, r_cc_bps)
+    t_best = float(times[int(np.argmax(r_ue))])
+    return [tr.truncated(t_best) for tr in trajectories]

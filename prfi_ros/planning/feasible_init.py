@@ -1,0 +1,275 @@
+"""PRFI's feasible initialisation T_W^V (paper Sec. III-A), for one or two relays.
+
+With two relays: the tentative path of UAV-2 is the shortest grid path (Dijkstra over
+N₂ = R(q_BS, 2r_CC, r_CC)) from the take-off point to the nearest point of D₂; UAV-1's path
+is a shortest path through the extended, time-indexed graph of eq. (4), where UAV-2 may wait
+while UAV-1 moves; if there is none, UAV-2's path is lifted (L(q) = q + δz up to h_max) and
+UAV-1 is planned again. With one relay the tentative path itself is T_W^V.
+
+Both UAVs take off from the BS and fly straight to the take-off grid point (the nearest
+point of R(q_BS, K·r_CC) whose straight climb is clear). Every step of T_W^V is checked in
+continuous time (lazily, on the shortest path found, edges failing are removed and the
+search repeated), so T_W^V is a valid trajectory, not only valid at its waypoints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse.csgraph import dijkstra
+
+from prfi_ros.planning.errors import NoValidTrajectoryError, UnreachableRateError
+from prfi_ros.planning.plan_types import Deadline
+from prfi_ros.planning.prepared import RequestContext, limiting_hop_message
+
+#: Weight given to zero-length edges (scipy ignores explicit zeros in sparse graphs).
+ZERO_WEIGHT = 1e-9
+
+
+@dataclass
+class FeasibleInit:
+    """T_W^V: ``nodes`` (Ñ, K) grid indices (row 0 is the BS, -1) and their positions."""
+
+    nodes: np.ndarray
+    configs: np.ndarray
+    lifts: int
+    uav2_path: np.ndarray
+    takeoff: int
+
+
+def shortest_path(
+    matrix: sparse.csr_matrix, source: int, targets: np.ndarray
+) -> tuple[list[int] | None, float]:
+    """Shortest path from ``source`` to the nearest node with ``targets`` True, and its cost."""
+    dist, pred = dijkstra(matrix, directed=True, indices=source, return_predecessors=True)
+    cand = np.nonzero(targets & np.isfinite(dist))[0]
+    if cand.size == 0:
+        return None, np.inf
+    goal = int(cand[np.argmin(dist[cand])])
+    path = [goal]
+    while path[-1] != source:
+        path.append(int(pred[path[-1]]))
+    return path[::-1], float(dist[goal])
+
+
+def takeoff_point(ctx: RequestContext, allowed: np.ndarray) -> int:
+    """The grid point the UAVs climb to from the BS: nearest allowed one with a clear climb."""
+    cand = np.nonzero(allowed)[0]
+    if cand.size == 0:
+        raise UnreachableRateError(
+            "bs",
+            f"no flight-grid point has {ctx.thr_feasible[0]:.4g} bit/s from the BS "
+            f"({ctx.relays} × r_CC): the BS→UAV-1 hop limits it",
+        )
+    order = cand[np.argsort(np.linalg.norm(ctx.grid.points[cand] - ctx.bs, axis=1))]
+    k = ctx.relays
+    for start in range(0, order.size, 16):
+        chunk = order[start : start + 16]
+        a = np.broadcast_to(ctx.bs, (chunk.size, k, 3))
+        b = np.repeat(ctx.grid.points[chunk][:, None, :], k, axis=1)
+        ok = ctx.edges_feasible(a, b)
+        if np.any(ok):
+            return int(chunk[np.argmax(ok)])
+    raise NoValidTrajectoryError("bs", "no clear straight climb from the BS to the flight grid")
+
+
+class _LazyGraph:
+    """A directed graph whose edges are checked (in batches) only when a path uses them."""
+
+    def __init__(self, n_nodes: int, u: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
+        self.n = n_nodes
+        self.u, self.v = u.astype(np.int64), v.astype(np.int64)
+        self.w = np.maximum(w, ZERO_WEIGHT)
+        self.state = np.zeros(u.size, dtype=np.int8)  # 0 unknown, 1 valid, -1 invalid
+        key = self.u * n_nodes + self.v
+        self._order = np.argsort(key)
+        self._sorted_keys = key[self._order]
+
+    def edge_ids(self, path: list[int]) -> np.ndarray:
+        """Indices of the edges along ``path``."""
+        p = np.asarray(path, dtype=np.int64)
+        keys = p[:-1] * self.n + p[1:]
+        pos = np.searchsorted(self._sorted_keys, keys)
+        return self._order[pos]
+
+    def matrix(self) -> sparse.csr_matrix:
+        """CSR matrix of the edges not known to be invalid."""
+        keep = self.state >= 0
+        return sparse.csr_matrix(
+            (self.w[keep], (self.u[keep], self.v[keep])), shape=(self.n, self.n)
+        )
+
+
+def lazy_shortest_path(
+    graph: _LazyGraph,
+    source: int,
+    targets: np.ndarray,
+    check,
+    deadline: Deadline,
+    max_iterations: int,
+    stage: str,
+) -> tuple[list[int] | None, float]:
+    """Shortest valid path: search, check the unknown edges on it, drop failures, repeat."""
+    for _ in range(max_iterations):
+        deadline.check(stage)
+        path, cost = shortest_path(graph.matrix(), source, targets)
+        if path is None or len(path) < 2:
+            return path, cost
+        ids = graph.edge_ids(path)
+        unknown = ids[graph.state[ids] == 0]
+        if unknown.size == 0:
+            return path, cost
+        ok = check(graph.u[unknown], graph.v[unknown])
+        graph.state[unknown] = np.where(ok, 1, -1)
+        if np.all(ok):
+            return path, cost
+    raise NoValidTrajectoryError(None, f"{stage}: edge checking did not settle")
+
+
+def _uav2_tentative_path(ctx: RequestContext, n2: np.ndarray, d2: np.ndarray, s: int) -> list[int]:
+    grid = ctx.grid
+    path, _ = shortest_path(grid.adjacency_matrix(n2), s, d2)
+    if path is None:
+        raise NoValidTrajectoryError(
+            None,
+            "UAV-2 cannot reach any destination grid point through N2 "
+            "(points a UAV-1 position with r_CC can serve)",
+        )
+    return path
+
+
+def _uav1_path(
+    ctx: RequestContext,
+    q2: np.ndarray,
+    a: np.ndarray,
+    a_dest: np.ndarray,
+    s: int,
+    weights: str,
+    deadline: Deadline,
+    max_iterations: int,
+) -> list[tuple[int, int]] | None:
+    """UAV-1's path through the extended graph: a list of (layer n, grid index)."""
+    grid = ctx.grid
+    g = grid.n_points
+    n_layers = q2.size
+    rcc, rate = ctx.r_cc_bps, ctx.rate_bps
+    member = a[None, :] & (ctx.capacity[q2] >= rcc)  # N1[n], (N, G)
+    d1 = a_dest & (ctx.capacity[q2[-1]] >= rcc + rate) & member[-1]
+    if not member[0, s] or not np.any(d1):
+        return None
+    src, dst, length = grid.adj_src, grid.adj_dst, grid.adj_len
+    pts2 = grid.points[q2]
+    d2 = np.linalg.norm(np.diff(pts2, axis=0), axis=1)  # UAV-2's step n -> n+1
+    # within layer n: UAV-1 moves, UAV-2 waits
+    ln, le = np.nonzero(member[:, src] & member[:, dst])
+    u = [ln * g + src[le]]
+    v = [ln * g + dst[le]]
+    w = [length[le]]
+    if n_layers > 1:
+        # layer n -> n+1: UAV-1 moves to a neighbour (or stays), UAV-2 advances
+        cn, ce = np.nonzero(member[:-1, src] & member[1:, dst])
+        sn, sg = np.nonzero(member[:-1] & member[1:])
+        u += [cn * g + src[ce], sn * g + sg]
+        v += [(cn + 1) * g + dst[ce], (sn + 1) * g + sg]
+        if weights == "time":
+            w += [np.maximum(length[ce], d2[cn]), d2[sn]]
+        else:
+            w += [length[ce], np.zeros(sn.size)]
+    uu, vv, ww = (np.concatenate(x) for x in (u, v, w))
+    graph = _LazyGraph(n_layers * g, uu, vv, ww)
+    targets = np.zeros(n_layers * g, dtype=bool)
+    targets[(n_layers - 1) * g + np.nonzero(d1)[0]] = True
+
+    def check(eu: np.ndarray, ev: np.ndarray) -> np.ndarray:
+        qa = np.stack([grid.points[eu % g], pts2[eu // g]], axis=1)
+        qb = np.stack([grid.points[ev % g], pts2[ev // g]], axis=1)
+        return ctx.edges_feasible(qa, qb)
+
+    path, _ = lazy_shortest_path(
+        graph, s, targets, check, deadline, max_iterations, "UAV-1 path search"
+    )
+    if path is None:
+        return None
+    return [(node // g, node % g) for node in path]
+
+
+def _lift_path(ctx: RequestContext, path: np.ndarray) -> np.ndarray:
+    lifted = ctx.grid.lift(path)
+    out = list(lifted)
+    if lifted[0] != path[0]:
+        out.insert(0, path[0])
+    if lifted[-1] != path[-1]:
+        out.append(path[-1])
+    arr = np.asarray(out, dtype=np.int64)
+    keep = np.ones(arr.size, dtype=bool)
+    keep[1:] = arr[1:] != arr[:-1]
+    return arr[keep]
+
+
+def feasible_initialization(
+    ctx: RequestContext,
+    deadline: Deadline,
+    weights: str = "paper",
+    max_iterations: int = 1000,
+) -> FeasibleInit:
+    """Build T_W^V for ``ctx.relays`` in {1, 2}; raises if the rate is out of reach."""
+    k = ctx.relays
+    rcc, rate = ctx.r_cc_bps, ctx.rate_bps
+    cap = ctx.capacity
+    grid = ctx.grid
+    a = ctx.c_bs >= k * rcc  # R(q_BS, K r_CC)
+    a_dest = ctx.c_bs >= k * rcc + rate
+    if k == 1:
+        n_set, d_set = a, a_dest & (ctx.c_ue >= rate)
+    else:
+        n_set = np.any(cap[a] >= rcc, axis=0) if np.any(a) else np.zeros_like(a)
+        d_set = (
+            (np.any(cap[a_dest] >= rcc + rate, axis=0) if np.any(a_dest) else np.zeros_like(a))
+            & (ctx.c_ue >= rate)
+            & n_set
+        )
+    if not np.any(d_set):
+        reachable, message = limiting_hop_message(ctx)
+        if not reachable:
+            raise UnreachableRateError("rate_bps", message)
+        raise NoValidTrajectoryError(None, "no destination configuration on the flight grid")
+    deadline.check("take-off point")
+    s = takeoff_point(ctx, a)
+    deadline.check("tentative path")
+    if k == 1:
+        keep = n_set[grid.adj_src] & n_set[grid.adj_dst]
+        graph = _LazyGraph(
+            grid.n_points, grid.adj_src[keep], grid.adj_dst[keep], grid.adj_len[keep]
+        )
+
+        def check1(eu: np.ndarray, ev: np.ndarray) -> np.ndarray:
+            return ctx.edges_feasible(grid.points[eu][:, None, :], grid.points[ev][:, None, :])
+
+        path, _ = lazy_shortest_path(
+            graph, s, d_set, check1, deadline, max_iterations, "UAV path search"
+        )
+        if path is None:
+            raise NoValidTrajectoryError(None, "the UAV cannot reach a destination grid point")
+        nodes = np.concatenate([[[-1]], np.asarray(path)[:, None]], axis=0)
+        return FeasibleInit(nodes, ctx.positions(nodes), 0, np.asarray(path), s)
+
+    q2 = np.asarray(_uav2_tentative_path(ctx, n_set, d_set, s), dtype=np.int64)
+    lifts = 0
+    while True:
+        deadline.check("UAV-1 path search")
+        path1 = _uav1_path(ctx, q2, a, a_dest, s, weights, deadline, max_iterations)
+        if path1 is not None:
+            break
+        lifted = _lift_path(ctx, q2)
+        if lifted.size == q2.size and np.all(lifted == q2):
+            raise NoValidTrajectoryError(
+                None,
+                "no path for UAV-1 can serve UAV-2, even with UAV-2's path lifted to "
+                f"h_max = {grid.h_max:.2f} m",
+            )
+        q2 = lifted
+        lifts += 1
+    nodes = np.array([[-1, -1]] + [[g1, q2[n]] for n, g1 in path1], dtype=np.int64)
+    return FeasibleInit(nodes, ctx.positions(nodes), lifts, q2, s)

@@ -1,0 +1,168 @@
+"""Plan requests, planner settings and plan results (the ``prfi plan --json`` contract)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from dataclasses import field as dc_field
+from typing import Any
+
+from prfi_ros.planning.errors import ErrorCode, PlanningTimeoutError
+from prfi_ros.planning.trajectory import Trajectory
+
+#: Planner names accepted by :class:`PlanRequest`.
+PLANNER_NAMES = ("prfi", "prm", "benchmark1", "benchmark2", "benchmark3")
+
+#: Largest relay count any planner accepts (Q-space has 3K dimensions; beyond 6 relays the
+#: nearest-neighbour roadmap no longer covers it with a few hundred samples).
+MAX_RELAYS = 6
+
+#: Relay counts each planner supports. PRFI is the paper's two-relay algorithm (its
+#: feasible initialisation plans UAV-2, then UAV-1 to serve it); with one relay the same
+#: steps apply to the single UAV. Plain PR works for any K. Benchmark 1 is one UAV,
+#: benchmark 2 spreads K UAVs evenly on the BS–UE line (K = 2 is the paper's), benchmark 3
+#: is the paper's two-UAV construction of Proposition 1.
+SUPPORTED_RELAYS: dict[str, tuple[int, ...]] = {
+    "prfi": (1, 2),
+    "prm": tuple(range(1, MAX_RELAYS + 1)),
+    "benchmark1": (1,),
+    "benchmark2": tuple(range(1, MAX_RELAYS + 1)),
+    "benchmark3": (2,),
+}
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Per-planner defaults and algorithm parameters (units: bit/s, m/s, m, s)."""
+
+    r_cc_bps: float = 1_000.0
+    v_max_mps: float = 2.5
+    n_samples: int = 500  # C, the number of sampled configuration points
+    neighbours: int = 50  # nearest neighbours per node of the roadmap
+    planning_channel: str = "los"  # what PRFI/PRM plan on: "los" or "tomographic"
+    evaluation_channel: str = "tomographic"  # what T_c and the UE rate are reported on
+    grid_counts: tuple[int, int, int] | None = None  # override the scene's flight grid
+    grid_spacing: tuple[float, float, float] | None = None
+    edge_check_spacing_m: float | None = None  # default: half of min(grid step, feature)
+    eval_dt_s: float = 0.1  # time step of the evaluation grid
+    extended_graph_weights: str = "paper"  # eq. (4) "paper" (UAV-1 distance) or "time"
+    benchmark_height_m: float | None = None  # default: 1 m above the tallest obstacle
+    max_lazy_iterations: int = 1000  # shortest-path rounds of lazy edge checking
+    max_sampling_rounds: int = 200  # rejection-sampling rounds per plan
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """One plan request. ``None`` means the planner's setting (r_cc_bps, v_max)."""
+
+    bs: Sequence[float]
+    ue: Sequence[float]
+    rate_bps: float
+    relays: int = 2
+    planner: str = "prfi"
+    seed: int | None = None
+    r_cc_bps: float | None = None
+    v_max: float | None = None
+    time_budget_s: float | None = None
+
+
+def _finite_or_none(value: float | None) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+@dataclass
+class PlanResult:
+    """The outcome of one request. Failures carry an ``error_code`` and a ``message``.
+
+    ``connection_time_s`` and ``ue_rate_bps`` are evaluated on the evaluation channel
+    (tomographic by default); ``connection_time_s`` is finite exactly when ``status`` is
+    ``"success"``. Benchmarks also return their trajectory when they fail (for rate-vs-time
+    curves); other planners return none on failure.
+    """
+
+    status: str
+    error_code: ErrorCode
+    message: str
+    planner: str = ""
+    relays: int = 0
+    seed: int | None = None
+    field: str | None = None
+    planning_time_s: float = 0.0
+    preparation_time_s: float = 0.0
+    trajectories: list[Trajectory] = dc_field(default_factory=list)
+    connection_time_s: float = math.inf
+    ue_rate_bps: float = 0.0
+    planned_cost_s: float = math.inf
+    initial_cost_s: float = math.inf
+    bs: tuple[float, ...] | None = None
+    ue: tuple[float, ...] | None = None
+    rate_bps: float | None = None
+    r_cc_bps: float | None = None
+    v_max_mps: float | None = None
+    scene_name: str = ""
+    scene_path: str | None = None
+    frame: str = "map"
+    diagnostics: dict[str, Any] = dc_field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """Whether the plan succeeded."""
+        return self.status == "success"
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The ``prfi plan --json`` object (non-finite numbers become ``null``)."""
+
+        def vec(v: Sequence[float] | None) -> list[float] | None:
+            return None if v is None else [float(x) for x in v]
+
+        return {
+            "status": self.status,
+            "error_code": int(self.error_code),
+            "error_name": self.error_code.name,
+            "message": self.message,
+            "field": self.field,
+            "planner": self.planner,
+            "relays": self.relays,
+            "seed": self.seed,
+            "scene": {"name": self.scene_name, "path": self.scene_path},
+            "frame": self.frame,
+            "bs": vec(self.bs),
+            "ue": vec(self.ue),
+            "rate_bps": _finite_or_none(self.rate_bps),
+            "r_cc_bps": _finite_or_none(self.r_cc_bps),
+            "v_max_mps": _finite_or_none(self.v_max_mps),
+            "planning_time_s": self.planning_time_s,
+            "preparation_time_s": self.preparation_time_s,
+            "connection_time_s": _finite_or_none(self.connection_time_s),
+            "ue_rate_bps": _finite_or_none(self.ue_rate_bps),
+            "planned_cost_s": _finite_or_none(self.planned_cost_s),
+            "initial_cost_s": _finite_or_none(self.initial_cost_s),
+            "trajectories": [tr.to_waypoints() for tr in self.trajectories],
+            "diagnostics": self.diagnostics,
+        }
+
+
+class Deadline:
+    """A wall-clock budget; :meth:`check` raises :class:`PlanningTimeoutError` once spent."""
+
+    def __init__(self, budget_s: float | None) -> None:
+        self.budget_s = budget_s
+        self.start = time.perf_counter()
+        self.end = math.inf if budget_s is None else self.start + budget_s
+
+    def remaining_s(self) -> float:
+        """Seconds left (inf without a budget)."""
+        return self.end - time.perf_counter()
+
+    def check(self, stage: str) -> None:
+        """Raise if the budget is spent, naming the ``stage`` that was running."""
+        if time.perf_counter() > self.end:
+            raise PlanningTimeoutError(
+                "time_budget_s",
+                f"planning exceeded its budget of {self.budget_s:.3g} s during {stage}",
+            )

@@ -1,0 +1,266 @@
+"""The planner facade used by the CLI, the ROS node and the experiments.
+
+>>> from prfi_ros.planning import Planner, PlanRequest, load_scene, load_radio_profile
+>>> planner = Planner(load_scene("paper_city"), load_radio_profile("paper"))
+>>> result = planner.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, seed=1))
+>>> result.status, len(result.trajectories), result.connection_time_s < 60
+('success', 2, True)
+>>> planner.plan(PlanRequest(bs=(5, 5, 0), ue=(15, 15, 0), rate_bps=1e8)).error_code.name
+'INSIDE_OBSTACLE'
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+
+from prfi_ros.planning.baselines import benchmark_trajectories, stop_at_best_rate
+from prfi_ros.planning.channels import Channel, make_channel
+from prfi_ros.planning.errors import ErrorCode, PrfiError
+from prfi_ros.planning.evaluation import Evaluation, evaluate
+from prfi_ros.planning.feasible_init import feasible_initialization
+from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
+from prfi_ros.planning.prepared import PreparedScene, RequestContext, path_cost_s
+from prfi_ros.planning.radio import RadioProfile
+from prfi_ros.planning.roadmap import roadmap_shortest_path
+from prfi_ros.planning.sampling import sample_around_path, sample_uniform
+from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.trajectory import Trajectory, trajectories_from_configs
+from prfi_ros.planning.validation import ValidRequest, validate_request
+
+
+class Planner:
+    """Plans on one scene with one radio profile; per-scene preparation is cached.
+
+    ``plan`` never raises for a bad request: every :class:`PrfiError` becomes a failure
+    result with its code, field and message. ``validate`` raises them instead.
+    Thread-safe: preparation happens once, plans share it read-only.
+    """
+
+    def __init__(
+        self, scene: Scene, radio: RadioProfile, settings: PlannerSettings | None = None
+    ) -> None:
+        self.scene = scene
+        self.radio = radio
+        self.settings = settings or PlannerSettings()
+        self.planning_channel: Channel = make_channel(self.settings.planning_channel, scene, radio)
+        self.evaluation_channel: Channel = make_channel(
+            self.settings.evaluation_channel, scene, radio
+        )
+        self._prepared: PreparedScene | None = None
+        self._lock = threading.Lock()
+        self.preparation_time_s = 0.0
+
+    # ------------------------------------------------------------------ preparation
+    def prepare(self) -> float:
+        """Build the flight grid and capacity matrix once; returns the time it took (s)."""
+        with self._lock:
+            if self._prepared is None:
+                t0 = time.perf_counter()
+                s = self.settings
+                grid = FlightGrid(self.scene, counts=s.grid_counts, spacing=s.grid_spacing)
+                self._prepared = PreparedScene(
+                    self.scene, self.planning_channel, grid, s.edge_check_spacing_m
+                )
+                self.preparation_time_s = time.perf_counter() - t0
+        return self.preparation_time_s
+
+    @property
+    def prepared(self) -> PreparedScene:
+        """The per-scene preparation (built on first use)."""
+        self.prepare()
+        assert self._prepared is not None
+        return self._prepared
+
+    @property
+    def grid(self) -> FlightGrid:
+        """The flight grid F̄_G."""
+        return self.prepared.grid
+
+    # ------------------------------------------------------------------ requests
+    def validate(self, request: PlanRequest) -> ValidRequest:
+        """Check ``request``; raises the typed error of its first bad field."""
+        return validate_request(request, self.scene, self.settings)
+
+    def context(self, valid: ValidRequest) -> RequestContext:
+        """The per-request context (BS/UE capacity vectors) on the prepared scene."""
+        return RequestContext(
+            self.prepared,
+            valid.bs,
+            valid.ue,
+            valid.relays,
+            valid.rate_bps,
+            valid.r_cc_bps,
+            valid.v_max_mps,
+        )
+
+    def evaluate(
+        self, trajectories: list[Trajectory], valid: ValidRequest, channel: Channel | None = None
+    ) -> Evaluation:
+        """Evaluate trajectories for a request on ``channel`` (default: evaluation channel)."""
+        return evaluate(
+            trajectories,
+            channel or self.evaluation_channel,
+            valid.bs,
+            valid.ue,
+            valid.rate_bps,
+            valid.r_cc_bps,
+            valid.v_max_mps,
+            dt_s=self.settings.eval_dt_s,
+            scene=self.scene,
+        )
+
+    def plan(self, request: PlanRequest) -> PlanResult:
+        """Plan one request; failures are results, never exceptions."""
+        prep_s = self.prepare() if not request.planner.startswith("benchmark") else 0.0
+        t0 = time.perf_counter()
+        result = PlanResult(
+            status="failure",
+            error_code=ErrorCode.UNKNOWN,
+            message="",
+            planner=str(request.planner),
+            relays=request.relays if isinstance(request.relays, int) else 0,
+            scene_name=self.scene.name,
+            scene_path=self.scene.source,
+            frame=self.scene.frame,
+            preparation_time_s=prep_s if prep_s else self.preparation_time_s,
+        )
+        try:
+            valid = self.validate(request)
+            result.bs, result.ue = tuple(valid.bs.tolist()), tuple(valid.ue.tolist())
+            result.rate_bps, result.r_cc_bps = valid.rate_bps, valid.r_cc_bps
+            result.v_max_mps, result.seed = valid.v_max_mps, valid.seed
+            deadline = Deadline(valid.time_budget_s)
+            if valid.planner.startswith("benchmark"):
+                self._plan_benchmark(valid, result)
+            else:
+                self._plan_roadmap(valid, deadline, result)
+        except PrfiError as err:
+            result.status = "failure"
+            result.error_code = err.code
+            result.field = err.field
+            result.message = err.message
+            if not valid_planner_keeps_trajectory(result):
+                result.trajectories = []
+            result.connection_time_s = math.inf
+        result.planning_time_s = time.perf_counter() - t0
+        return result
+
+    # ------------------------------------------------------------------ planners
+    def _finish(
+        self, result: PlanResult, trajs: list[Trajectory], valid: ValidRequest
+    ) -> Evaluation:
+        ev = self.evaluate(trajs, valid)
+        result.trajectories = trajs
+        result.connection_time_s = ev.connection_time_s
+        result.ue_rate_bps = ev.final_ue_rate_bps
+        result.diagnostics["evaluation_valid"] = ev.valid
+        result.diagnostics["evaluation_problems"] = ev.problems
+        return ev
+
+    def _plan_roadmap(self, valid: ValidRequest, deadline: Deadline, result: PlanResult) -> None:
+        from prfi_ros.planning.errors import NoValidTrajectoryError
+
+        s = self.settings
+        ctx = self.context(valid)
+        deadline.check("request set-up")
+        rng = np.random.default_rng(valid.seed)
+        k = valid.relays
+        diag = result.diagnostics
+        if ctx.c_bs_ue >= valid.rate_bps:
+            # the BS already serves the UE directly: the relays stay at the BS
+            trajs = [Trajectory(np.zeros(1), valid.bs[None, :]) for _ in range(k)]
+            result.planned_cost_s = result.initial_cost_s = 0.0
+            diag["direct_link"] = True
+        else:
+            if valid.planner == "prfi":
+                init = feasible_initialization(
+                    ctx, deadline, s.extended_graph_weights, s.max_lazy_iterations
+                )
+                init_dest = np.nonzero(ctx.is_destination(init.nodes))[0]
+                first_dest = int(init_dest[0]) if init_dest.size else init.nodes.shape[0] - 1
+                result.initial_cost_s = path_cost_s(init.configs[: first_dest + 1], valid.v_max_mps)
+                diag.update(lifts=init.lifts, initial_cps=int(init.nodes.shape[0]))
+                samples, stats = sample_around_path(
+                    ctx, init.configs, s.n_samples, rng, deadline, s.max_sampling_rounds
+                )
+                nodes = np.concatenate([init.nodes, samples], axis=0)
+                forced = [(i, i + 1) for i in range(init.nodes.shape[0] - 1)]
+            else:
+                samples, stats = sample_uniform(
+                    ctx, s.n_samples, rng, deadline, s.max_sampling_rounds
+                )
+                nodes = np.concatenate([np.full((1, k), -1), samples], axis=0)
+                forced = []
+            diag.update(
+                samples=stats.accepted,
+                sample_draws=stats.draws,
+                single_element_uavs=stats.single_element_uavs,
+                sampling_set_sizes=stats.set_sizes,
+            )
+            deadline.check("roadmap construction")
+            try:
+                rm = roadmap_shortest_path(
+                    ctx, nodes, s.neighbours, deadline, forced, s.max_lazy_iterations
+                )
+            except NoValidTrajectoryError:
+                raise
+            diag.update(roadmap_nodes=rm.n_nodes, roadmap_edges=rm.n_edges)
+            result.planned_cost_s = rm.cost_s
+            trajs = trajectories_from_configs(rm.configs, valid.v_max_mps)
+        diag["edges_checked"] = ctx.edges_checked
+        deadline.check("evaluation")
+        ev = self._finish(result, trajs, valid)
+        if not math.isfinite(ev.connection_time_s):
+            raise NoValidTrajectoryError(
+                None, "the planned trajectory does not reach the rate on the evaluation channel"
+            )
+        result.status = "success"
+        result.error_code = ErrorCode.SUCCESS
+        result.message = (
+            f"{valid.planner}: {k} relay(s), connection after {ev.connection_time_s:.2f} s"
+        )
+
+    def _plan_benchmark(self, valid: ValidRequest, result: PlanResult) -> None:
+        from prfi_ros.planning.errors import NoValidTrajectoryError
+
+        trajs = benchmark_trajectories(
+            valid.planner,
+            self.scene,
+            valid.bs,
+            valid.ue,
+            valid.relays,
+            valid.v_max_mps,
+            self.settings.benchmark_height_m,
+        )
+        trajs = stop_at_best_rate(
+            trajs,
+            self.evaluation_channel,
+            valid.bs,
+            valid.ue,
+            valid.r_cc_bps,
+            self.settings.eval_dt_s,
+        )
+        ev = self._finish(result, trajs, valid)
+        result.planned_cost_s = ev.connection_time_s
+        result.diagnostics["feasible_rates"] = ev.feasible_rates
+        if not ev.positions_ok:
+            raise NoValidTrajectoryError(None, f"{valid.planner}: " + "; ".join(ev.problems))
+        if not math.isfinite(ev.connection_time_s):
+            raise NoValidTrajectoryError(
+                "rate_bps",
+                f"{valid.planner} never reaches {valid.rate_bps:.4g} bit/s "
+                f"(best {ev.final_ue_rate_bps:.4g} bit/s)",
+            )
+        result.status = "success"
+        result.error_code = ErrorCode.SUCCESS
+        result.message = f"{valid.planner}: connection after {ev.connection_time_s:.2f} s"
+
+
+def valid_planner_keeps_trajectory(result: PlanResult) -> bool:
+    """Benchmarks keep their (failed) trajectory, for rate-vs-time curves."""
+    return result.planner.startswith("benchmark") and bool(result.trajectories)

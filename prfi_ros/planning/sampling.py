@@ -1,0 +1,148 @@
+"""Q-space sampling: PRFI's draws around T_W^V (paper Sec. III-B) and plain PR's uniform ones.
+
+PRFI, two relays: for each CP Q = [q₁, q₂] of T_W^V, ⌊C/Ñ⌋ CPs Q̃ = [q̃₁, q̃₂] are drawn:
+q̃₁ from R(q_BS, 2r_CC) − {q₁} with probability ∝ 1/‖q̃₁ − q₁‖, independently q̃₂ from
+R(q_BS, 2r_CC, r_CC) − {q₂} ∝ 1/‖q̃₂ − q₂‖, redrawn until q̃₂ ∈ R(q̃₁, r_CC). When one
+of the two sets has at most one element, that UAV's sample is its sole element. With one
+relay, q̃₁ is drawn from R(q_BS, r_CC) the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prfi_ros.planning.plan_types import Deadline
+from prfi_ros.planning.prepared import RequestContext
+
+
+@dataclass
+class SampleStats:
+    """What the sampler did: draws made, CPs accepted, and sets with a single element."""
+
+    draws: int = 0
+    accepted: int = 0
+    rounds: int = 0
+    single_element_uavs: list[int] = field(default_factory=list)
+    set_sizes: list[int] = field(default_factory=list)
+
+
+def _weighted_draws(rng: np.random.Generator, weights: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """For each entry of ``rows``, a column drawn with probability ∝ ``weights[row]``."""
+    cdf = np.cumsum(weights, axis=1)
+    cdf /= cdf[:, -1:]
+    cdf[:, -1] = 1.0
+    n_rows, n_cols = cdf.shape
+    flat = (cdf + np.arange(n_rows)[:, None]).ravel()
+    u = rng.random(rows.size) + rows
+    col = np.searchsorted(flat, u, side="right") - rows * n_cols
+    return np.clip(col, 0, n_cols - 1)
+
+
+def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
+    """Grid indices each UAV samples from: R(q_BS, K r_CC) and, for K = 2, N₂."""
+    a = ctx.c_bs >= ctx.relays * ctx.r_cc_bps
+    if ctx.relays == 1:
+        return [np.nonzero(a)[0]]
+    n2 = np.any(ctx.capacity[a] >= ctx.r_cc_bps, axis=0) if np.any(a) else np.zeros_like(a)
+    return [np.nonzero(a)[0], np.nonzero(n2)[0]]
+
+
+def sample_around_path(
+    ctx: RequestContext,
+    configs: np.ndarray,
+    n_samples: int,
+    rng: np.random.Generator,
+    deadline: Deadline,
+    max_rounds: int = 200,
+) -> tuple[np.ndarray, SampleStats]:
+    """⌊C/Ñ⌋ CPs around each of the Ñ CPs ``configs`` (Ñ, K, 3); returns (M, K) grid indices."""
+    k = ctx.relays
+    n_tilde = configs.shape[0]
+    per_cp = n_samples // n_tilde if n_tilde else 0
+    stats = SampleStats()
+    sets = sampling_sets(ctx)
+    stats.set_sizes = [int(s.size) for s in sets]
+    if per_cp == 0 or any(s.size == 0 for s in sets):
+        return np.zeros((0, k), dtype=np.int64), stats
+    pts = ctx.grid.points
+    weights = []
+    for j, s in enumerate(sets):
+        if s.size <= 1:
+            stats.single_element_uavs.append(j + 1)
+            weights.append(None)
+            continue
+        d = np.linalg.norm(pts[s][None, :, :] - configs[:, j, None, :], axis=2)  # (Ñ, |S|)
+        with np.errstate(divide="ignore"):
+            w = np.where(d > 0, 1.0 / d, 0.0)
+        weights.append(w)
+    need = np.full(n_tilde, per_cp, dtype=np.int64)
+    out: list[np.ndarray] = []
+    factor = 1.5
+    for _ in range(max_rounds):
+        if not np.any(need > 0):
+            break
+        deadline.check("Q-space sampling")
+        stats.rounds += 1
+        rows = np.repeat(np.arange(n_tilde), np.ceil(need * factor).astype(np.int64))
+        cand = np.empty((rows.size, k), dtype=np.int64)
+        for j, s in enumerate(sets):
+            if weights[j] is None:
+                cand[:, j] = s[0]
+            else:
+                cand[:, j] = s[_weighted_draws(rng, weights[j], rows)]
+        stats.draws += rows.size
+        ok = np.ones(rows.size, dtype=bool)
+        if k == 2:
+            ok = ctx.capacity[cand[:, 0], cand[:, 1]] >= ctx.r_cc_bps
+        acc_rows, acc = rows[ok], cand[ok]
+        # keep at most need[i] accepted samples per CP i (first ones in draw order)
+        order = np.argsort(acc_rows, kind="stable")
+        acc_rows, acc = acc_rows[order], acc[order]
+        first = np.searchsorted(acc_rows, np.arange(n_tilde))
+        rank = np.arange(acc_rows.size) - first[acc_rows]
+        keep = rank < need[acc_rows]
+        out.append(acc[keep])
+        np.subtract.at(need, acc_rows[keep], 1)
+        rate = ok.mean() if ok.size else 0.0
+        factor = min(50.0, 1.2 / max(rate, 0.02))
+    samples = np.concatenate(out) if out else np.zeros((0, k), dtype=np.int64)
+    stats.accepted = int(samples.shape[0])
+    return samples, stats
+
+
+def sample_uniform(
+    ctx: RequestContext,
+    n_samples: int,
+    rng: np.random.Generator,
+    deadline: Deadline,
+    max_rounds: int = 200,
+) -> tuple[np.ndarray, SampleStats]:
+    """Plain PR: ``n_samples`` feasible CPs drawn uniformly from the grid Q-space Q_G.
+
+    Each UAV's position is uniform over the enabled grid points; CPs violating
+    r_k >= r_CC are rejected (so the accepted ones are uniform over the feasible CPs).
+    """
+    k = ctx.relays
+    n = ctx.grid.n_points
+    stats = SampleStats(set_sizes=[n] * k)
+    out: list[np.ndarray] = []
+    need = int(n_samples)
+    rate = 0.5
+    for _ in range(max_rounds):
+        if need <= 0:
+            break
+        deadline.check("Q-space sampling")
+        stats.rounds += 1
+        m = int(min(2_000_000, max(64, np.ceil(need * 1.2 / max(rate, 1e-4)))))
+        cand = rng.integers(0, n, size=(m, k))
+        ok = ctx.is_feasible(cand)
+        stats.draws += m
+        rate = max(float(ok.mean()), 1e-4)
+        acc = cand[ok][:need]
+        out.append(acc)
+        need -= acc.shape[0]
+    samples = np.concatenate(out) if out else np.zeros((0, k), dtype=np.int64)
+    stats.accepted = int(samples.shape[0])
+    return samples, stats

@@ -1,0 +1,331 @@
+"""The scene: region S, obstacles, absorbers, no-fly zones and fly heights (paper Sec. II).
+
+Conventions (all lengths in metres, in the scene's local ENU frame, z up from the ground at
+``region_lo[2]``):
+
+* ``obstacles`` (buildings) are boxes that block line of sight and flight and absorb
+  ``absorption_db_per_m`` inside (the tomographic model); ``absorbers`` are boxes that only
+  absorb (e.g. foliage); ``no_fly_zones`` block flight only.
+* F is the region minus the obstacles' interiors; F̄ (where UAVs may fly) is F between
+  ``min_fly_height`` and ``max_fly_height`` minus the no-fly zones. Grid points on an
+  obstacle's or no-fly zone's boundary are disabled (closed boxes); trajectories are checked
+  against the open interiors (flying along a wall face is allowed).
+* An obstacle that stands on the ground is taken to extend below it, so that a link
+  between two ground points passes through the buildings between them.
+
+>>> scene = Scene.from_dict({"region": {"min": [0, 0, 0], "max": [50, 50, 30]},
+...     "fly_heights": {"min": 5, "max": 30},
+...     "buildings": [{"min": [10, 10, 0], "max": [20, 20, 20]}]})
+>>> scene.obstacle_index([[15.0, 15.0, 0.0], [30.0, 30.0, 0.0]]).tolist()
+[0, -1]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from prfi_ros.planning.errors import ConfigError, InvalidMapError
+from prfi_ros.planning.geometry import Box, boxes_to_arrays, points_in_boxes
+from prfi_ros.planning.voxels import VoxelField, label_values, merge_cells
+
+#: How far below the ground an obstacle standing on the ground is extended (m).
+_BELOW_GROUND_M = 1e6
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """How the flight grid F̄_G is laid out: ``counts`` points per axis, or a ``spacing`` (m).
+
+    Points sit at ``region_lo + i * spacing`` for ``i = 0 .. count - 1`` (the far edge of the
+    region is excluded, as in the paper's 12 × 12 × 8 grid over [0, 100]² × [0, 70]).
+    """
+
+    counts: tuple[int, int, int] | None = None
+    spacing: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A planning scene; see the module docstring for the conventions."""
+
+    region_lo: tuple[float, float, float]
+    region_hi: tuple[float, float, float]
+    min_fly_height: float
+    max_fly_height: float
+    obstacles: tuple[Box, ...] = ()
+    absorbers: tuple[Box, ...] = ()
+    no_fly_zones: tuple[Box, ...] = ()
+    grid: GridSpec = field(default_factory=lambda: GridSpec(counts=(12, 12, 8)))
+    name: str = "scene"
+    frame: str = "map"
+    source: str | None = None
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        lo = tuple(float(v) for v in self.region_lo)
+        hi = tuple(float(v) for v in self.region_hi)
+        object.__setattr__(self, "region_lo", lo)
+        object.__setattr__(self, "region_hi", hi)
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "absorbers", tuple(self.absorbers))
+        object.__setattr__(self, "no_fly_zones", tuple(self.no_fly_zones))
+        if len(lo) != 3 or len(hi) != 3 or not np.all(np.isfinite(lo + hi)):
+            raise ConfigError("region", "region 'min' and 'max' must be 3 finite metres each")
+        if not all(a < b for a, b in zip(lo, hi, strict=True)):
+            raise ConfigError("region", f"region min {lo} must be below max {hi} on every axis")
+        zmin, zmax = float(self.min_fly_height), float(self.max_fly_height)
+        if not (np.isfinite(zmin) and np.isfinite(zmax)):
+            raise ConfigError("fly_heights", "fly heights must be finite")
+        if not lo[2] <= zmin < zmax <= hi[2]:
+            raise ConfigError(
+                "fly_heights",
+                f"need region z {lo[2]} <= min {zmin} < max {zmax} <= region top {hi[2]} (m)",
+            )
+        object.__setattr__(self, "min_fly_height", zmin)
+        object.__setattr__(self, "max_fly_height", zmax)
+        for kind in ("obstacles", "absorbers", "no_fly_zones"):
+            for i, box in enumerate(getattr(self, kind)):
+                inside = all(
+                    a >= r0 - 1e-9 and b <= r1 + 1e-9
+                    for a, b, r0, r1 in zip(box.lo, box.hi, lo, hi, strict=True)
+                )
+                if not inside:
+                    raise ConfigError(
+                        f"{_yaml_key(kind)}[{i}]",
+                        f"box {box.name or i} {box.lo}..{box.hi} leaves the region {lo}..{hi}",
+                    )
+        if self.grid.counts is None and self.grid.spacing is None:
+            raise ConfigError("flight_grid", "give 'counts' or 'spacing'")
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str | None = None) -> Scene:
+        """Build a scene from a parsed YAML mapping; :class:`ConfigError` names the bad key."""
+        from prfi_ros.planning.scene_loader import scene_from_mapping
+
+        return scene_from_mapping(data, source=source)
+
+    @classmethod
+    def from_voxels(
+        cls,
+        voxels: VoxelField,
+        min_fly_height: float,
+        max_fly_height: float,
+        grid: GridSpec | None = None,
+        name: str = "voxel_scene",
+        frame: str = "map",
+        region_lo: Sequence[float] | None = None,
+        region_hi: Sequence[float] | None = None,
+    ) -> Scene:
+        """Rebuild a scene from a voxel field by merging equal voxels into disjoint boxes.
+
+        The region defaults to the field's extent. Obstacle voxels become obstacle boxes
+        (with their absorption), absorbing free voxels become absorbers, and no-fly voxels
+        become no-fly boxes.
+        """
+        ex, ey, ez = voxels.edges()
+        labels, table = label_values(voxels.absorption_db_per_m, voxels.obstacle)
+        obstacles: list[Box] = []
+        absorbers: list[Box] = []
+        for lo, hi, label in merge_cells(labels, ex, ey, ez):
+            alpha, is_obstacle = table[label - 1]
+            if is_obstacle:
+                obstacles.append(Box(lo, hi, f"obstacle{len(obstacles)}", float(alpha)))
+            else:
+                absorbers.append(Box(lo, hi, f"absorber{len(absorbers)}", float(alpha)))
+        no_fly = [
+            Box(lo, hi, f"no_fly{i}")
+            for i, (lo, hi, _) in enumerate(merge_cells(voxels.no_fly.astype(int), ex, ey, ez))
+        ]
+        return cls(
+            region_lo=tuple(region_lo) if region_lo is not None else voxels.origin,
+            region_hi=tuple(region_hi) if region_hi is not None else voxels.upper,
+            min_fly_height=min_fly_height,
+            max_fly_height=max_fly_height,
+            obstacles=tuple(obstacles),
+            absorbers=tuple(absorbers),
+            no_fly_zones=tuple(no_fly),
+            grid=grid or GridSpec(counts=(12, 12, 8)),
+            name=name,
+            frame=frame,
+        )
+
+    def to_voxels(
+        self,
+        voxel_size: float | Sequence[float],
+        origin: Sequence[float] | None = None,
+        dims: Sequence[int] | None = None,
+    ) -> VoxelField:
+        """Rasterise the scene: a voxel takes the value of the box containing its centre.
+
+        Exact (the round trip through :meth:`from_voxels` gives the same geometry) when
+        every box edge lies on a voxel boundary. Defaults: origin at the region's minimum
+        corner, dims covering the region.
+        """
+        size = np.broadcast_to(np.asarray(voxel_size, dtype=float), (3,)).copy()
+        if not np.all(np.isfinite(size)) or np.any(size <= 0):
+            raise InvalidMapError("voxel_size", f"voxel size must be positive, got {voxel_size}")
+        o = np.asarray(self.region_lo if origin is None else origin, dtype=float)
+        if dims is None:
+            extent = np.asarray(self.region_hi) - o
+            n = np.ceil(extent / size - 1e-9).astype(int)
+        else:
+            n = np.asarray(dims, dtype=int)
+        absorption = np.zeros(tuple(n))
+        obstacle = np.zeros(tuple(n), dtype=bool)
+        no_fly = np.zeros(tuple(n), dtype=bool)
+
+        def cell_range(box: Box) -> tuple[slice, ...]:
+            lo_i = np.ceil((np.asarray(box.lo) - o) / size - 0.5 + 1e-9).astype(int)
+            hi_i = np.floor((np.asarray(box.hi) - o) / size - 0.5 - 1e-9).astype(int) + 1
+            lo_i = np.clip(lo_i, 0, n)
+            hi_i = np.clip(hi_i, 0, n)
+            return tuple(slice(a, b) for a, b in zip(lo_i, hi_i, strict=True))
+
+        lo_s, hi_s, alpha_s, obst_s = self.solid_boxes
+        for lo, hi, alpha, obst in zip(lo_s, hi_s, alpha_s, obst_s, strict=True):
+            lo = lo.copy()
+            lo[2] = max(lo[2], self.region_lo[2])
+            sl = cell_range(Box(tuple(lo), tuple(hi)))
+            absorption[sl] = alpha
+            obstacle[sl] = bool(obst)
+        for box in self.no_fly_zones:
+            no_fly[cell_range(box)] = True
+        return VoxelField(tuple(o), tuple(size), absorption, obstacle, no_fly)
+
+    # ----------------------------------------------------------------- derived geometry
+    @cached_property
+    def solid_boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Disjoint radio boxes ``(lo, hi, absorption dB/m, is_obstacle)`` as arrays.
+
+        Overlapping obstacles and absorbers are decomposed (absorption: the maximum of the
+        covering boxes; obstacle: any). Obstacles standing on the ground extend below it.
+        """
+        boxes = list(self.obstacles) + list(self.absorbers)
+        n_obst = len(self.obstacles)
+        lo, hi = boxes_to_arrays(boxes)
+        alpha = np.array([b.absorption_db_per_m for b in boxes], dtype=float)
+        is_obst = np.arange(len(boxes)) < n_obst
+        if len(boxes) > 1 and _any_overlap(lo, hi):
+            lo, hi, alpha, is_obst = _decompose(lo, hi, alpha, is_obst)
+        lo = lo.copy()
+        on_ground = lo[:, 2] <= self.region_lo[2] + 1e-9
+        lo[on_ground, 2] = self.region_lo[2] - _BELOW_GROUND_M
+        return lo, hi, alpha, is_obst
+
+    @cached_property
+    def obstacle_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Obstacle boxes ``(lo, hi)`` (ground-extended) for line-of-sight tests."""
+        lo, hi, _, obst = self.solid_boxes
+        return lo[obst], hi[obst]
+
+    @cached_property
+    def flight_block_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes a UAV may not enter: obstacles (ground-extended) and no-fly zones."""
+        lo_o, hi_o = self.obstacle_arrays
+        lo_n, hi_n = boxes_to_arrays(self.no_fly_zones)
+        return np.vstack([lo_o, lo_n]), np.vstack([hi_o, hi_n])
+
+    @property
+    def tallest_obstacle_m(self) -> float:
+        """Height (m, z coordinate) of the highest obstacle top; the ground if none."""
+        if not self.obstacles:
+            return self.region_lo[2]
+        return max(b.hi[2] for b in self.obstacles)
+
+    @property
+    def smallest_feature_m(self) -> float:
+        """Smallest edge (m) of any obstacle or no-fly zone (inf if there are none)."""
+        sizes = [min(b.size) for b in self.obstacles + self.no_fly_zones]
+        return min(sizes) if sizes else float("inf")
+
+    # ----------------------------------------------------------------- point queries
+    def in_region(self, points: np.ndarray) -> np.ndarray:
+        """Whether each (N,3) point lies in the closed region S."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        return np.all((pts >= self.region_lo) & (pts <= self.region_hi), axis=1)
+
+    def obstacle_index(self, points: np.ndarray) -> np.ndarray:
+        """Index into ``obstacles`` of the obstacle whose interior holds each point, or -1.
+
+        Obstacles standing on the ground also hold ground-level points of their footprint.
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        if not self.obstacles:
+            return np.full(pts.shape[0], -1)
+        lo, hi = boxes_to_arrays(self.obstacles)
+        lo = lo.copy()
+        lo[lo[:, 2] <= self.region_lo[2] + 1e-9, 2] = self.region_lo[2] - _BELOW_GROUND_M
+        inside = points_in_boxes(pts, lo, hi, closed=False)
+        return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
+
+    def in_flight_region(self, points: np.ndarray, closed_obstacles: bool = False) -> np.ndarray:
+        """Whether each (N,3) point is in F̄: region, fly heights, outside obstacles/no-fly.
+
+        Obstacles and no-fly zones are open sets unless ``closed_obstacles`` (used to
+        disable grid points on their boundaries).
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        ok = self.in_region(pts)
+        ok &= (pts[:, 2] >= self.min_fly_height - 1e-9) & (pts[:, 2] <= self.max_fly_height + 1e-9)
+        lo, hi = self.flight_block_arrays
+        if lo.shape[0]:
+            ok &= ~points_in_boxes(pts, lo, hi, closed=closed_obstacles).any(axis=1)
+        return ok
+
+    def in_free_space(self, points: np.ndarray) -> np.ndarray:
+        """Whether each point is in the region and outside obstacle and no-fly interiors.
+
+        This is what a UAV must satisfy during take-off, before it first reaches F̄.
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        ok = self.in_region(pts)
+        lo, hi = self.flight_block_arrays
+        if lo.shape[0]:
+            ok &= ~points_in_boxes(pts, lo, hi, closed=False).any(axis=1)
+        return ok
+
+
+def _yaml_key(kind: str) -> str:
+    return {"obstacles": "buildings", "absorbers": "absorbers", "no_fly_zones": "no_fly_zones"}[
+        kind
+    ]
+
+
+def _any_overlap(lo: np.ndarray, hi: np.ndarray) -> bool:
+    overlap = np.all((lo[:, None, :] < hi[None, :, :]) & (lo[None, :, :] < hi[:, None, :]), axis=2)
+    np.fill_diagonal(overlap, False)
+    return bool(overlap.any())
+
+
+def _decompose(
+    lo: np.ndarray, hi: np.ndarray, alpha: np.ndarray, is_obst: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Split overlapping boxes into disjoint ones on the grid of all their coordinates."""
+    edges = [np.unique(np.concatenate([lo[:, a], hi[:, a]])) for a in range(3)]
+    shape = tuple(e.size - 1 for e in edges)
+    a_field = np.zeros(shape)
+    o_field = np.zeros(shape, dtype=bool)
+    covered = np.zeros(shape, dtype=bool)
+    for b in range(lo.shape[0]):
+        sl = tuple(
+            slice(np.searchsorted(edges[a], lo[b, a]), np.searchsorted(edges[a], hi[b, a]))
+            for a in range(3)
+        )
+        a_field[sl] = np.maximum(a_field[sl], alpha[b])
+        o_field[sl] |= bool(is_obst[b])
+        covered[sl] = True
+    # label 0 is background: shift values so that covered cells are never background
+    labels, table = label_values(a_field + 1.0, o_field.astype(float))
+    labels[~covered] = 0
+    out = merge_cells(labels, *edges)
+    new_lo = np.array([b[0] for b in out], dtype=float).reshape(-1, 3)
+    new_hi = np.array([b[1] for b in out], dtype=float).reshape(-1, 3)
+    new_alpha = np.array([table[b[2] - 1][0] - 1.0 for b in out], dtype=float)
+    new_obst = np.array([bool(table[b[2] - 1][1]) for b in out], dtype=bool)
+    return new_lo, new_hi, new_alpha, new_obst

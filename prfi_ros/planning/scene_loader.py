@@ -1,0 +1,182 @@
+"""Load scenes from YAML; every error is a :class:`ConfigError` naming the dotted key.
+
+Schema (lengths in metres, absorption in dB/m)::
+
+    name: paper_city
+    frame: map                      # optional, default "map"
+    region: {min: [0, 0, 0], max: [100, 100, 70]}
+    fly_heights: {min: 10, max: 70}
+    flight_grid: {counts: [12, 12, 8]}      # or {spacing: [8.33, 8.33, 8.75]}
+    default_absorption_db_per_m: 1.0        # for buildings without their own value
+    buildings:                              # obstacles: block LOS and flight, absorb
+      - {name: b0, min: [10, 10, 0], max: [20, 20, 40], absorption_db_per_m: 1.0}
+    absorbers: []                           # absorb only (e.g. trees), same fields
+    no_fly_zones: []                        # block flight only: {name, min, max}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from prfi_ros.planning.config_paths import resolve_config_file
+from prfi_ros.planning.errors import ConfigError
+from prfi_ros.planning.geometry import Box
+from prfi_ros.planning.scene import GridSpec, Scene
+
+_TOP_KEYS = {
+    "name",
+    "description",
+    "frame",
+    "region",
+    "fly_heights",
+    "flight_grid",
+    "default_absorption_db_per_m",
+    "buildings",
+    "absorbers",
+    "no_fly_zones",
+    "radio_profile",
+}
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, str):  # YAML 1.1 reads "1e3" (no sign in the exponent) as text
+        try:
+            value = float(value)
+        except ValueError:
+            raise ConfigError(key, f"expected a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(key, f"expected a number, got {value!r}")
+    if not np.isfinite(value):
+        raise ConfigError(key, f"expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _vector(value: Any, key: str, n: int = 3) -> tuple[float, ...]:
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
+        raise ConfigError(key, f"expected a list of {n} numbers, got {value!r}")
+    return tuple(_number(v, f"{key}[{i}]") for i, v in enumerate(value))
+
+
+def _mapping(value: Any, key: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ConfigError(key, f"expected a mapping, got {value!r}")
+    return value
+
+
+def _require(data: Mapping[str, Any], name: str, key: str) -> Any:
+    if name not in data:
+        raise ConfigError(f"{key}.{name}" if key else name, "required key is missing")
+    return data[name]
+
+
+def _boxes(items: Any, key: str, default_alpha: float, absorbing: bool) -> tuple[Box, ...]:
+    if items is None:
+        return ()
+    if not isinstance(items, Sequence) or isinstance(items, str):
+        raise ConfigError(key, f"expected a list of boxes, got {items!r}")
+    out = []
+    for i, item in enumerate(items):
+        k = f"{key}[{i}]"
+        item = _mapping(item, k)
+        allowed = {"name", "min", "max"} | ({"absorption_db_per_m"} if absorbing else set())
+        unknown = set(item) - allowed
+        if unknown:
+            raise ConfigError(
+                f"{k}.{sorted(unknown)[0]}", f"unknown key (allowed: {sorted(allowed)})"
+            )
+        lo = _vector(_require(item, "min", k), f"{k}.min")
+        hi = _vector(_require(item, "max", k), f"{k}.max")
+        for a in range(3):
+            if not lo[a] < hi[a]:
+                raise ConfigError(f"{k}.max", f"max {hi} must exceed min {lo} on every axis")
+        alpha = default_alpha
+        if absorbing and "absorption_db_per_m" in item:
+            alpha = _number(item["absorption_db_per_m"], f"{k}.absorption_db_per_m")
+        if alpha < 0:
+            raise ConfigError(f"{k}.absorption_db_per_m", f"must be >= 0 dB/m, got {alpha}")
+        name = str(item.get("name", f"{key}{i}"))
+        out.append(Box(lo, hi, name, alpha))
+    return tuple(out)
+
+
+def _grid(data: Any) -> GridSpec:
+    if data is None:
+        return GridSpec(counts=(12, 12, 8))
+    data = _mapping(data, "flight_grid")
+    unknown = set(data) - {"counts", "spacing"}
+    if unknown:
+        raise ConfigError(f"flight_grid.{sorted(unknown)[0]}", "unknown key (counts, spacing)")
+    if ("counts" in data) == ("spacing" in data):
+        raise ConfigError("flight_grid", "give exactly one of 'counts' or 'spacing'")
+    if "counts" in data:
+        counts = data["counts"]
+        if (
+            not isinstance(counts, Sequence)
+            or len(counts) != 3
+            or not all(isinstance(c, int) and not isinstance(c, bool) and c >= 2 for c in counts)
+        ):
+            raise ConfigError("flight_grid.counts", f"expected 3 integers >= 2, got {counts!r}")
+        return GridSpec(counts=tuple(int(c) for c in counts))
+    spacing = _vector(data["spacing"], "flight_grid.spacing")
+    if min(spacing) <= 0:
+        raise ConfigError("flight_grid.spacing", f"spacing must be positive, got {spacing}")
+    return GridSpec(spacing=spacing)
+
+
+def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Scene:
+    """Build a :class:`Scene` from a parsed YAML mapping (see the module docstring)."""
+    data = _mapping(data, "")
+    unknown = set(data) - _TOP_KEYS
+    if unknown:
+        raise ConfigError(sorted(unknown)[0], f"unknown key (allowed: {sorted(_TOP_KEYS)})")
+    region = _mapping(_require(data, "region", ""), "region")
+    lo = _vector(_require(region, "min", "region"), "region.min")
+    hi = _vector(_require(region, "max", "region"), "region.max")
+    for a in range(3):
+        if not lo[a] < hi[a]:
+            raise ConfigError("region.max", f"max {hi} must exceed min {lo} on every axis")
+    heights = _mapping(_require(data, "fly_heights", ""), "fly_heights")
+    zmin = _number(_require(heights, "min", "fly_heights"), "fly_heights.min")
+    zmax = _number(_require(heights, "max", "fly_heights"), "fly_heights.max")
+    if not lo[2] <= zmin < zmax <= hi[2]:
+        raise ConfigError(
+            "fly_heights", f"need region z {lo[2]} <= min {zmin} < max {zmax} <= {hi[2]} (m)"
+        )
+    alpha = 0.0
+    if "default_absorption_db_per_m" in data:
+        alpha = _number(data["default_absorption_db_per_m"], "default_absorption_db_per_m")
+        if alpha < 0:
+            raise ConfigError("default_absorption_db_per_m", "must be >= 0 dB/m")
+    buildings = _boxes(data.get("buildings"), "buildings", alpha, absorbing=True)
+    absorbers = _boxes(data.get("absorbers"), "absorbers", 0.0, absorbing=True)
+    no_fly = _boxes(data.get("no_fly_zones"), "no_fly_zones", 0.0, absorbing=False)
+    return Scene(
+        region_lo=lo,
+        region_hi=hi,
+        min_fly_height=zmin,
+        max_fly_height=zmax,
+        obstacles=buildings,
+        absorbers=absorbers,
+        no_fly_zones=no_fly,
+        grid=_grid(data.get("flight_grid")),
+        name=str(data.get("name", Path(source).stem if source else "scene")),
+        frame=str(data.get("frame", "map")),
+        source=source,
+        description=str(data.get("description", "")),
+    )
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Load a scene from a YAML file, or a bundled scene by name (e.g. ``"paper_city"``)."""
+    import yaml
+
+    file = resolve_config_file(path, "scenes")
+    try:
+        data = yaml.safe_load(file.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(str(path), f"not valid YAML: {exc}") from exc
+    return scene_from_mapping(data if data is not None else {}, source=str(file))
