@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 #: Subcommand modules, in the order ``prfi --help`` lists them.
-SUBCOMMAND_MODULES: tuple[str, ...] = ("prfi_ros.cli.info",)
+SUBCOMMAND_MODULES: tuple[str, ...] = ("prfi_ros.cli.info", "prfi_ros.cli.plan")
 
 
 def build_parser() -> argparse.ArgumentParser:

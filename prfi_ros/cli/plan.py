@@ -1,0 +1,198 @@
+"""``prfi plan``: plan relay trajectories on a scene, one request or a JSON-lines batch.
+
+``prfi plan --scene config/scenes/paper_city.yaml --bs 5,5,0 --ue 95,95,0 --rate 1e8 --json``
+prints one JSON object (the PLAN.json contract: ``status``, ``error_code``, ``message``,
+``planning_time_s``, ``preparation_time_s``, ``connection_time_s``, ``ue_rate_bps``,
+``trajectories`` as per-UAV lists of ``{t, x, y, z}`` in s and m of the scene's local ENU
+frame, plus ``scene``, ``frame``, ``rate_bps``, ``r_cc_bps``, ``v_max_mps``, ``bs``, ``ue``).
+``--batch FILE.jsonl`` plans one request per line (``bs``, ``ue``, ``rate``, optional
+``seed``, ``planner``, ``relays``, ``r_cc``, ``v_max``, ``time_budget``) and prints one result
+per line, in order, reusing the per-scene preparation; a bad line gets its own error result.
+Exit status: 0 if every plan succeeded, 1 if any failed, 2 if the scene or radio is invalid.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+_EXIT_FAILED = 1
+_EXIT_CONFIG = 2
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``plan`` subcommand."""
+    p = subparsers.add_parser(
+        "plan",
+        help="plan relay trajectories (PRFI, plain PR or the paper's benchmarks)",
+        description="Plan the trajectories of K relay UAVs from the BS to serve the UE.",
+    )
+    p.add_argument("--scene", required=True, help="scene YAML file or bundled name")
+    p.add_argument("--radio", default="paper", help="radio profile YAML or name (paper)")
+    p.add_argument("--bs", help="BS position X,Y,Z in metres")
+    p.add_argument("--ue", help="UE position X,Y,Z in metres")
+    p.add_argument("--rate", type=float, help="minimum UE rate in bit/s")
+    p.add_argument(
+        "--planner",
+        default="prfi",
+        help="prfi, prm, benchmark1, benchmark2 or benchmark3 (default prfi)",
+    )
+    p.add_argument("--relays", type=int, default=None, help="number of relays K (default 2)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (reported if omitted)")
+    p.add_argument("--r-cc", type=float, default=None, help="command-and-control rate, bit/s")
+    p.add_argument("--v-max", type=float, default=None, help="maximum UAV speed, m/s")
+    p.add_argument("--time-budget", type=float, default=None, help="planning budget, s")
+    p.add_argument("--samples", type=int, default=500, help="sampled CPs C (default 500)")
+    p.add_argument("--neighbours", type=int, default=50, help="roadmap neighbours (50)")
+    p.add_argument("--batch", help="JSON-lines file of requests (one object per line)")
+    p.add_argument("--json", action="store_true", help="print JSON (one object per plan)")
+    p.set_defaults(func=run)
+
+
+def _parse_point(text: Any, name: str) -> Any:
+    """'X,Y,Z' -> [x, y, z]; lists pass through; anything else is left for validation."""
+    if isinstance(text, str):
+        try:
+            return [float(v) for v in text.split(",")]
+        except ValueError:
+            return text
+    return text
+
+
+def _error_dict(code: Any, field: str | None, message: str, **extra: Any) -> dict[str, Any]:
+    return {
+        "status": "failure",
+        "error_code": int(code),
+        "error_name": code.name,
+        "message": message,
+        "field": field,
+        "trajectories": [],
+        **extra,
+    }
+
+
+def _summary(d: dict[str, Any]) -> str:
+    if d["status"] != "success":
+        return f"FAILED [{d.get('error_name')}] {d.get('message')}"
+    lines = [
+        f"{d['planner']}: {d['relays']} relay(s), T_c = {d['connection_time_s']:.2f} s, "
+        f"UE rate {d['ue_rate_bps'] / 1e6:.1f} Mbit/s (tomographic), "
+        f"planned in {d['planning_time_s'] * 1e3:.1f} ms "
+        f"(+{d['preparation_time_s']:.2f} s preparation), seed {d['seed']}"
+    ]
+    for k, traj in enumerate(d["trajectories"]):
+        end = traj[-1]
+        lines.append(
+            f"  UAV-{k + 1}: {len(traj)} waypoints, ends at "
+            f"({end['x']:.1f}, {end['y']:.1f}, {end['z']:.1f}) m at t = {end['t']:.1f} s"
+        )
+    return "\n".join(lines)
+
+
+def _emit(d: dict[str, Any], as_json: bool) -> None:
+    print(json.dumps(d) if as_json else _summary(d), flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan the request(s) and print the result(s)."""
+    from prfi_ros.planning import (
+        ErrorCode,
+        Planner,
+        PlannerSettings,
+        PlanRequest,
+        PrfiError,
+        load_radio_profile,
+        load_scene,
+    )
+
+    try:
+        scene = load_scene(args.scene)
+        radio = load_radio_profile(args.radio)
+        settings = PlannerSettings(n_samples=args.samples, neighbours=args.neighbours)
+    except PrfiError as err:
+        _emit(_error_dict(err.code, err.field, err.message), args.json)
+        return _EXIT_CONFIG
+    planner = Planner(scene, radio, settings)
+
+    def request_from(entry: dict[str, Any]) -> PlanRequest:
+        return PlanRequest(
+            bs=_parse_point(entry.get("bs"), "bs"),
+            ue=_parse_point(entry.get("ue"), "ue"),
+            rate_bps=entry.get("rate"),
+            relays=entry.get("relays") if entry.get("relays") is not None else 2,
+            planner=entry.get("planner") or "prfi",
+            seed=entry.get("seed"),
+            r_cc_bps=entry.get("r_cc"),
+            v_max=entry.get("v_max"),
+            time_budget_s=entry.get("time_budget"),
+        )
+
+    if args.batch is None:
+        entry = {
+            "bs": args.bs,
+            "ue": args.ue,
+            "rate": args.rate,
+            "relays": args.relays,
+            "planner": args.planner,
+            "seed": args.seed,
+            "r_cc": args.r_cc,
+            "v_max": args.v_max,
+            "time_budget": args.time_budget,
+        }
+        missing = [k for k in ("bs", "ue", "rate") if entry[k] is None]
+        if missing:
+            _emit(
+                _error_dict(ErrorCode.INVALID_ARGUMENT, missing[0], f"--{missing[0]} is required"),
+                args.json,
+            )
+            return _EXIT_FAILED
+        result = planner.plan(request_from(entry)).to_json_dict()
+        _emit(result, args.json)
+        return 0 if result["status"] == "success" else _EXIT_FAILED
+
+    try:
+        with open(args.batch) as handle:
+            lines = handle.read().splitlines()
+    except OSError as exc:
+        _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, "batch", str(exc)), args.json)
+        return _EXIT_FAILED
+    status = 0
+    allowed = {"bs", "ue", "rate", "seed", "planner", "relays", "r_cc", "v_max", "time_budget"}
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            entry = json.loads(line)
+            if not isinstance(entry, dict):
+                raise ValueError("a batch line must be a JSON object")
+            unknown = set(entry) - allowed
+            if unknown:
+                raise KeyError(sorted(unknown)[0])
+            missing = [k for k in ("bs", "ue", "rate") if k not in entry]
+            if missing:
+                result = _error_dict(
+                    ErrorCode.INVALID_ARGUMENT, missing[0], f"line {number}: '{missing[0]}' missing"
+                )
+            else:
+                result = planner.plan(request_from(entry)).to_json_dict()
+        except KeyError as exc:
+            result = _error_dict(
+                ErrorCode.INVALID_ARGUMENT,
+                str(exc.args[0]),
+                f"line {number}: unknown key {exc.args[0]!r} (allowed: {sorted(allowed)})",
+            )
+        except (ValueError, TypeError) as exc:
+            result = _error_dict(ErrorCode.INVALID_ARGUMENT, "batch", f"line {number}: {exc}")
+        result["line"] = number
+        if result["status"] != "success":
+            status = _EXIT_FAILED
+        _emit(result, args.json)
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from prfi_ros.cli import main
+
+    sys.exit(main(["plan", *sys.argv[1:]]))
