@@ -1,7 +1,8 @@
 """Channel models c(q, q'), vectorised over arrays of point pairs (bit/s).
 
-* :class:`FreeSpaceLosChannel`: free-space capacity when the segment crosses no obstacle,
-  0 otherwise (what PRFI assumes in the paper).
+* :class:`FreeSpaceLosChannel`: free-space capacity when the segment crosses no obstacle
+  and no absorbing region, 0 otherwise (what PRFI assumes in the paper). It is never above
+  the tomographic capacity, so a plan valid on it is valid on the tomographic channel.
 * :class:`TomographicChannel`: free-space loss plus the exact line integral of the
   absorption field (dB/m) along the segment (what the paper evaluates with).
 
@@ -67,9 +68,9 @@ class FreeSpaceLosChannel:
         self.radio = radio
 
     def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Whether each segment p[i]–q[i] avoids the interior of every obstacle."""
+        """Whether each segment p[i]–q[i] avoids every obstacle and absorber interior."""
         p, q = _pairs(p, q)
-        lo, hi = self.scene.obstacle_arrays
+        lo, hi = self.scene.los_block_arrays
         return ~segments_blocked(p, q, lo, hi)
 
     def capacity(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from prfi_ros.planning.channels import Channel
+from prfi_ros.planning.channels import Channel, FreeSpaceLosChannel
 from prfi_ros.planning.geometry import segments_blocked
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.rates import hop_thresholds
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.swept import swept_links_clear
 
 #: Pairs per chunk when filling the capacity matrix.
 _PAIR_CHUNK = 200_000
@@ -157,6 +158,8 @@ class RequestContext:
             ei, ki = np.nonzero(moving)
             hit = segments_blocked(a[ei, ki], b[ei, ki], lo, hi)
             ok[ei[hit]] = False
+        if isinstance(self.prepared.channel, FreeSpaceLosChannel):
+            return self._los_edges(a, b, ok)
         disp = np.linalg.norm(b - a, axis=2).max(axis=1)
         n_seg = np.maximum(1, np.ceil(disp / self.prepared.edge_check_spacing_m - 1e-9)).astype(
             np.int64
@@ -184,6 +187,28 @@ class RequestContext:
             bad[np.nonzero(live)[0][c < self.thr_feasible[hop]]] = True
         failed = np.unique(edge_of[bad])
         ok[failed] = False
+        return ok
+
+    def _los_edges(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """Exact-sound edge check on the LOS channel.
+
+        Capacity there is free space (decreasing in distance) with line of sight; along a
+        straight Q-space edge every hop length is convex in time, so it is largest at an
+        end CP, which is feasible. What remains is line of sight throughout, checked on
+        the swept link surfaces (:mod:`prfi_ros.planning.swept`).
+        """
+        lo, hi = self.prepared.scene.los_block_arrays
+        k = a.shape[1]
+        for hop in range(k):
+            live = np.nonzero(ok)[0]
+            if live.size == 0:
+                break
+            if hop == 0:
+                p0 = p1 = np.broadcast_to(self.bs, (live.size, 3))
+            else:
+                p0, p1 = a[live, hop - 1], b[live, hop - 1]
+            clear = swept_links_clear(p0, p1, a[live, hop], b[live, hop], lo, hi)
+            ok[live[~clear]] = False
         return ok
 
 

@@ -34,7 +34,7 @@ from prfi_ros.planning.geometry import Box, boxes_to_arrays, points_in_boxes
 from prfi_ros.planning.voxels import VoxelField, label_values, merge_cells
 
 #: How far below the ground an obstacle standing on the ground is extended (m).
-_BELOW_GROUND_M = 1e6
+_BELOW_GROUND_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -223,6 +223,13 @@ class Scene:
         """Obstacle boxes ``(lo, hi)`` (ground-extended) for line-of-sight tests."""
         lo, hi, _, obst = self.solid_boxes
         return lo[obst], hi[obst]
+
+    @cached_property
+    def los_block_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Boxes that break line of sight: obstacles and every absorbing region."""
+        lo, hi, alpha, obst = self.solid_boxes
+        keep = obst | (alpha > 0)
+        return lo[keep], hi[keep]
 
     @cached_property
     def flight_block_arrays(self) -> tuple[np.ndarray, np.ndarray]:
