@@ -1,0 +1,24 @@
+"""The one place that imports pymavlink: MAVLink 2 is forced before its first import.
+
+pymavlink chooses the wire protocol when :mod:`pymavlink.mavutil` is first imported, from the
+``MAVLINK20`` environment variable; MAVLink 1 has no ``mission_type`` field. Every mission
+module imports ``mavutil`` and ``mavlink`` from here. If something imported pymavlink earlier
+in MAVLink 1 mode, the dialect is reloaded as MAVLink 2.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavutil
+
+if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier without MAVLINK20
+    mavutil.set_dialect(mavutil.current_dialect)
+
+from pymavlink import mavwp
+
+mavlink = mavutil.mavlink
+
+__all__ = ["mavlink", "mavutil", "mavwp"]

@@ -1,0 +1,174 @@
+"""Missions built from trajectories: profile rules, timing, and the point-mass replay."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from prfi_ros.mission import (
+    MissionConfigError,
+    MissionOptions,
+    Origin,
+    PlanFileError,
+    build_mission,
+    build_missions,
+    global_to_enu,
+    max_deviation,
+    parse_plan,
+    replay_mission,
+    trajectory_from_arrays,
+)
+from prfi_ros.mission.items import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LOITER_UNLIM,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_NAV_WAYPOINT,
+)
+from prfi_ros.mission.testing import demo_plan
+
+ORIGIN = Origin(47.397742, 8.545594, 488.0)
+PROFILES = ("px4", "ardupilot")
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return parse_plan(demo_plan())
+
+
+@pytest.mark.parametrize("autopilot", PROFILES)
+def test_items_follow_the_profile(plan, autopilot):
+    for mission in build_missions(plan, ORIGIN, autopilot):
+        items = mission.items
+        assert [it.seq for it in items] == list(range(len(items)))
+        first = 0
+        if autopilot == "ardupilot":
+            home = items[0]
+            assert (home.command, home.frame) == (MAV_CMD_NAV_WAYPOINT, 0)
+            assert home.z == pytest.approx(ORIGIN.alt_m)
+            first = 1
+        assert items[first].command == MAV_CMD_NAV_TAKEOFF
+        assert items[-1].command == MAV_CMD_NAV_LOITER_UNLIM
+        for it in items[first:]:
+            if it.command == MAV_CMD_DO_CHANGE_SPEED:
+                assert it.frame == 2 and it.param1 == 1 and it.param2 > 0
+            else:
+                assert it.frame == 6
+                assert math.isnan(it.param4) if autopilot == "px4" else it.param4 == 0
+        holds = [it.param1 for it in items if it.command == MAV_CMD_NAV_WAYPOINT][first:]
+        if autopilot == "ardupilot":
+            assert all(h == int(h) for h in holds)  # ArduCopter keeps whole seconds
+
+
+@pytest.mark.parametrize("autopilot", PROFILES)
+def test_speed_is_commanded_only_where_it_changes(plan, autopilot):
+    for mission in build_missions(plan, ORIGIN, autopilot):
+        speeds = [it.param2 for it in mission.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
+        assert speeds, "a mission needs at least one speed"
+        assert all(abs(a - b) > 0.01 for a, b in itertools.pairwise(speeds))
+        # Never faster than the plan's fastest leg of this UAV.
+        traj = plan.trajectories[mission.uav - 1]
+        fastest = max(np.linalg.norm(np.diff(traj.xyz, axis=0), axis=1) / np.diff(traj.t))
+        assert max(speeds) <= fastest + 1e-3
+
+
+def test_the_mission_ends_holding_the_final_relay_position(plan):
+    for mission in build_missions(plan, ORIGIN, "px4"):
+        last = mission.items[-1]
+        x, y, z = global_to_enu([last.x], [last.y], [last.z], ORIGIN)
+        final = plan.trajectories[mission.uav - 1].xyz[-1]
+        assert np.hypot(x[0] - final[0], y[0] - final[1]) < 0.02 and z[0] == pytest.approx(
+            final[2], abs=1e-4
+        )
+        assert not any(it.command == 20 for it in mission.items)  # no RETURN_TO_LAUNCH
+
+
+def test_waits_become_holds_and_the_ground_wait_a_start_delay(plan):
+    m1, m2 = build_missions(plan, ORIGIN, "px4")
+    assert m1.start_delay_s == pytest.approx(3.0) and m2.start_delay_s == 0.0
+    holds = [it.param1 for it in m1.items if it.command == MAV_CMD_NAV_WAYPOINT]
+    assert max(holds) == pytest.approx(4.2, abs=0.05)  # the 4.2 s wait at (16.67, 0, 17.5)
+    assert [h for h in holds if h > 0.05] == [max(holds)]
+
+
+@pytest.mark.parametrize("autopilot", PROFILES)
+@pytest.mark.parametrize("resample_s", [0.5, 1.0, 2.0])
+def test_replay_stays_within_2_m_of_the_plan(plan, autopilot, resample_s):
+    for mission in build_missions(plan, ORIGIN, autopilot, resample_s):
+        track = replay_mission(mission)
+        gap, when = max_deviation(plan.trajectories[mission.uav - 1], track)
+        assert gap < 2.0, f"UAV {mission.uav} is {gap:.2f} m off the plan at t = {when:.2f} s"
+        # And it arrives: the replay ends where the plan ends, close to when it ends.
+        end = plan.trajectories[mission.uav - 1]
+        assert abs(track.t[-1] - end.t[-1]) < 1.0
+        np.testing.assert_allclose(track.xyz[-1], end.xyz[-1], atol=0.02)
+
+
+def test_replay_detects_a_mission_that_does_not_keep_time(plan):
+    """The 2 m check can fail: a mission flown 20% too fast drifts from the plan."""
+    mission = build_missions(plan, ORIGIN, "px4")[1]
+    fast = tuple(
+        it.__class__(**{**it.__dict__, "param2": it.param2 * 1.2})
+        if it.command == MAV_CMD_DO_CHANGE_SPEED
+        else it
+        for it in mission.items
+    )
+    track = replay_mission(mission.__class__(**{**mission.__dict__, "items": fast}))
+    gap, _ = max_deviation(plan.trajectories[1], track)
+    assert gap > 2.0
+
+
+@st.composite
+def relay_paths(draw):
+    """Grid-like paths from the ground at <= 2.5 m/s with random waits."""
+    n = draw(st.integers(2, 7))
+    pts = [np.array([5.0, 5.0, 0.0])]
+    t = [0.0]
+    for _ in range(n):
+        if draw(st.booleans()) and len(pts) > 1:
+            pts.append(pts[-1].copy())
+            t.append(t[-1] + draw(st.floats(0.3, 6.0)))
+            continue
+        step = np.array([draw(st.sampled_from([-8.33, 0.0, 8.33])) for _ in range(2)] + [0.0])
+        step[2] = draw(st.sampled_from([0.0, 8.75])) if len(pts) > 1 else 17.5
+        if not step.any():
+            step[0] = 8.33
+        speed = draw(st.floats(0.5, 2.5))
+        pts.append(pts[-1] + step)
+        t.append(t[-1] + float(np.linalg.norm(step)) / speed)
+    return trajectory_from_arrays(1, t, pts)
+
+
+@settings(max_examples=40, deadline=None)
+@given(relay_paths(), st.sampled_from(PROFILES), st.sampled_from([0.5, 1.0]))
+def test_replay_within_2_m_on_random_paths(traj, autopilot, resample_s):
+    mission = build_mission(traj, ORIGIN, autopilot, MissionOptions(resample_s=resample_s))
+    gap, when = max_deviation(traj, replay_mission(mission))
+    assert gap < 2.0, f"{gap:.2f} m at t = {when:.2f} s"
+
+
+def test_a_plan_too_fast_is_refused():
+    traj = trajectory_from_arrays(2, [0, 1], [[0, 0, 0], [0, 0, 30]])
+    with pytest.raises(PlanFileError) as err:
+        build_mission(traj, ORIGIN, "px4")
+    assert err.value.field == "trajectories[1]" and "30.00 m/s" in err.value.message
+
+
+def test_bad_options_name_the_option():
+    with pytest.raises(MissionConfigError) as err:
+        MissionOptions(acceptance_radius_m=-1)
+    assert err.value.field == "acceptance_radius_m"
+    with pytest.raises(MissionConfigError) as err:
+        build_missions(parse_plan(demo_plan()), ORIGIN, "apm")
+    assert err.value.field == "autopilot"
+
+
+def test_a_uav_that_never_moves_takes_off_and_loiters():
+    traj = trajectory_from_arrays(1, [0.0, 10.0], [[1, 2, 0], [1, 2, 0]])
+    mission = build_mission(traj, ORIGIN, "px4")
+    assert [it.command for it in mission.items] == [MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LOITER_UNLIM]
+    assert mission.items[0].z == pytest.approx(1.0)  # min_takeoff_alt_m
