@@ -13,7 +13,11 @@ import sys
 from collections.abc import Sequence
 
 #: Subcommand modules, in the order ``prfi --help`` lists them.
-SUBCOMMAND_MODULES: tuple[str, ...] = ("prfi_ros.cli.info", "prfi_ros.cli.plan")
+SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "prfi_ros.cli.info",
+    "prfi_ros.cli.plan",
+    "prfi_ros.cli.experiment",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

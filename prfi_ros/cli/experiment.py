@@ -1,0 +1,164 @@
+"""``prfi experiment fig3|fig4|fig5``: reproduce one of the paper's figures.
+
+Writes ``DIR/<fig>.csv`` (one row per realization and method), ``DIR/<fig>.json`` (the run
+settings, checked when resuming), ``DIR/<fig>.png`` (the plot in the paper's form) and
+``DIR/<fig>_summary.md`` (its numbers); Fig. 3 also ``DIR/fig3_rates.csv``. Rerunning the
+same command after an interruption completes the CSV instead of starting over.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+#: Default output directory (relative to the working directory).
+DEFAULT_OUT = "prfi-experiments"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``experiment`` subcommand."""
+    parser = subparsers.add_parser(
+        "experiment",
+        help="reproduce the paper's Fig. 3, 4 or 5 (parallel, resumable)",
+        description=(
+            "Run the Monte Carlo experiment of one of the paper's figures on the paper city "
+            "with the 'paper' radio profile, and plot it. Interrupted runs resume from the "
+            "CSV when the same command is run again."
+        ),
+    )
+    parser.add_argument("figure", choices=("fig3", "fig4", "fig5"), help="which figure")
+    parser.add_argument(
+        "--mc", type=int, default=50, help="Monte Carlo realizations per point (default 50)"
+    )
+    parser.add_argument(
+        "--rates",
+        type=float,
+        nargs="+",
+        metavar="MBPS",
+        help="required UE rates r_UE^min in Mbit/s (fig3: one, default 100; fig4: default "
+        "10 30 ... 150 160 170 190 210)",
+    )
+    parser.add_argument(
+        "--distances",
+        type=float,
+        nargs="+",
+        metavar="M",
+        help="BS-UE distances in m (fig5 only; default 20 25 ... 50)",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        metavar="MBPS",
+        help="required UE rate of fig5 in Mbit/s (default 160)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="run seed (default 0)")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes (default: all cores)",
+    )
+    parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory ({DEFAULT_OUT})")
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="NAME",
+        help="methods to run (default: prfi benchmark1 benchmark2 benchmark3 prm)",
+    )
+    parser.add_argument("--scene", default="paper_city", help="scene name or YAML path")
+    parser.add_argument("--radio", default="paper", help="radio profile name or YAML path")
+    parser.add_argument(
+        "--time-budget",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="time budget of each plan in s (default 120)",
+    )
+    parser.add_argument(
+        "--restart", action="store_true", help="discard this figure's existing results"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
+    parser.set_defaults(func=run)
+
+
+def _config(args: argparse.Namespace):
+    from prfi_ros.experiments import METHODS, ExperimentConfig
+    from prfi_ros.planning import InvalidArgumentError
+
+    if args.figure == "fig5":
+        if args.rates:
+            raise InvalidArgumentError("rates", "fig5 sweeps distances: use --distances, --rate")
+        points = tuple(args.distances or ())
+    else:
+        if args.distances or args.rate is not None:
+            raise InvalidArgumentError(
+                "distances", f"{args.figure} sweeps the rate: use --rates only"
+            )
+        points = tuple(args.rates or ())
+    if args.jobs < 1:
+        raise InvalidArgumentError("jobs", f"need at least 1 worker, got {args.jobs}")
+    return ExperimentConfig(
+        figure=args.figure,
+        points=points,
+        mc=args.mc,
+        seed=args.seed,
+        methods=tuple(args.methods or METHODS),
+        rate_mbps=args.rate,
+        scene=args.scene,
+        radio=args.radio,
+        time_budget_s=args.time_budget,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the experiment, write its files and print where they are and its tables."""
+    from pathlib import Path
+
+    from prfi_ros.experiments import output_paths, run_experiment, summary_markdown, write_figure
+    from prfi_ros.planning import PrfiError
+
+    def progress(total: int, done: int):
+        from tqdm import tqdm
+
+        return tqdm(
+            total=total,
+            initial=done,
+            unit="plan",
+            desc=args.figure,
+            file=sys.stderr,
+            dynamic_ncols=True,
+            smoothing=0.05,
+        )
+
+    try:
+        config = _config(args)
+        outcome = run_experiment(
+            config,
+            Path(args.out),
+            jobs=args.jobs,
+            restart=args.restart,
+            progress=None if args.quiet else progress,
+        )
+        png = write_figure(outcome)
+        summary = summary_markdown(outcome)
+        summary_path = Path(args.out) / f"{config.figure}_summary.md"
+        summary_path.write_text(summary, encoding="utf-8")
+    except PrfiError as err:
+        print(f"prfi experiment: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        csv_path = output_paths(Path(args.out), args.figure)[0]
+        print(
+            f"\nprfi experiment: interrupted; finished rows are kept in {csv_path}. "
+            "Run the same command again to resume.",
+            file=sys.stderr,
+        )
+        return 130
+    if not args.quiet:
+        print(summary)
+    files = [outcome.csv_path, outcome.sidecar_path, png, summary_path]
+    if outcome.curves_path is not None:
+        files.insert(1, outcome.curves_path)
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0

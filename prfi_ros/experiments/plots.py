@@ -1,0 +1,98 @@
+"""The figures, in the paper's form, drawn with matplotlib's Agg canvas (no display needed).
+
+* Fig. 3: E[r_UE(t)] (Mbit/s) vs t (s), one curve per method, the required rate dashed.
+* Figs. 4 and 5: two panels sharing the x axis (the required rate in Mbit/s, or the BS–UE
+  distance in m): E[T_c | T_c < ∞] (s) on top, the failure probability below.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from prfi_ros.experiments.figures import METHOD_LABELS, METHODS
+from prfi_ros.experiments.summary import MeanCurve, PointSummary
+
+#: Line style per method: (colour, marker, line style).
+STYLES: dict[str, tuple[str, str, str]] = {
+    "prfi": ("tab:red", "o", "-"),
+    "benchmark1": ("tab:blue", "s", "--"),
+    "benchmark2": ("tab:green", "^", "-."),
+    "benchmark3": ("tab:purple", "v", ":"),
+    "prm": ("tab:gray", "x", "-"),
+}
+
+
+def _figure(height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, height), dpi=120)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def plot_rate_vs_time(curves: Sequence[MeanCurve], rate_mbps: float, mc: int, path: Path) -> Path:
+    """Fig. 3: mean UE rate vs time for each method; writes a PNG to ``path``."""
+    fig = _figure(4.4)
+    ax = fig.add_subplot(1, 1, 1)
+    for c in curves:
+        colour, _, style = STYLES.get(c.method, ("black", ".", "-"))
+        label = METHOD_LABELS.get(c.method, c.method)
+        if c.without_trajectory:
+            label += f" ({c.without_trajectory} without a plan left out)"
+        ax.plot(c.times, c.mean_rate_bps / 1e6, style, color=colour, label=label)
+    ax.axhline(rate_mbps, color="black", linewidth=0.8, linestyle="--", label="$r_{UE}^{min}$")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("E[$r_{UE}$(Q(t))] (Mbit/s)")
+    ax.set_title(
+        f"Mean UE rate vs time, {mc} realizations, $r_{{UE}}^{{min}}$ = {rate_mbps:g} Mbit/s",
+        fontsize=10,
+    )
+    ax.grid(True, alpha=0.3)
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
+def plot_sweep(summaries: Sequence[PointSummary], xlabel: str, title: str, path: Path) -> Path:
+    """Figs. 4/5: E[T_c | success] and failure probability vs the swept value (PNG)."""
+    fig = _figure(6.4)
+    ax_t = fig.add_subplot(2, 1, 1)
+    ax_p = fig.add_subplot(2, 1, 2, sharex=ax_t)
+    for method in METHODS:
+        ss = sorted((s for s in summaries if s.method == method), key=lambda s: s.point)
+        if not ss:
+            continue
+        colour, marker, style = STYLES[method]
+        x = np.array([s.point for s in ss])
+        tc = np.array([s.mean_connection_time_s for s in ss])
+        pf = np.array([s.failure_probability for s in ss])
+        label = METHOD_LABELS[method]
+        ax_t.plot(x, tc, style, color=colour, marker=marker, label=label)
+        ax_p.plot(x, pf, style, color=colour, marker=marker, label=label)
+    n = max((s.n for s in summaries), default=0)
+    ax_t.set_ylabel("E[$T_c$ | $T_c$ < ∞] (s)")
+    ax_t.set_title(f"{title}\n{n} realizations per point", fontsize=10)
+    ax_t.grid(True, alpha=0.3)
+    ax_t.set_ylim(bottom=0)
+    ax_t.legend(fontsize=8)
+    ax_p.set_ylabel("probability of failure")
+    ax_p.set_xlabel(xlabel)
+    ax_p.set_ylim(-0.03, 1.03)
+    ax_p.grid(True, alpha=0.3)
+    ax_t.tick_params(labelbottom=False)
+    points = np.array(sorted({s.point for s in summaries}))
+    steps = np.diff(points)
+    if 1 < points.size <= 16 and np.allclose(steps, steps[0]):
+        ax_p.set_xticks(points)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path

@@ -1,0 +1,69 @@
+"""From a run's rows to its figure (PNG) and its tables (Markdown)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from prfi_ros.experiments.figures import METHOD_LABELS
+from prfi_ros.experiments.plots import plot_rate_vs_time, plot_sweep
+from prfi_ros.experiments.runner import RunOutcome
+from prfi_ros.experiments.summary import (
+    markdown_table,
+    mean_rate_curves,
+    planning_time_table,
+    summarize,
+)
+
+
+def point_header(outcome: RunOutcome) -> str:
+    """The swept quantity with its unit, for table headers and axis labels."""
+    spec = outcome.config.spec
+    if spec.sweep == "rate":
+        return "r_UE^min (Mbit/s)"
+    return "BS–UE distance (m)"
+
+
+def write_figure(outcome: RunOutcome, path: Path | None = None) -> Path:
+    """Plot the run in the paper's form; default path ``DIR/<fig>.png``."""
+    cfg = outcome.config
+    path = Path(path) if path is not None else outcome.csv_path.with_suffix(".png")
+    if cfg.spec.curves:
+        curves = mean_rate_curves(outcome.curves, outcome.rows, cfg.curve_dt_s, cfg.methods)
+        return plot_rate_vs_time(curves, cfg.points[0], cfg.mc, path)
+    if cfg.spec.sweep == "rate":
+        xlabel = "required UE rate $r_{UE}^{min}$ (Mbit/s)"
+    else:
+        xlabel = f"BS–UE distance (m), $r_{{UE}}^{{min}}$ = {cfg.rate_mbps:g} Mbit/s"
+    return plot_sweep(summarize(outcome.rows), xlabel, cfg.spec.title, path)
+
+
+def summary_markdown(outcome: RunOutcome) -> str:
+    """Tables of the run: failure probability and E[T_c | success], then planning times."""
+    cfg = outcome.config
+    summaries = summarize(outcome.rows)
+    head = point_header(outcome)
+    parts = [
+        f"{cfg.figure}: {cfg.mc} realizations per point, seed {cfg.seed}, "
+        f"{outcome.computed_rows} rows computed, {outcome.resumed_rows} resumed, "
+        f"{outcome.wall_time_s:.1f} s wall time\n",
+        "Failure probability and mean connection time given success:\n",
+        markdown_table(summaries, head),
+        "Mean (max) planning time per plan:\n",
+        planning_time_table(summaries, head),
+    ]
+    if cfg.spec.curves:
+        curves = mean_rate_curves(outcome.curves, outcome.rows, cfg.curve_dt_s, cfg.methods)
+        lines = [
+            "| method | E[r_UE] at t = 0, 10, 20, 40, 60 s (Mbit/s) | left out |",
+            "|---|---|---|",
+        ]
+        for c in curves:
+            vals = []
+            for t in (0.0, 10.0, 20.0, 40.0, 60.0):
+                i = min(round(t / cfg.curve_dt_s), c.times.size - 1)
+                vals.append(f"{c.mean_rate_bps[i] / 1e6:.1f}")
+            lines.append(
+                f"| {METHOD_LABELS[c.method]} | {', '.join(vals)} | {c.without_trajectory} |"
+            )
+        parts += ["Mean UE rate vs time:\n", "\n".join(lines) + "\n"]
+    return "\n".join(parts)

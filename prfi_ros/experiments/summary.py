@@ -1,0 +1,176 @@
+"""Aggregate the rows the way the paper reports them.
+
+* Figs. 4 and 5: per swept value and method, the failure probability (the fraction of
+  realizations whose UE rate never reaches r_UE^min) and E[T_c | T_c < ∞], the mean
+  connection time over the successful realizations only.
+* Fig. 3: E[r_UE(t)] over the realizations, each held at its last value after its
+  trajectory ends (the UAVs hover there). Realizations without a trajectory (a planner
+  that found none) are left out of that method's mean and counted.
+
+>>> rows = [
+...     {"point": "10", "method": "prfi", "status": "success", "connection_time_s": "2",
+...      "planning_time_s": "0.1", "ue_rate_end_bps": "2e7"},
+...     {"point": "10", "method": "prfi", "status": "failure", "connection_time_s": "",
+...      "planning_time_s": "0.3", "ue_rate_end_bps": ""},
+... ]
+>>> s = summarize(rows)[0]
+>>> s.n, s.failure_probability, s.mean_connection_time_s, s.mean_planning_time_s
+(2, 0.5, 2.0, 0.2)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from prfi_ros.experiments.figures import METHOD_LABELS, METHODS
+
+Row = dict[str, str]
+
+
+@dataclass(frozen=True)
+class PointSummary:
+    """One (swept value, method): counts, failure probability, means (s, bit/s)."""
+
+    point: float
+    method: str
+    n: int
+    successes: int
+    failure_probability: float
+    mean_connection_time_s: float  # NaN when no realization succeeded
+    mean_planning_time_s: float
+    max_planning_time_s: float
+    mean_final_rate_bps: float  # over realizations with a trajectory; NaN if none
+
+
+def _float(text: str) -> float:
+    return float(text) if text not in ("", None) else math.nan
+
+
+def summarize(rows: Iterable[Row]) -> list[PointSummary]:
+    """Per (point, method) summaries, sorted by point then method order."""
+    groups: dict[tuple[float, str], list[Row]] = defaultdict(list)
+    for r in rows:
+        groups[(float(r["point"]), r["method"])].append(r)
+    out = []
+    for (point, method), rs in groups.items():
+        ok = [r for r in rs if r["status"] == "success"]
+        tc = [_float(r["connection_time_s"]) for r in ok]
+        pt = [_float(r["planning_time_s"]) for r in rs]
+        fr = [_float(r["ue_rate_end_bps"]) for r in rs if r["ue_rate_end_bps"] != ""]
+        out.append(
+            PointSummary(
+                point=point,
+                method=method,
+                n=len(rs),
+                successes=len(ok),
+                failure_probability=1.0 - len(ok) / len(rs),
+                mean_connection_time_s=float(np.mean(tc)) if tc else math.nan,
+                mean_planning_time_s=float(np.mean(pt)),
+                max_planning_time_s=float(np.max(pt)),
+                mean_final_rate_bps=float(np.mean(fr)) if fr else math.nan,
+            )
+        )
+    order = {m: i for i, m in enumerate(METHODS)}
+    out.sort(key=lambda s: (s.point, order.get(s.method, len(order))))
+    return out
+
+
+@dataclass(frozen=True)
+class MeanCurve:
+    """E[r_UE(t)] of one method: ``times`` (s), ``mean_rate_bps``, realizations used/left."""
+
+    method: str
+    times: np.ndarray
+    mean_rate_bps: np.ndarray
+    realizations: int
+    without_trajectory: int
+
+
+def mean_rate_curves(
+    curves: Iterable[Row], rows: Iterable[Row], dt_s: float, methods: Sequence[str] = METHODS
+) -> list[MeanCurve]:
+    """Mean UE rate vs time per method on the common grid 0, dt, …, the longest end."""
+    samples: dict[str, dict[int, list[tuple[float, float]]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    for c in curves:
+        samples[c["method"]][int(c["realization"])].append(
+            (float(c["t_s"]), float(c["ue_rate_bps"]))
+        )
+    realizations: dict[str, set[int]] = defaultdict(set)
+    for r in rows:
+        realizations[r["method"]].add(int(r["realization"]))
+    t_end = max((t for per in samples.values() for s in per.values() for t, _ in s), default=0.0)
+    times = dt_s * np.arange(math.ceil(t_end / dt_s - 1e-9) + 1)
+    out = []
+    for method in methods:
+        per = samples.get(method, {})
+        if not per:
+            continue
+        stack = []
+        for s in per.values():
+            s.sort()
+            t = np.array([a for a, _ in s])
+            v = np.array([b for _, b in s])
+            idx = np.clip(np.searchsorted(t, times + 1e-9, side="right") - 1, 0, t.size - 1)
+            stack.append(v[idx])
+        out.append(
+            MeanCurve(
+                method=method,
+                times=times,
+                mean_rate_bps=np.mean(stack, axis=0),
+                realizations=len(per),
+                without_trajectory=len(realizations.get(method, set()) - set(per)),
+            )
+        )
+    return out
+
+
+def _fmt(x: float, digits: int = 2) -> str:
+    return "–" if not math.isfinite(x) else f"{x:.{digits}f}"
+
+
+def markdown_table(summaries: Sequence[PointSummary], point_header: str) -> str:
+    """A Markdown table: one line per swept value, failure probability and E[T_c] per method."""
+    methods = [m for m in METHODS if any(s.method == m for s in summaries)]
+    by = {(s.point, s.method): s for s in summaries}
+    points = sorted({s.point for s in summaries})
+    head = [point_header]
+    for m in methods:
+        head += [f"{METHOD_LABELS[m]} P_fail", f"{METHOD_LABELS[m]} E[T_c] (s)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        cells = [f"{p:g}"]
+        for m in methods:
+            s = by.get((p, m))
+            if s is None:
+                cells += ["", ""]
+            else:
+                cells += [_fmt(s.failure_probability), _fmt(s.mean_connection_time_s, 1)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def planning_time_table(summaries: Sequence[PointSummary], point_header: str) -> str:
+    """A Markdown table of mean (max) planning time per method (ms)."""
+    methods = [m for m in METHODS if any(s.method == m for s in summaries)]
+    by = {(s.point, s.method): s for s in summaries}
+    points = sorted({s.point for s in summaries})
+    head = [point_header] + [f"{METHOD_LABELS[m]} (ms)" for m in methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        cells = [f"{p:g}"]
+        for m in methods:
+            s = by.get((p, m))
+            cells.append(
+                ""
+                if s is None
+                else f"{1e3 * s.mean_planning_time_s:.0f} ({1e3 * s.max_planning_time_s:.0f})"
+            )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
