@@ -1,0 +1,272 @@
+"""channel_map_node: publishes the channel map of a scene and radio profile, latched.
+
+Topics (all latched: KeepLast(1), RELIABLE, TRANSIENT_LOCAL):
+
+* ``channel_map`` (prfi_interfaces/ChannelMap): voxel absorption field, obstacle and no-fly
+  flags, flight grid and link budget; ``revision`` grows with every change.
+* ``capacity_map`` (sensor_msgs/PointCloud2): fields x, y, z (m) and capacity (bit/s) from
+  the ``capacity_source`` point to every flight-grid point, on ``capacity_channel``.
+* ``scene_markers`` (visualization_msgs/MarkerArray): obstacles, absorbers, no-fly zones.
+
+Services: ``load_scene`` (prfi_interfaces/LoadScene) loads another scene and/or radio
+profile; ``set_absorption`` (prfi_interfaces/SetAbsorption) changes the absorption of a box
+of voxels (e.g. a collapsed building). Both republish. Setting the ``scene_file``,
+``radio_profile`` or ``voxel_size_m`` parameter at run time reloads the same way; a value
+that does not load is rejected with the reason. A missing or invalid ``scene_file`` at
+start-up ends the node with exit code 2 and a message naming the key.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from prfi_interfaces.msg import ChannelMap
+from prfi_interfaces.srv import LoadScene, SetAbsorption
+from prfi_ros.nodes.map_codec import channel_map_message, point_array
+from prfi_ros.nodes.map_model import DEFAULT_MAX_VOXELS, ChannelMapModel
+from prfi_ros.nodes.parameters import (
+    ParamSpec,
+    current_values,
+    declare,
+    parameter_validator,
+)
+from prfi_ros.nodes.qos import LATCHED_QOS
+from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_markers
+from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
+from prfi_ros.planning.errors import ConfigError, PrfiError
+
+#: Exit code when the start-up parameters are invalid.
+EXIT_INVALID_CONFIG = 2
+
+#: Parameters that define the map: changing one reloads the scene.
+MAP_KEYS = ("scene_file", "radio_profile", "voxel_size_m", "max_voxels")
+
+PARAMETERS = (
+    ParamSpec("scene_file", "", "scene YAML path or bundled scene name (required)"),
+    ParamSpec("radio_profile", "paper", "radio profile YAML path or bundled profile name"),
+    ParamSpec(
+        "voxel_size_m",
+        0.0,
+        "voxel edge, m; 0: the largest size that keeps every box face on a voxel boundary",
+        value_range=(0.0, 1000.0),
+    ),
+    ParamSpec(
+        "max_voxels",
+        DEFAULT_MAX_VOXELS,
+        "largest number of voxels a published map may have",
+        value_range=(1, 50_000_000),
+    ),
+    ParamSpec("frame_id", "", "frame of the published map; empty: the scene's frame"),
+    ParamSpec(
+        "capacity_source",
+        [5.0, 5.0, 0.0],
+        "point (x, y, z in m) the capacity_map is computed from, e.g. the BS",
+        value_range=(-1e7, 1e7),
+        length=3,
+    ),
+    ParamSpec(
+        "capacity_channel",
+        "tomographic",
+        "channel model of the capacity_map",
+        choices=CHANNEL_NAMES,
+    ),
+)
+
+
+class ChannelMapNode(Node):
+    """Serve a scene's channel map, capacity cloud and markers; accept live updates."""
+
+    def __init__(self) -> None:
+        super().__init__("channel_map_node")
+        values = declare(self, PARAMETERS)
+        self.model = ChannelMapModel.load(
+            values["scene_file"],
+            values["radio_profile"],
+            values["voxel_size_m"],
+            values["max_voxels"],
+        )
+        self.revision = 0
+        self._pending: tuple[tuple[Any, ...], ChannelMapModel] | None = None
+        self.map_pub = self.create_publisher(ChannelMap, "channel_map", LATCHED_QOS)
+        self.cloud_pub = self.create_publisher(PointCloud2, "capacity_map", LATCHED_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, "scene_markers", LATCHED_QOS)
+        self.add_on_set_parameters_callback(
+            parameter_validator(
+                PARAMETERS, lambda: current_values(self, PARAMETERS), self._check_update
+            )
+        )
+        self.add_post_set_parameters_callback(self._apply_update)
+        self.create_service(LoadScene, "load_scene", self._on_load_scene)
+        self.create_service(SetAbsorption, "set_absorption", self._on_set_absorption)
+        self._log_model()
+        self.publish_all()
+
+    # ------------------------------------------------------------------ publishing
+    @property
+    def frame_id(self) -> str:
+        """The frame of everything published: the parameter, or the scene's frame."""
+        return str(self.get_parameter("frame_id").value) or self.model.base_scene.frame
+
+    def _header(self) -> Header:
+        return Header(frame_id=self.frame_id, stamp=self.get_clock().now().to_msg())
+
+    def publish_map(self) -> None:
+        """Publish the channel map (new revision) and the scene markers."""
+        self.revision += 1
+        header = self._header()
+        self.map_pub.publish(
+            channel_map_message(self.model, self.revision, header.frame_id, header.stamp)
+        )
+        self.marker_pub.publish(scene_markers(self.model.scene, header))
+        self.get_logger().info(
+            f"published channel_map revision {self.revision}: {self.model.base_scene.name}, "
+            f"{self.model.voxels.dims} voxels of {self.model.voxel_size} m, "
+            f"radio {self.model.radio.name}"
+        )
+
+    def publish_capacity(self) -> None:
+        """Publish the capacity cloud from ``capacity_source`` on ``capacity_channel``."""
+        source = np.asarray(self.get_parameter("capacity_source").value, dtype=float)
+        channel = make_channel(
+            str(self.get_parameter("capacity_channel").value), self.model.scene, self.model.radio
+        )
+        points, capacity = capacity_points(self.model.scene, channel, source)
+        self.cloud_pub.publish(capacity_cloud(points, capacity, self._header()))
+        self.get_logger().debug(f"published capacity_map: {points.shape[0]} points")
+
+    def publish_all(self) -> None:
+        """Publish map, markers and capacity cloud."""
+        self.publish_map()
+        self.publish_capacity()
+
+    def _log_model(self) -> None:
+        if self.model.misaligned_faces:
+            self.get_logger().warning(
+                f"{self.model.misaligned_faces} box faces are not on voxel boundaries at "
+                f"{self.model.voxel_size} m: the map approximates the scene (set "
+                "voxel_size_m to 0 for an exact map)"
+            )
+
+    # ------------------------------------------------------------------ parameters
+    def _check_update(self, proposed: dict[str, Any]) -> str | None:
+        """Cross check of a parameter update: a new map must load (reason if not)."""
+        self._pending = None
+        key = tuple(proposed[k] for k in MAP_KEYS)
+        present = tuple(self.get_parameter(k).value for k in MAP_KEYS)
+        if key == present:
+            return None
+        try:
+            model = ChannelMapModel.load(*key)
+        except PrfiError as err:
+            return str(err)
+        self._pending = (key, model)
+        return None
+
+    def _apply_update(self, params: list[Parameter]) -> None:
+        names = {p.name for p in params}
+        if self._pending is not None:
+            key, model = self._pending
+            self._pending = None
+            if key == tuple(self.get_parameter(k).value for k in MAP_KEYS):
+                self.model = model
+                self._log_model()
+                self.publish_all()
+                return
+        if "frame_id" in names:
+            self.publish_all()
+        elif names & {"capacity_source", "capacity_channel"}:
+            self.publish_capacity()
+
+    # ------------------------------------------------------------------ services
+    def _on_load_scene(
+        self, request: LoadScene.Request, response: LoadScene.Response
+    ) -> LoadScene.Response:
+        params = []
+        if request.scene_file:
+            params.append(Parameter("scene_file", value=request.scene_file))
+        if request.radio_profile:
+            params.append(Parameter("radio_profile", value=request.radio_profile))
+        try:
+            if not params:
+                raise ConfigError("scene_file", "give a scene_file and/or a radio_profile")
+            result = self.set_parameters_atomically(params)
+            if not result.successful:
+                raise ConfigError(params[0].name, result.reason)
+        except ConfigError as err:
+            response.error_code = LoadScene.Response.INVALID_CONFIG
+            response.error_msg = str(err)
+            self.get_logger().warning(f"load_scene rejected: {err}")
+        except Exception as exc:  # the node must survive any request
+            response.error_code = LoadScene.Response.INVALID_CONFIG
+            response.error_msg = f"unexpected error: {exc!r}"
+            self.get_logger().error(f"load_scene failed: {exc!r}")
+        else:
+            response.error_code = LoadScene.Response.SUCCESS
+            response.error_msg = f"loaded {self.model.base_scene.name} ({self.model.radio.name})"
+        response.revision = self.revision
+        return response
+
+    def _on_set_absorption(
+        self, request: SetAbsorption.Request, response: SetAbsorption.Response
+    ) -> SetAbsorption.Response:
+        try:
+            changed = self.model.set_absorption(
+                point_array(request.region.min),
+                point_array(request.region.max),
+                request.absorption_db_per_m,
+                bool(request.obstacle),
+            )
+        except PrfiError as err:
+            response.error_code = SetAbsorption.Response.INVALID_ARGUMENT
+            response.error_msg = str(err)
+            self.get_logger().warning(f"set_absorption rejected: {err}")
+        except Exception as exc:  # the node must survive any request
+            response.error_code = SetAbsorption.Response.INVALID_ARGUMENT
+            response.error_msg = f"unexpected error: {exc!r}"
+            self.get_logger().error(f"set_absorption failed: {exc!r}")
+        else:
+            response.error_code = SetAbsorption.Response.SUCCESS
+            response.voxels_changed = changed
+            if changed:
+                self.publish_all()
+            response.error_msg = f"{changed} voxels changed"
+        response.revision = self.revision
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run channel_map_node until shut down; 2 if the start-up parameters are invalid."""
+    rclpy.init(args=args)
+    node: ChannelMapNode | None = None
+    code = 0
+    try:
+        node = ChannelMapNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as err:
+        rclpy.logging.get_logger("channel_map_node").fatal(
+            f"invalid parameter '{err.field}': {err.message}"
+        )
+        code = EXIT_INVALID_CONFIG
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,190 @@
+"""Declared node parameters with descriptors, ranges and checks that name the key.
+
+Each node lists its parameters as :class:`ParamSpec` values. :func:`declare` declares them
+with a ``ParameterDescriptor`` (description, range, read-only) and turns a bad start-up
+value into a :class:`~prfi_ros.planning.errors.ConfigError` naming the key;
+:func:`parameter_validator` gives the ``add_on_set_parameters_callback`` callback that
+rejects a bad run-time update with a reason. rclpy checks a declared type and a scalar
+range itself; the specs add choices, element-wise ranges of arrays and cross-key checks.
+
+>>> spec = ParamSpec("relays", 2, "number of relay UAVs", value_range=(1, 6))
+>>> check_value(spec, 7)
+'relays must be in [1, 6], got 7'
+>>> check_value(ParamSpec("planner", "prfi", "planner", choices=("prfi", "prm")), "rrt")
+"planner must be one of prfi, prm, got 'rrt'"
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from prfi_ros.planning.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: its default (which fixes the type), what it means, and its limits.
+
+    ``value_range`` is inclusive and applies to numbers and to every element of a number
+    array; ``choices`` restricts strings; ``length`` fixes an array's length; ``check``
+    returns a reason when a value is bad (``None`` when good).
+    """
+
+    name: str
+    default: Any
+    description: str
+    value_range: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
+    length: int | None = None
+    read_only: bool = False
+    check: Callable[[Any], str | None] | None = None
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of ``spec`` (range only for scalar numbers)."""
+    text = spec.description
+    if spec.choices:
+        text += f" (one of: {', '.join(spec.choices)})"
+    desc = ParameterDescriptor(description=text, read_only=spec.read_only)
+    default = spec.default
+    if spec.value_range is not None and not isinstance(default, bool):
+        lo, hi = spec.value_range
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        elif isinstance(default, float):
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
+        else:
+            desc.additional_constraints = f"every element in [{lo}, {hi}]"
+    return desc
+
+
+def _in_range(value: float, value_range: tuple[float, float]) -> bool:
+    lo, hi = value_range
+    return math.isfinite(value) and lo <= value <= hi
+
+
+def check_value(spec: ParamSpec, value: Any) -> str | None:
+    """Why ``value`` is bad for ``spec``, or ``None`` if it is good."""
+    name = spec.name
+    if spec.choices is not None and value not in spec.choices:
+        return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
+    is_array = not isinstance(value, str | int | float)
+    shown = list(value) if is_array else value
+    if spec.value_range is not None and not isinstance(value, str):
+        lo, hi = spec.value_range
+        items = list(value) if is_array else [value]
+        bad = [
+            v
+            for v in items
+            if isinstance(v, bool) or not isinstance(v, int | float) or not _in_range(v, (lo, hi))
+        ]
+        if bad:
+            every = " (every element)" if is_array else ""
+            return f"{name} must be in [{lo:g}, {hi:g}]{every}, got {shown!r}"
+    if spec.length is not None and is_array and len(shown) != spec.length:
+        return f"{name} must have {spec.length} elements, got {shown!r}"
+    if spec.check is not None:
+        return spec.check(value)
+    return None
+
+
+def _coerced_override(node: Node, spec: ParamSpec) -> Any:
+    """An integer start-up override of a float parameter, as a float (``3`` for ``3.0``)."""
+    overrides = getattr(node, "_parameter_overrides", {})
+    if spec.name in overrides:
+        value = overrides[spec.name].value
+        if (
+            isinstance(spec.default, float)
+            and isinstance(value, int)
+            and not isinstance(value, bool)
+        ):
+            return float(value)
+        if (
+            isinstance(spec.default, list)
+            and spec.default
+            and isinstance(spec.default[0], float)
+            and isinstance(value, list | tuple)
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        ):
+            return [float(v) for v in value]
+    return None
+
+
+def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Declare every spec on ``node``; return the values. ConfigError names a bad key."""
+    values: dict[str, Any] = {}
+    for spec in specs:
+        desc = descriptor(spec)
+        try:
+            param = node.declare_parameter(spec.name, spec.default, desc)
+        except InvalidParameterTypeException as exc:
+            coerced = _coerced_override(node, spec)
+            if coerced is None:
+                raise ConfigError(spec.name, f"wrong type: {exc}") from exc
+            try:
+                param = node.declare_parameter(spec.name, coerced, desc, ignore_override=True)
+            except ParameterException as exc2:
+                raise ConfigError(spec.name, str(exc2)) from exc2
+        except InvalidParameterValueException as exc:
+            raise ConfigError(spec.name, str(exc)) from exc
+        values[spec.name] = param.value
+    for spec in specs:
+        reason = check_value(spec, values[spec.name])
+        if reason:
+            raise ConfigError(spec.name, reason)
+    return values
+
+
+def parameter_validator(
+    specs: Sequence[ParamSpec],
+    current: Callable[[], Mapping[str, Any]],
+    cross_check: Callable[[Mapping[str, Any]], str | None] | None = None,
+) -> Callable[[list[Parameter]], SetParametersResult]:
+    """An on-set-parameters callback: per-key checks, then ``cross_check`` on the new set.
+
+    ``current`` returns the node's present values; the cross check sees them updated with
+    the proposed ones and returns a reason to reject, or ``None``.
+    """
+    by_name = {s.name: s for s in specs}
+
+    def validate(params: list[Parameter]) -> SetParametersResult:
+        proposed = dict(current())
+        for p in params:
+            spec = by_name.get(p.name)
+            if spec is None:
+                continue
+            reason = check_value(spec, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            proposed[p.name] = p.value
+        if cross_check is not None:
+            reason = cross_check(proposed)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    return validate
+
+
+def current_values(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """The present values of the spec'd parameters of ``node``."""
+    return {s.name: node.get_parameter(s.name).value for s in specs}

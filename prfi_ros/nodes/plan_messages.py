@@ -1,0 +1,167 @@
+"""PlanRelays requests to library plan requests, and plan results to Paths and RelayPlans.
+
+Stamps: a plan's epoch is the time t = 0 of its trajectories (all UAVs at the BS). Every
+``nav_msgs/Path`` has ``header.stamp`` = epoch and each pose ``header.stamp`` = epoch + its
+planned arrival time, so a consumer recovers the time of pose i as pose stamp − path stamp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+
+from prfi_interfaces.msg import RelayPlan
+from prfi_interfaces.srv import PlanRelays
+from prfi_ros.nodes.map_codec import point_array, point_msg
+from prfi_ros.planning.plan_types import PlanRequest, PlanResult
+from prfi_ros.planning.trajectory import Trajectory
+
+#: Library request fields and the PlanRelays request fields they come from.
+REQUEST_FIELDS = {
+    "bs": "bs",
+    "ue": "ue",
+    "rate_bps": "min_ue_rate_bps",
+    "relays": "num_relays",
+    "r_cc_bps": "cc_rate_bps",
+    "v_max": "max_speed_mps",
+    "planner": "planner",
+    "time_budget_s": "time_budget_s",
+    "seed": "seed",
+}
+
+
+def request_field(library_field: str | None) -> str:
+    """The PlanRelays request field a library error field refers to.
+
+    >>> request_field("rate_bps"), request_field("ue[2]"), request_field("relays")
+    ('min_ue_rate_bps', 'ue.z', 'num_relays')
+    """
+    if not library_field:
+        return ""
+    base, _, rest = library_field.partition("[")
+    name = REQUEST_FIELDS.get(base, base)
+    if rest:
+        index = rest.rstrip("]")
+        axis = {"0": "x", "1": "y", "2": "z"}.get(index, index)
+        return f"{name}.{axis}"
+    return name
+
+
+@dataclass(frozen=True)
+class RequestDefaults:
+    """What a zero or empty request field means: the planner node's parameters."""
+
+    min_ue_rate_bps: float
+    cc_rate_bps: float
+    relays: int
+    max_speed_mps: float
+    planner: str
+    time_budget_s: float
+    seed: int
+
+
+def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> PlanRequest:
+    """The library request for a PlanRelays request (zero or empty: the node's default).
+
+    Values are passed on unchecked (a negative rate stays negative) so that the library's
+    validation reports them with their field.
+    """
+
+    def or_default(value: float, default: float) -> float:
+        return default if value == 0 else float(value)  # NaN != 0: kept, reported later
+
+    seed = int(request.seed) if request.seed else int(defaults.seed)
+    return PlanRequest(
+        bs=tuple(point_array(request.bs).tolist()),
+        ue=tuple(point_array(request.ue).tolist()),
+        rate_bps=or_default(request.min_ue_rate_bps, defaults.min_ue_rate_bps),
+        relays=int(request.num_relays) if request.num_relays else int(defaults.relays),
+        planner=request.planner or defaults.planner,
+        seed=seed if seed > 0 else None,
+        r_cc_bps=or_default(request.cc_rate_bps, defaults.cc_rate_bps),
+        v_max=or_default(request.max_speed_mps, defaults.max_speed_mps),
+        time_budget_s=or_default(request.time_budget_s, defaults.time_budget_s),
+    )
+
+
+def stamp_plus(epoch: Time, seconds: float) -> Time:
+    """``epoch`` + ``seconds`` (s) as a builtin_interfaces/Time."""
+    total = int(epoch.sec) * 1_000_000_000 + int(epoch.nanosec) + round(seconds * 1e9)
+    sec, nanosec = divmod(total, 1_000_000_000)
+    return Time(sec=int(sec), nanosec=int(nanosec))
+
+
+def trajectory_path(trajectory: Trajectory, epoch: Time, frame_id: str) -> Path:
+    """One UAV's trajectory as a Path; pose stamps = epoch + arrival time (s).
+
+    Consecutive waypoints with the same time are merged (the later one is kept), so pose
+    stamps strictly increase.
+    """
+    times = np.asarray(trajectory.times, dtype=float)
+    positions = np.asarray(trajectory.positions, dtype=float)
+    keep = np.ones(times.size, dtype=bool)
+    keep[:-1] = np.diff(times) > 0
+    path = Path()
+    path.header.frame_id = frame_id
+    path.header.stamp = epoch
+    for t, p in zip(times[keep], positions[keep], strict=True):
+        pose = PoseStamped()
+        pose.header.frame_id = frame_id
+        pose.header.stamp = stamp_plus(epoch, float(t))
+        pose.pose.position = point_msg(p)
+        pose.pose.orientation.w = 1.0
+        path.poses.append(pose)
+    return path
+
+
+def result_paths(result: PlanResult, epoch: Time, frame_id: str) -> list[Path]:
+    """One Path per UAV of a plan result, UAV-1 (next to the BS) first."""
+    return [trajectory_path(t, epoch, frame_id) for t in result.trajectories]
+
+
+def fill_response(
+    response: PlanRelays.Response, result: PlanResult, paths: list[Path]
+) -> PlanRelays.Response:
+    """Copy a plan result into a PlanRelays response; the message names the request field."""
+    response.error_code = int(result.error_code)
+    if result.ok:
+        response.error_msg = result.message
+    else:
+        field = request_field(result.field)
+        prefix = f"{field}: " if field else ""
+        response.error_msg = f"{result.error_code.name}: {prefix}{result.message}"
+    response.paths = paths if result.ok else []
+    response.connection_time_s = float(result.connection_time_s)
+    response.ue_rate_bps = float(result.ue_rate_bps)
+    response.planning_time_s = float(result.planning_time_s)
+    return response
+
+
+def relay_plan_message(
+    result: PlanResult,
+    paths: list[Path],
+    epoch: Time,
+    frame_id: str,
+    plan_id: int,
+    map_revision: int,
+) -> RelayPlan:
+    """The latched RelayPlan of a successful result."""
+    msg = RelayPlan()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = epoch
+    msg.plan_id = int(plan_id)
+    msg.map_revision = int(map_revision)
+    msg.planner = result.planner
+    msg.bs = point_msg(result.bs) if result.bs is not None else msg.bs
+    msg.ue = point_msg(result.ue) if result.ue is not None else msg.ue
+    msg.min_ue_rate_bps = float(result.rate_bps or 0.0)
+    msg.cc_rate_bps = float(result.r_cc_bps or 0.0)
+    msg.max_speed_mps = float(result.v_max_mps or 0.0)
+    msg.connection_time_s = float(result.connection_time_s)
+    msg.ue_rate_bps = float(result.ue_rate_bps)
+    msg.paths = paths
+    return msg

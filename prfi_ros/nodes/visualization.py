@@ -1,0 +1,94 @@
+"""RViz views of a channel map: a capacity point cloud and scene markers."""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from prfi_ros.planning.channels import Channel
+from prfi_ros.planning.geometry import Box
+from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.scene import Scene
+
+#: Fields of the capacity cloud: float32 x, y, z (m) and capacity (bit/s).
+CAPACITY_FIELDS = ("x", "y", "z", "capacity")
+
+_COLOURS = {
+    "obstacles": ColorRGBA(r=0.55, g=0.55, b=0.6, a=0.85),
+    "absorbers": ColorRGBA(r=0.2, g=0.7, b=0.3, a=0.4),
+    "no_fly_zones": ColorRGBA(r=0.9, g=0.15, b=0.1, a=0.3),
+}
+
+
+def capacity_points(
+    scene: Scene, channel: Channel, source: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flight-grid points (N, 3) m and the capacity (N,) bit/s from ``source`` to each."""
+    points = FlightGrid(scene).points
+    return points, np.asarray(channel.capacity(np.asarray(source, dtype=float), points))
+
+
+def capacity_cloud(points: np.ndarray, capacity_bps: np.ndarray, header: Header) -> PointCloud2:
+    """A PointCloud2 with float32 fields x, y, z (m) and capacity (bit/s), one point each."""
+    pts = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    cap = np.asarray(capacity_bps, dtype=np.float32).reshape(-1, 1)
+    data = np.ascontiguousarray(np.hstack([pts, cap]), dtype="<f4")
+    msg = PointCloud2()
+    msg.header = header
+    msg.height = 1
+    msg.width = int(pts.shape[0])
+    msg.fields = [
+        PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+        for i, name in enumerate(CAPACITY_FIELDS)
+    ]
+    msg.is_bigendian = False
+    msg.point_step = 16
+    msg.row_step = 16 * msg.width
+    msg.is_dense = bool(np.all(np.isfinite(data)))
+    msg.data = array.array("B", data.tobytes())
+    return msg
+
+
+def cloud_arrays(msg: PointCloud2) -> dict[str, np.ndarray]:
+    """The float32 fields of a PointCloud2 as arrays, by name (inverse of capacity_cloud)."""
+    raw = np.frombuffer(memoryview(msg.data), dtype=np.uint8).reshape(-1, msg.point_step)
+    out = {}
+    for f in msg.fields:
+        out[f.name] = raw[:, f.offset : f.offset + 4].copy().view("<f4").reshape(-1)
+    return out
+
+
+def _cube(box: Box, ns: str, marker_id: int, header: Header) -> Marker:
+    lo, hi = np.asarray(box.lo), np.asarray(box.hi)
+    centre, size = (lo + hi) / 2.0, hi - lo
+    m = Marker()
+    m.header = header
+    m.ns = ns
+    m.id = marker_id
+    m.type = Marker.CUBE
+    m.action = Marker.ADD
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in centre)
+    m.pose.orientation.w = 1.0
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in size)
+    m.color = _COLOURS[ns]
+    m.text = box.name
+    return m
+
+
+def scene_markers(scene: Scene, header: Header) -> MarkerArray:
+    """Cubes for the scene's obstacles, absorbers and no-fly zones (namespaces by kind).
+
+    The first marker deletes all earlier ones, so a republished scene replaces the old.
+    """
+    clear = Marker()
+    clear.header = header
+    clear.action = Marker.DELETEALL
+    markers = [clear]
+    for ns in ("obstacles", "absorbers", "no_fly_zones"):
+        for i, box in enumerate(getattr(scene, ns)):
+            markers.append(_cube(box, ns, i, header))
+    return MarkerArray(markers=markers)
