@@ -19,12 +19,17 @@ import numpy as np
 
 from prfi_ros.planning.baselines import benchmark_trajectories, stop_at_best_rate
 from prfi_ros.planning.channels import Channel, make_channel
-from prfi_ros.planning.errors import ErrorCode, PrfiError
+from prfi_ros.planning.errors import ErrorCode, PrfiError, UnreachableRateError
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
-from prfi_ros.planning.prepared import PreparedScene, RequestContext, path_cost_s
+from prfi_ros.planning.prepared import (
+    PreparedScene,
+    RequestContext,
+    limiting_hop_message,
+    path_cost_s,
+)
 from prfi_ros.planning.radio import RadioProfile
 from prfi_ros.planning.roadmap import roadmap_shortest_path
 from prfi_ros.planning.sampling import sample_around_path, sample_uniform
@@ -191,6 +196,9 @@ class Planner:
                 nodes = np.concatenate([init.nodes, samples], axis=0)
                 forced = [(i, i + 1) for i in range(init.nodes.shape[0] - 1)]
             else:
+                reachable, message = limiting_hop_message(ctx)
+                if not reachable:
+                    raise UnreachableRateError("rate_bps", message)
                 samples, stats = sample_uniform(
                     ctx, s.n_samples, rng, deadline, s.max_sampling_rounds
                 )

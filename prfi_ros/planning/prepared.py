@@ -230,19 +230,21 @@ def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
         return True, ""
     hop0 = float(ctx.c_bs.max()) - k * rcc
     hop_ue = float(ctx.c_ue.max())
+    limits = []
     if hop0 < ctx.rate_bps:
-        where = (
-            f"the BS→UAV-1 hop: the best grid point gets {max(hop0, 0):.4g} bit/s after {k} × r_CC"
+        limits.append(
+            f"the BS→UAV-1 hop (the best grid point gets {max(hop0, 0):.4g} bit/s after {k} × r_CC)"
         )
-    elif hop_ue < ctx.rate_bps:
-        where = f"the UAV-{k}→UE hop: the best grid point gets {hop_ue:.4g} bit/s from the UE"
-    else:
-        where = (
-            f"the hops between relays: the best chain of {k} relays reaches {max(top, 0):.4g} bit/s"
+    if hop_ue < ctx.rate_bps:
+        limits.append(f"the UAV-{k}→UE hop (the best grid point gets {hop_ue:.4g} bit/s)")
+    if not limits:
+        limits.append(
+            f"the hops between relays (the best chain of {k} relays reaches "
+            f"{max(top, 0):.4g} bit/s)"
         )
     return False, (
         f"no configuration of {k} relays on the flight grid reaches {ctx.rate_bps:.4g} bit/s; "
-        f"limited by {where}"
+        f"limited by {' and '.join(limits)}"
     )
 
 

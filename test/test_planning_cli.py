@@ -1,0 +1,115 @@
+"""``prfi plan``: the JSON contract, the human summary and JSON-lines batches."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = str(ROOT / "config" / "scenes" / "paper_city.yaml")
+
+
+def _prfi(*args, timeout=120):
+    return subprocess.run(
+        [sys.executable, "-m", "prfi_ros.cli", "plan", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
+
+
+def test_plan_json_matches_the_plan_contract():
+    out = _prfi(
+        "--scene",
+        SCENE,
+        "--bs",
+        "5,5,0",
+        "--ue",
+        "95,95,0",
+        "--rate",
+        "1e8",
+        "--seed",
+        "3",
+        "--json",
+    )
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    for key in (
+        "status",
+        "error_code",
+        "message",
+        "planning_time_s",
+        "preparation_time_s",
+        "connection_time_s",
+        "ue_rate_bps",
+        "trajectories",
+        "scene",
+        "frame",
+        "rate_bps",
+        "r_cc_bps",
+        "v_max_mps",
+        "bs",
+        "ue",
+    ):
+        assert key in d
+    assert d["status"] == "success" and d["error_code"] == 0 and d["frame"] == "map"
+    assert d["scene"]["name"] == "paper_city"
+    assert d["planning_time_s"] < d["connection_time_s"]
+    assert len(d["trajectories"]) == 2
+    for traj in d["trajectories"]:
+        assert set(traj[0]) == {"t", "x", "y", "z"}
+        assert traj[0]["t"] == 0.0 and [traj[0]["x"], traj[0]["y"]] == [5.0, 5.0]
+        times = [w["t"] for w in traj]
+        assert times == sorted(times)
+    assert d["ue_rate_bps"] >= 1e8
+
+
+def test_plan_human_summary_and_failure_exit_code():
+    out = _prfi("--scene", "paper_city", "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1e8")
+    assert out.returncode == 0 and "T_c" in out.stdout
+    bad = _prfi(
+        "--scene", "paper_city", "--bs", "15,15,0", "--ue", "95,95,0", "--rate", "1e8", "--json"
+    )
+    assert bad.returncode == 1
+    d = json.loads(bad.stdout)
+    assert d["error_name"] == "INSIDE_OBSTACLE" and d["field"] == "bs"
+
+
+def test_bad_scene_is_a_config_error(tmp_path):
+    bad = tmp_path / "s.yaml"
+    bad.write_text("region: {min: [0, 0, 0]}\nfly_heights: {min: 1, max: 2}\n")
+    out = _prfi("--scene", str(bad), "--bs", "1,1,0", "--ue", "2,2,0", "--rate", "1", "--json")
+    assert out.returncode == 2
+    d = json.loads(out.stdout)
+    assert d["error_name"] == "INVALID_CONFIG" and d["field"] == "region.max"
+
+
+def test_batch_plans_every_line_in_order_and_survives_bad_lines(tmp_path):
+    lines = [
+        {"bs": [5, 5, 0], "ue": [95, 95, 0], "rate": 1e8, "seed": 1},
+        "this is not json",
+        {"bs": [15, 15, 0], "ue": [95, 95, 0], "rate": 1e8},
+        {"bs": [5, 5, 0], "ue": [95, 60, 0], "rate": 1e8, "planner": "benchmark3"},
+        {"bs": [5, 5, 0], "ue": [95, 60, 0], "rate": 1e8, "relays": 7},
+        {"bs": [5, 5, 0], "rate": 1e8},
+        {"bs": "5,30,0", "ue": [95, 62, 0], "rate": 1.2e8, "seed": 2, "planner": "prm"},
+    ]
+    batch = tmp_path / "batch.jsonl"
+    batch.write_text("\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines))
+    out = _prfi("--scene", SCENE, "--batch", str(batch), "--json")
+    assert out.returncode == 1  # some lines failed
+    results = [json.loads(x) for x in out.stdout.splitlines()]
+    assert [r["line"] for r in results] == list(range(1, 8))
+    names = [r["error_name"] for r in results]
+    assert names == [
+        "SUCCESS",
+        "INVALID_ARGUMENT",
+        "INSIDE_OBSTACLE",
+        "SUCCESS",
+        "UNSUPPORTED_RELAY_COUNT",
+        "INVALID_ARGUMENT",
+        "SUCCESS",
+    ]
+    prep = {r["preparation_time_s"] for r in results if r["error_name"] == "SUCCESS"}
+    assert len(prep) <= 2  # one preparation reused (benchmarks report none)

@@ -1,0 +1,185 @@
+"""PRFI (Algorithm 1) and plain PR on real scenes: validity, guarantees and special cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from prfi_ros.planning import (
+    FreeSpaceLosChannel,
+    Planner,
+    PlannerSettings,
+    PlanRequest,
+    Trajectory,
+    evaluate,
+    load_radio_profile,
+    load_scene,
+)
+from prfi_ros.planning.draws import draw_bs_ue
+
+
+@pytest.fixture(scope="module")
+def radio():
+    return load_radio_profile("paper")
+
+
+@pytest.fixture(scope="module")
+def city(radio):
+    planner = Planner(load_scene("paper_city"), radio)
+    planner.prepare()
+    return planner
+
+
+def _valid_on(planner, result, request, channel):
+    valid = planner.validate(request)
+    return planner.evaluate(result.trajectories, valid, channel=channel)
+
+
+CASES = [(100e6, 11), (100e6, 12), (140e6, 13), (160e6, 14), (50e6, 15), (180e6, 16)]
+
+
+@pytest.mark.parametrize(("rate", "seed"), CASES)
+def test_prfi_is_valid_on_its_model_and_never_worse_than_its_initialisation(
+    city, radio, rate, seed
+):
+    scene = city.scene
+    los = FreeSpaceLosChannel(scene, radio)
+    rng = np.random.default_rng(seed)
+    bs, ue = draw_bs_ue(scene, city.evaluation_channel, rate, rng)
+    req = PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=seed)
+    res = city.plan(req)
+    if not res.ok:
+        assert res.error_code.name in {"UNREACHABLE_RATE", "NO_VALID_TRAJECTORY"}
+        assert math.isinf(res.connection_time_s) and res.trajectories == []
+        return
+    ev = _valid_on(city, res, req, los)
+    assert ev.valid, ev.problems
+    assert ev.connection_time_s <= res.planned_cost_s + 1e-9
+    assert res.planned_cost_s <= res.initial_cost_s + 1e-9
+    # and it stays valid when judged on the tomographic channel, as in the paper
+    assert _valid_on(city, res, req, city.evaluation_channel).valid
+    assert res.connection_time_s <= ev.connection_time_s + 1e-9
+    # trajectories start at the BS and share the eq. (5) timing
+    for tr in res.trajectories:
+        assert np.allclose(tr.positions[0], bs)
+        assert np.allclose(tr.times, res.trajectories[0].times)
+
+
+def test_prfi_succeeds_on_every_paper_draw_at_100_mbps(city):
+    rng = np.random.default_rng(99)
+    for i in range(8):
+        bs, ue = draw_bs_ue(city.scene, city.evaluation_channel, 100e6, rng)
+        res = city.plan(PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=100e6, seed=i))
+        assert res.ok, res.message
+        assert 0 <= res.connection_time_s < 60
+
+
+def test_prfi_is_deterministic_given_a_seed(city):
+    req = PlanRequest(bs=(5, 30, 0), ue=(95, 62, 0), rate_bps=120e6, seed=42)
+    a, b = city.plan(req), city.plan(req)
+    assert a.to_json_dict()["trajectories"] == b.to_json_dict()["trajectories"]
+    c = city.plan(PlanRequest(bs=(5, 30, 0), ue=(95, 62, 0), rate_bps=120e6, seed=43))
+    assert c.ok
+
+
+def test_plain_pr_plans_valid_trajectories_for_several_relay_counts(city, radio):
+    los = FreeSpaceLosChannel(city.scene, radio)
+    for k in (1, 2, 3):
+        req = PlanRequest(
+            bs=(5, 5, 0), ue=(60, 60, 0), rate_bps=60e6, relays=k, planner="prm", seed=3
+        )
+        res = city.plan(req)
+        assert res.ok, res.message
+        assert len(res.trajectories) == k
+        assert _valid_on(city, res, req, los).valid
+
+
+def test_prfi_with_one_relay(city, radio):
+    req = PlanRequest(bs=(5, 5, 0), ue=(30, 60, 0), rate_bps=100e6, relays=1, seed=2)
+    res = city.plan(req)
+    assert res.ok, res.message
+    assert len(res.trajectories) == 1
+    assert _valid_on(city, res, req, FreeSpaceLosChannel(city.scene, radio)).valid
+
+
+def test_proposition_1_construction_and_prfi_within_its_bound(city, radio):
+    """Prop. 1: h < min(z_UE + c⁻¹(r), z_BS + c⁻¹(r + 2r_CC)), d <= c⁻¹(r + r_CC)."""
+    scene = city.scene
+    los = FreeSpaceLosChannel(scene, radio)
+    rcc, v = 1e3, 2.5
+    rate = float(radio.capacity_bps(60.0))  # c⁻¹(rate) = 60 m, so z = 60 m < 70 m
+    z = min(0 + radio.max_distance_m(rate), 0 + radio.max_distance_m(rate + 2 * rcc))
+    h = scene.tallest_obstacle_m
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 4:
+        bs, ue = draw_bs_ue(scene, city.evaluation_channel, rate, rng)
+        d = float(np.hypot(*(ue - bs)[:2]))
+        if d > radio.max_distance_m(rate + rcc):
+            continue
+        assert h < z <= scene.max_fly_height
+        # the proposition's trajectory: UAV-1 climbs to q1; UAV-2 climbs, then flies to q2
+        q1 = np.array([bs[0], bs[1], z])
+        q2 = np.array([ue[0], ue[1], z])
+        t1 = (z - bs[2]) / v
+        traj = [
+            Trajectory([0.0, t1], [bs, q1]),
+            Trajectory([0.0, t1, t1 + d / v], [bs, q1, q2]),
+        ]
+        ev = evaluate(traj, los, bs, ue, rate, rcc, v)
+        assert ev.valid, ev.problems
+        bound = (z - bs[2] + d) / v
+        assert ev.connection_time_s <= bound + 1e-9
+        res = city.plan(PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=checked))
+        assert res.ok, res.message
+        planned = _valid_on(city, res, PlanRequest(bs=bs, ue=ue, rate_bps=rate), los)
+        assert planned.valid
+        assert planned.connection_time_s <= bound
+        checked += 1
+
+
+def test_single_element_sampling_case(city, radio):
+    """R(q_BS, 2 r_CC) holds one grid point: UAV-1's samples are that point."""
+    c = lambda d: float(radio.capacity_bps(d))  # noqa: E731
+    d_nearest = math.sqrt(1 + 1 + 17.5**2)  # BS (1, 1, 0) to grid point (0, 0, 17.5)
+    r_cc = c(18.3) / 2  # only points closer than 18.3 m get 2 r_CC from the BS
+    rate = 0.8 * (c(d_nearest) - c(18.3))
+    req = PlanRequest(bs=(1, 1, 0), ue=(60, 30, 0), rate_bps=rate, r_cc_bps=r_cc, seed=0)
+    res = city.plan(req)
+    assert res.ok, res.message
+    assert res.diagnostics["single_element_uavs"] == [1]
+    assert res.diagnostics["sampling_set_sizes"][0] == 1
+    assert res.diagnostics["samples"] > 0
+    assert _valid_on(city, res, req, FreeSpaceLosChannel(city.scene, radio)).valid
+
+
+def test_lifting_case(radio):
+    """In downtown, UAV-1 cannot follow UAV-2's tentative path until it is lifted."""
+    planner = Planner(load_scene("downtown"), radio)
+    req = PlanRequest(bs=(150.1, 115.3, 0), ue=(115.3, 311.8, 0), rate_bps=100e6, seed=0)
+    res = planner.plan(req)
+    assert res.ok, res.message
+    assert res.diagnostics["lifts"] >= 1
+    assert res.planned_cost_s <= res.initial_cost_s + 1e-9
+    los = FreeSpaceLosChannel(planner.scene, radio)
+    assert _valid_on(planner, res, req, los).valid
+    # the lifted UAV-2 path never goes above h_max, the lowest grid level over all towers
+    assert planner.grid.h_max > planner.scene.tallest_obstacle_m
+
+
+def test_time_budget_is_honoured(city):
+    res = city.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, time_budget_s=1e-6))
+    assert res.error_code.name == "TIMEOUT" and res.field == "time_budget_s"
+    assert res.planning_time_s < 1.0
+    ok = city.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, time_budget_s=30))
+    assert ok.ok
+
+
+def test_larger_sample_count_and_time_weights_still_valid(radio):
+    settings = PlannerSettings(n_samples=1500, neighbours=30, extended_graph_weights="time")
+    planner = Planner(load_scene("paper_city"), radio, settings)
+    req = PlanRequest(bs=(30, 95, 0), ue=(60, 5, 0), rate_bps=150e6, seed=4)
+    res = planner.plan(req)
+    assert res.ok, res.message
+    assert _valid_on(planner, res, req, FreeSpaceLosChannel(planner.scene, radio)).valid
+    assert res.planned_cost_s <= res.initial_cost_s + 1e-9
