@@ -1,0 +1,109 @@
+"""``prfi experiment`` end to end, and the aggregation of rows into the paper's numbers."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from prfi_ros.cli import main
+from prfi_ros.experiments import COLUMNS, mean_rate_curves, summarize
+from prfi_ros.experiments.summary import markdown_table
+
+
+def test_cli_runs_fig5_and_resumes(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["experiment", "fig5", "--mc", "2", "--distances", "30", "45", "--jobs", "1"]
+    argv += ["--out", str(out), "--quiet", "--methods", "prfi", "benchmark3"]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    for name in ("fig5.csv", "fig5.json", "fig5.png", "fig5_summary.md"):
+        assert (out / name).is_file(), name
+        assert name in printed
+    with (out / "fig5.csv").open(newline="") as f:
+        reader = csv.DictReader(f)
+        rows = list(reader)
+    assert tuple(reader.fieldnames) == COLUMNS
+    assert len(rows) == 2 * 2 * 2
+    assert {r["method"] for r in rows} == {"prfi", "benchmark3"}
+    assert "PRFI P_fail" in (out / "fig5_summary.md").read_text()
+    # the same command again computes nothing
+    assert main(argv) == 0
+    assert "0 rows computed, 8 resumed" in (out / "fig5_summary.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (["experiment", "fig5", "--rates", "100"], "rates"),
+        (["experiment", "fig4", "--distances", "30"], "distances"),
+        (["experiment", "fig3", "--rates", "50", "100"], "rates"),
+        (["experiment", "fig4", "--jobs", "0"], "jobs"),
+        (["experiment", "fig4", "--mc", "0"], "mc"),
+        (["experiment", "fig4", "--methods", "dijkstra"], "methods"),
+        (["experiment", "fig4", "--scene", "no_such_scene"], "no_such_scene"),
+    ],
+)
+def test_cli_bad_input_names_the_field(tmp_path, capsys, argv, field):
+    assert main([*argv, "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"({field})" in err
+    assert not (tmp_path / "fig4.csv").exists()
+
+
+def test_cli_refuses_to_mix_settings(tmp_path, capsys):
+    base = ["experiment", "fig4", "--mc", "1", "--rates", "90", "--jobs", "1", "--quiet"]
+    base += ["--out", str(tmp_path), "--methods", "benchmark1"]
+    assert main(base) == 0
+    assert main([*base, "--seed", "3"]) == 2
+    assert "(seed)" in capsys.readouterr().err
+    assert main([*base, "--seed", "3", "--restart"]) == 0
+
+
+def _row(point, method, status, tc="", pt="0.01", rate="1e8", real="0"):
+    return {
+        "point": point,
+        "method": method,
+        "status": status,
+        "connection_time_s": tc,
+        "planning_time_s": pt,
+        "ue_rate_end_bps": rate,
+        "realization": real,
+    }
+
+
+def test_summary_uses_only_successes_for_the_connection_time():
+    rows = [
+        _row("10", "prfi", "success", "4"),
+        _row("10", "prfi", "success", "8"),
+        _row("10", "prfi", "failure", rate=""),
+        _row("10", "benchmark3", "failure"),
+        _row("30", "prfi", "success", "1"),
+    ]
+    s = {(x.point, x.method): x for x in summarize(rows)}
+    assert s[(10.0, "prfi")].failure_probability == pytest.approx(1 / 3)
+    assert s[(10.0, "prfi")].mean_connection_time_s == pytest.approx(6.0)
+    assert s[(10.0, "prfi")].mean_final_rate_bps == pytest.approx(1e8)
+    assert s[(10.0, "benchmark3")].failure_probability == 1.0
+    assert math.isnan(s[(10.0, "benchmark3")].mean_connection_time_s)
+    assert [x.point for x in summarize(rows)] == [10.0, 10.0, 30.0]
+    table = markdown_table(summarize(rows), "rate")
+    assert "| 10 | 0.33 | 6.0 |" in table and "| 1.00 | – |" in table
+
+
+def test_mean_curve_holds_each_realization_at_its_end():
+    curves = [
+        {"realization": "0", "method": "prfi", "t_s": "0", "ue_rate_bps": "10"},
+        {"realization": "0", "method": "prfi", "t_s": "0.5", "ue_rate_bps": "30"},
+        {"realization": "1", "method": "prfi", "t_s": "0", "ue_rate_bps": "10"},
+        {"realization": "1", "method": "prfi", "t_s": "0.5", "ue_rate_bps": "20"},
+        {"realization": "1", "method": "prfi", "t_s": "1", "ue_rate_bps": "50"},
+        {"realization": "1", "method": "prfi", "t_s": "1.5", "ue_rate_bps": "70"},
+    ]
+    rows = [{"realization": r, "method": "prfi"} for r in ("0", "1", "2")]
+    (c,) = mean_rate_curves(curves, rows, 0.5)
+    assert np.allclose(c.times, [0, 0.5, 1.0, 1.5])
+    assert np.allclose(c.mean_rate_bps, [10, 25, 40, 50])
+    assert (c.realizations, c.without_trajectory) == (2, 1)
