@@ -1,0 +1,220 @@
+"""planner_node and channel_map_node as real processes on loopback DDS: plans and bad requests."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Path
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from ros_client import RosClient
+
+from prfi_interfaces.msg import RelayPlan
+from prfi_interfaces.srv import PlanRelays
+from prfi_ros.nodes.node_set import NodeSet
+from prfi_ros.nodes.qos import LATCHED_QOS
+from prfi_ros.planning.plan_types import PlanRequest
+from prfi_ros.planning.planner import Planner
+from prfi_ros.planning.radio import load_radio_profile
+from prfi_ros.planning.scene_loader import load_scene
+
+Code = PlanRelays.Response
+
+
+@pytest.fixture(scope="module")
+def node_set(ros_env, tmp_path_factory):
+    """channel_map_node (paper city) and planner_node, ready, stopped after the module."""
+    nodes = NodeSet(env=ros_env, log_dir=tmp_path_factory.mktemp("nodes")).start()
+    yield nodes
+    died = nodes.dead()
+    codes = nodes.stop()
+    assert not died, f"nodes died during the tests: {died}"
+    assert all(code == 0 for code in codes.values()), codes
+
+
+@pytest.fixture
+def client():
+    c = RosClient("prfi_planner_test")
+    yield c
+    c.close()
+
+
+def plan_request(**fields: object) -> PlanRelays.Request:
+    """A request on the paper city, BS (5, 5, 0) to UE (95, 95, 0) at 100 Mbit/s."""
+    req = PlanRelays.Request()
+    req.bs.x, req.bs.y, req.bs.z = 5.0, 5.0, 0.0
+    req.ue.x, req.ue.y, req.ue.z = 95.0, 95.0, 0.0
+    req.min_ue_rate_bps = 100e6
+    for name, value in fields.items():
+        target, _, attr = name.partition("__")
+        if attr:
+            setattr(getattr(req, target), attr, value)
+        else:
+            setattr(req, name, value)
+    return req
+
+
+def seconds(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def call_plan(client: RosClient, request: PlanRelays.Request, node_set: NodeSet):
+    response = client.call(PlanRelays, "plan_relays", request, timeout_s=30.0)
+    node_set.check_alive()
+    return response
+
+
+def assert_good_plan(response: PlanRelays.Response, node_set: NodeSet) -> None:
+    assert response.error_code == Code.SUCCESS, (response.error_msg, node_set.log("planner_node"))
+    assert len(response.paths) == 2
+    assert math.isfinite(response.connection_time_s) and response.connection_time_s > 0
+    assert response.ue_rate_bps >= 100e6
+    for path in response.paths:
+        epoch = seconds(path.header.stamp)
+        stamps = [seconds(p.header.stamp) for p in path.poses]
+        assert len(stamps) >= 2
+        assert stamps[0] == pytest.approx(epoch)  # t = 0 at the BS
+        assert all(b > a for a, b in itertools.pairwise(stamps))
+        first = path.poses[0].pose.position
+        assert (first.x, first.y, first.z) == (5.0, 5.0, 0.0)
+
+
+def test_plan_on_the_paper_city_and_latched_paths(node_set, client):
+    response = call_plan(client, plan_request(), node_set)
+    assert_good_plan(response, node_set)
+    assert response.plan_id >= 1 and response.map_revision == 1
+    # A subscriber that joins after publication still gets the latched paths and plan.
+    got: dict[str, object] = {}
+    for k in (1, 2):
+        client.node.create_subscription(
+            Path, f"uav{k}/planned_path", lambda m, k=k: got.__setitem__(f"uav{k}", m), LATCHED_QOS
+        )
+    client.node.create_subscription(
+        RelayPlan, "relay_plan", lambda m: got.__setitem__("plan", m), LATCHED_QOS
+    )
+    client.wait_for(
+        lambda: {"uav1", "uav2", "plan"} <= set(got) and got["plan"].plan_id == response.plan_id,
+        timeout_s=15.0,
+        what="latched uav1/uav2 planned_path and relay_plan",
+    )
+    for k in (1, 2):
+        latched = got[f"uav{k}"]
+        sent = response.paths[k - 1]
+        assert [p.pose.position for p in latched.poses] == [p.pose.position for p in sent.poses]
+        assert [p.header.stamp for p in latched.poses] == [p.header.stamp for p in sent.poses]
+    plan = got["plan"]
+    assert plan.map_revision == response.map_revision and plan.planner == "prfi"
+    assert plan.connection_time_s == response.connection_time_s
+    assert plan.paths[0].header.stamp == response.paths[0].header.stamp
+
+
+BAD_REQUESTS = [
+    ("ue inside a building", {"ue__x": 15.0, "ue__y": 15.0}, Code.INSIDE_OBSTACLE, "ue"),
+    ("bs outside the map", {"bs__x": -20.0}, Code.OUTSIDE_REGION, "bs"),
+    ("NaN coordinate", {"ue__y": math.nan}, Code.NON_FINITE_INPUT, "ue.y"),
+    ("negative rate", {"min_ue_rate_bps": -5.0}, Code.INVALID_ARGUMENT, "min_ue_rate_bps"),
+    ("unreachable rate", {"min_ue_rate_bps": 1e12}, Code.UNREACHABLE_RATE, "min_ue_rate_bps"),
+    ("7 relays", {"num_relays": 7}, Code.UNSUPPORTED_RELAY_COUNT, "num_relays"),
+    ("3 relays for prfi", {"num_relays": 3}, Code.UNSUPPORTED_RELAY_COUNT, "num_relays"),
+    ("unknown planner", {"planner": "rrt_star"}, Code.UNKNOWN_PLANNER, "planner"),
+    ("time budget too small", {"time_budget_s": 1e-6}, Code.TIMEOUT, "time_budget_s"),
+    ("negative speed", {"max_speed_mps": -1.0}, Code.INVALID_ARGUMENT, "max_speed_mps"),
+    ("other frame", {"header__frame_id": "odom"}, Code.INVALID_ARGUMENT, "header.frame_id"),
+]
+
+
+def test_bad_requests_get_their_code_and_field_then_a_good_one_works(node_set, client):
+    for what, fields, code, field in BAD_REQUESTS:
+        response = call_plan(client, plan_request(**fields), node_set)
+        assert response.error_code == code, (what, response.error_msg)
+        assert f": {field}:" in response.error_msg, (what, response.error_msg)
+        assert len(response.paths) == 0 and response.plan_id == 0, what
+    assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
+
+
+def test_zero_fields_take_the_node_parameters(node_set, client):
+    request = plan_request(min_ue_rate_bps=0.0)  # 0: the node's 100 Mbit/s
+    request.num_relays = 0  # 0: the node's 2 relays
+    assert_good_plan(call_plan(client, request, node_set), node_set)
+
+
+def test_time_budget_is_honoured(node_set, client):
+    started = time.monotonic()
+    response = call_plan(client, plan_request(time_budget_s=0.005), node_set)
+    elapsed = time.monotonic() - started
+    assert response.error_code in (Code.TIMEOUT, Code.SUCCESS), response.error_msg
+    if response.error_code == Code.TIMEOUT:
+        assert "budget" in response.error_msg
+    assert response.planning_time_s < 1.0  # the budget stops planning, not the caller's wait
+    assert elapsed < 20.0
+
+
+def test_ten_concurrent_clients_each_get_their_own_correct_answer(node_set):
+    # Ten UEs that all need the relays to fly (no direct BS link at 100 Mbit/s).
+    ues = [(95.0, 95.0), (95.0, 60.0), (60.0, 95.0), (30.0, 95.0), (95.0, 30.0),
+           (65.0, 65.0), (95.0, 75.0), (75.0, 95.0), (60.0, 60.0), (62.0, 95.0)]  # fmt: skip
+    planner = Planner(load_scene("paper_city"), load_radio_profile("paper"))
+    expected = [
+        planner.plan(PlanRequest(bs=(5, 5, 0), ue=(x, y, 0), rate_bps=100e6, seed=1))
+        for x, y in ues
+    ]
+    responses: list[PlanRelays.Response | BaseException | None] = [None] * len(ues)
+
+    def one_client(i: int) -> None:
+        c = RosClient(f"prfi_concurrent_{i}")
+        try:
+            req = plan_request(ue__x=ues[i][0], ue__y=ues[i][1])
+            responses[i] = c.call(PlanRelays, "plan_relays", req, timeout_s=60.0)
+        except BaseException as exc:
+            responses[i] = exc
+        finally:
+            c.close()
+
+    threads = [threading.Thread(target=one_client, args=(i,)) for i in range(len(ues))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=90.0)
+    assert not any(t.is_alive() for t in threads), "a client waited for ever"
+    node_set.check_alive()
+    for i, (response, want) in enumerate(zip(responses, expected, strict=True)):
+        assert isinstance(response, PlanRelays.Response), (i, response)
+        assert response.error_code == int(want.error_code), (i, response.error_msg)
+        if want.ok:
+            assert len(response.paths) == 2
+            assert response.connection_time_s == pytest.approx(want.connection_time_s)
+            finals = [p.poses[-1].pose.position for p in response.paths]
+            got = np.array([[p.x, p.y, p.z] for p in finals])
+            np.testing.assert_allclose(got, [t.positions[-1] for t in want.trajectories])
+    assert all(w.ok and w.connection_time_s > 0 for w in expected)
+
+
+def _set_parameters(client: RosClient, params: list[Parameter]):
+    request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in params])
+    return client.call(SetParameters, "/planner_node/set_parameters", request, 20.0).results
+
+
+def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
+    cases = [
+        (Parameter("relays", value=0), "relays"),
+        (Parameter("relays", value=3), "relays"),  # prfi supports 1 or 2
+        (Parameter("planner", value="rrt"), "planner"),
+        (Parameter("max_speed_mps", value=-2.0), "max_speed_mps"),
+        (Parameter("grid_spacing_m", value=[5.0, 0.0, 5.0]), "grid_spacing_m"),
+        (Parameter("planning_channel", value="magic"), "planning_channel"),
+        (Parameter("n_samples", value="many"), "type"),
+    ]
+    for param, words in cases:
+        (result,) = _set_parameters(client, [param])
+        assert not result.successful, param.name
+        assert words in result.reason, (param.name, result.reason)
+    (result,) = _set_parameters(client, [Parameter("neighbours", value=40)])
+    assert result.successful, result.reason
+    assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
+    (result,) = _set_parameters(client, [Parameter("neighbours", value=50)])
+    assert result.successful
