@@ -1,0 +1,63 @@
+"""Start the prfi_ros node set: channel_map_node and planner_node, with config/*.yaml.
+
+    ros2 launch prfi_ros relay_mission.launch.py
+    ros2 launch prfi_ros relay_mission.launch.py scene_file:=/path/city.yaml radio_profile:=paper
+
+Without ``ros2 launch`` (e.g. a pip-only venv), ``prfi_ros.nodes.node_set.NodeSet`` starts
+the same nodes with the same parameter files as processes.
+"""
+
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
+
+
+def generate_launch_description() -> LaunchDescription:
+    """channel_map_node + planner_node; launch arguments override the YAML files."""
+    config = PathJoinSubstitution([FindPackageShare("prfi_ros"), "config"])
+    arguments = [
+        DeclareLaunchArgument(
+            "channel_map_params",
+            default_value=PathJoinSubstitution([config, "channel_map.yaml"]),
+            description="parameter file of channel_map_node",
+        ),
+        DeclareLaunchArgument(
+            "planner_params",
+            default_value=PathJoinSubstitution([config, "planner.yaml"]),
+            description="parameter file of planner_node",
+        ),
+        DeclareLaunchArgument(
+            "scene_file",
+            default_value="paper_city",
+            description="scene YAML path or bundled scene name",
+        ),
+        DeclareLaunchArgument(
+            "radio_profile",
+            default_value="paper",
+            description="radio profile YAML path or bundled profile name",
+        ),
+    ]
+    channel_map_node = Node(
+        package="prfi_ros",
+        executable="channel_map_node",
+        name="channel_map_node",
+        output="screen",
+        parameters=[
+            LaunchConfiguration("channel_map_params"),
+            {
+                "scene_file": LaunchConfiguration("scene_file"),
+                "radio_profile": LaunchConfiguration("radio_profile"),
+            },
+        ],
+    )
+    planner_node = Node(
+        package="prfi_ros",
+        executable="planner_node",
+        name="planner_node",
+        output="screen",
+        parameters=[LaunchConfiguration("planner_params")],
+    )
+    return LaunchDescription([*arguments, channel_map_node, planner_node])

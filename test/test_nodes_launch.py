@@ -1,0 +1,51 @@
+"""The launch file and the process launcher start the same nodes with the same parameters.
+
+There is no ``launch`` wheel, so the launch file is read as source: its executables and
+parameter files must match ``NodeSet``'s, and the parameter files must declare exactly the
+parameters the nodes declare.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import yaml
+
+from prfi_ros.nodes.channel_map_node import PARAMETERS as CHANNEL_MAP_PARAMETERS
+from prfi_ros.nodes.node_set import default_nodes
+from prfi_ros.nodes.parameters import check_value
+from prfi_ros.nodes.planner_node import PARAMETERS as PLANNER_PARAMETERS
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCH_FILE = ROOT / "launch" / "relay_mission.launch.py"
+
+
+def _string_constants(tree: ast.AST) -> set[str]:
+    return {
+        n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)
+    }
+
+
+def test_launch_file_starts_the_node_set_with_the_bundled_parameter_files():
+    tree = ast.parse(LAUNCH_FILE.read_text())
+    names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert "generate_launch_description" in names
+    strings = _string_constants(tree)
+    for spec in default_nodes():
+        assert spec.name in strings  # executable and node name
+        assert spec.params_file is not None and spec.params_file.name in strings
+
+
+def test_parameter_files_match_the_declared_parameters():
+    for spec, declared in zip(
+        default_nodes(), (CHANNEL_MAP_PARAMETERS, PLANNER_PARAMETERS), strict=True
+    ):
+        data = yaml.safe_load(spec.params_file.read_text())
+        values = data[spec.name]["ros__parameters"]
+        by_name = {p.name: p for p in declared}
+        assert set(values) == set(by_name), spec.name
+        for name, value in values.items():
+            default = by_name[name].default
+            assert type(value) is type(default), (name, value, default)
+            assert check_value(by_name[name], value) is None, name
