@@ -28,6 +28,37 @@ def config_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1).max(axis=-1)
 
 
+def unique_ints(keys: np.ndarray) -> np.ndarray:
+    """Sorted distinct values of an integer array (sort-based; faster than np.unique here)."""
+    k = np.sort(keys)
+    if k.size == 0:
+        return k
+    keep = np.empty(k.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(k[1:], k[:-1], out=keep[1:])
+    return k[keep]
+
+
+def _squared_config_distances(configs: np.ndarray, rows: slice) -> np.ndarray:
+    """max_k ‖q_k − q'_k‖² between configs[rows] and all configs (m², no square roots).
+
+    Coordinate differences are formed directly (no |a|² + |b|² − 2a·b cancellation, no
+    multi-threaded BLAS contending with other processes).
+    """
+    sub = configs[rows]
+    out = np.zeros((sub.shape[0], configs.shape[0]))
+    acc = np.empty_like(out)
+    tmp = np.empty_like(out)
+    for k in range(configs.shape[1]):
+        acc.fill(0.0)
+        for c in range(3):
+            np.subtract(sub[:, None, k, c], configs[None, :, k, c], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            acc += tmp
+        np.maximum(out, acc, out=out)
+    return out
+
+
 def nearest_neighbour_edges(configs: np.ndarray, neighbours: int) -> tuple[np.ndarray, np.ndarray]:
     """Undirected kNN edges (i < j) under the max-over-UAVs Euclidean metric."""
     m = configs.shape[0]
@@ -35,12 +66,10 @@ def nearest_neighbour_edges(configs: np.ndarray, neighbours: int) -> tuple[np.nd
     if kk <= 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     rows, cols = [], []
-    for start in range(0, m, _ROW_CHUNK):
-        stop = min(m, start + _ROW_CHUNK)
-        d = np.zeros((stop - start, m))
-        for k in range(configs.shape[1]):
-            diff = configs[start:stop, None, k, :] - configs[None, :, k, :]
-            np.maximum(d, np.sqrt(np.einsum("ijk,ijk->ij", diff, diff)), out=d)
+    chunk = max(_ROW_CHUNK, 4_000_000 // max(m, 1))
+    for start in range(0, m, chunk):
+        stop = min(m, start + chunk)
+        d = _squared_config_distances(configs, slice(start, stop))
         d[np.arange(stop - start), np.arange(start, stop)] = np.inf
         nn = np.argpartition(d, kk - 1, axis=1)[:, :kk]
         rows.append(np.repeat(np.arange(start, stop), kk))
@@ -48,7 +77,7 @@ def nearest_neighbour_edges(configs: np.ndarray, neighbours: int) -> tuple[np.nd
     i = np.concatenate(rows)
     j = np.concatenate(cols)
     lo, hi = np.minimum(i, j), np.maximum(i, j)
-    key = np.unique(lo * m + hi)
+    key = unique_ints(lo * m + hi)
     return key // m, key % m
 
 
@@ -82,7 +111,7 @@ def roadmap_shortest_path(
     forced = np.asarray(known_valid or [], dtype=np.int64).reshape(-1, 2)
     if forced.size:
         fi, fj = forced.min(axis=1), forced.max(axis=1)
-        key = np.unique(np.concatenate([i * m + j, fi * m + fj]))
+        key = unique_ints(np.concatenate([i * m + j, fi * m + fj]))
         i, j = key // m, key % m
     w = config_distance(configs[i], configs[j])
     u = np.concatenate([i, j])
