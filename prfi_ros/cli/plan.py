@@ -39,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="prfi",
         help="prfi, prm, benchmark1, benchmark2 or benchmark3 (default prfi)",
     )
-    p.add_argument("--relays", type=int, default=None, help="number of relays K (default 2)")
+    p.add_argument(
+        "--relays", type=int, default=None, help="number of relays K (default 2; 1 for benchmark1)"
+    )
     p.add_argument("--seed", type=int, default=None, help="random seed (reported if omitted)")
     p.add_argument("--r-cc", type=float, default=None, help="command-and-control rate, bit/s")
     p.add_argument("--v-max", type=float, default=None, help="maximum UAV speed, m/s")
@@ -117,12 +119,14 @@ def run(args: argparse.Namespace) -> int:
     planner = Planner(scene, radio, settings)
 
     def request_from(entry: dict[str, Any]) -> PlanRequest:
+        name = entry.get("planner") or "prfi"
+        default_relays = 1 if name == "benchmark1" else 2
         return PlanRequest(
             bs=_parse_point(entry.get("bs"), "bs"),
             ue=_parse_point(entry.get("ue"), "ue"),
             rate_bps=entry.get("rate"),
-            relays=entry.get("relays") if entry.get("relays") is not None else 2,
-            planner=entry.get("planner") or "prfi",
+            relays=entry.get("relays") if entry.get("relays") is not None else default_relays,
+            planner=name,
             seed=entry.get("seed"),
             r_cc_bps=entry.get("r_cc"),
             v_max=entry.get("v_max"),

@@ -14,7 +14,7 @@ import numpy as np
 
 from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.errors import InvalidArgumentError
-from prfi_ros.planning.geometry import boxes_to_arrays, points_in_boxes
+from prfi_ros.planning.geometry import boxes_to_arrays, points_in_boxes, segments_blocked
 from prfi_ros.planning.scene import Scene
 
 
@@ -62,3 +62,42 @@ def draw_bs_ue(
         if float(channel.capacity(bs, ue)[0]) < rate_bps:
             return bs, ue
     raise InvalidArgumentError("rate_bps", "every BS/UE pair already meets the rate directly")
+
+
+def draw_bs_ue_at_distance(
+    scene: Scene,
+    channel: Channel,
+    distance_m: float,
+    rng: np.random.Generator,
+    pad_m: float = 5.0,
+    max_rounds: int = 10_000,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's Fig. 5 draw: BS on the padded ground, UE on the circle of ``distance_m``.
+
+    The UE must be inside the region and outside the padded buildings; the pair is redrawn
+    while BS and UE have line of sight on ``channel`` (a :class:`FreeSpaceLosChannel`)
+    or, for another channel, while its capacity is positive without absorption.
+    """
+    lo, hi = boxes_to_arrays(scene.obstacles)
+    for _ in range(max_rounds):
+        bs = random_ground_points(scene, rng, 1, pad_m)[0]
+        angle = rng.uniform(0.0, 2.0 * np.pi)
+        ue = bs + distance_m * np.array([np.cos(angle), np.sin(angle), 0.0])
+        if not scene.in_region(ue)[0]:
+            continue
+        if lo.shape[0]:
+            padded = points_in_boxes(
+                ue[None, :],
+                np.c_[lo[:, :2] - pad_m, np.full(len(lo), -1.0)],
+                np.c_[hi[:, :2] + pad_m, np.full(len(hi), 1.0)],
+                closed=True,
+            )
+            if padded.any():
+                continue
+        if hasattr(channel, "line_of_sight"):
+            in_los = bool(channel.line_of_sight(bs, ue)[0])
+        else:
+            in_los = not bool(np.any(segments_blocked(bs, ue, *scene.los_block_arrays)))
+        if not in_los:
+            return bs, ue
+    raise InvalidArgumentError("distance_m", f"no BS/UE pair {distance_m} m apart without LOS")

@@ -32,6 +32,7 @@ class ErrorCode(IntEnum):
     TIMEOUT = 21
     NO_MAP = 30
     INVALID_MAP = 31
+    NO_PLAN = 32
     INVALID_CONFIG = 40
     # Mission transfer to autopilots (prfi_ros.mission); not returned by PlanRelays.
     LINK_FAILED = 50

@@ -121,7 +121,8 @@ class Planner:
 
     def plan(self, request: PlanRequest) -> PlanResult:
         """Plan one request; failures are results, never exceptions."""
-        prep_s = self.prepare() if not request.planner.startswith("benchmark") else 0.0
+        is_benchmark = isinstance(request.planner, str) and request.planner.startswith("benchmark")
+        prep_s = 0.0 if is_benchmark else self.prepare()
         t0 = time.perf_counter()
         result = PlanResult(
             status="failure",
@@ -151,6 +152,13 @@ class Planner:
             result.message = err.message
             if not valid_planner_keeps_trajectory(result):
                 result.trajectories = []
+            result.connection_time_s = math.inf
+        except Exception as exc:  # a bug must not take a node down: report it as UNKNOWN
+            result.status = "failure"
+            result.error_code = ErrorCode.UNKNOWN
+            result.field = None
+            result.message = f"internal error: {type(exc).__name__}: {exc}"
+            result.trajectories = []
             result.connection_time_s = math.inf
         result.planning_time_s = time.perf_counter() - t0
         return result
