@@ -216,5 +216,13 @@ def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
     (result,) = _set_parameters(client, [Parameter("neighbours", value=40)])
     assert result.successful, result.reason
     assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
-    (result,) = _set_parameters(client, [Parameter("neighbours", value=50)])
-    assert result.successful
+    # A grid far too coarse for the map is valid as a value but cannot be prepared.
+    coarse = Parameter("grid_spacing_m", value=[1000.0, 1000.0, 1000.0])
+    (result,) = _set_parameters(client, [coarse])
+    assert result.successful, result.reason
+    response = call_plan(client, plan_request(), node_set)
+    assert response.error_code == Code.INVALID_CONFIG, response.error_msg
+    assert "grid_spacing_m" in response.error_msg
+    restore = [Parameter("neighbours", value=50), Parameter("grid_spacing_m", value=[0.0] * 3)]
+    assert all(r.successful for r in _set_parameters(client, restore))
+    assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
