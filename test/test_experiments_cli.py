@@ -107,3 +107,20 @@ def test_mean_curve_holds_each_realization_at_its_end():
     assert np.allclose(c.times, [0, 0.5, 1.0, 1.5])
     assert np.allclose(c.mean_rate_bps, [10, 25, 40, 50])
     assert (c.realizations, c.without_trajectory) == (2, 1)
+
+
+def test_paired_comparison_uses_realizations_where_both_succeed():
+    from prfi_ros.experiments.summary import paired_table, paired_with_prfi
+
+    rows = [
+        _row("10", "prfi", "success", "2", real="0"),
+        _row("10", "benchmark1", "success", "0", real="0"),
+        _row("10", "prfi", "success", "4", real="1"),
+        _row("10", "benchmark1", "failure", real="1"),
+        _row("10", "prfi", "success", "3", real="2"),
+        _row("10", "benchmark1", "success", "9", real="2"),
+    ]
+    (pair,) = [p for p in paired_with_prfi(rows) if p.method == "benchmark1"]
+    assert pair.both_succeed == 2
+    assert (pair.prfi_mean_s, pair.other_mean_s, pair.prfi_slower) == (2.5, 4.5, 1)
+    assert "| 10 | 2: 2.5 / 4.5 (1) |" in paired_table([pair], "rate")

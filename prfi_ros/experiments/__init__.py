@@ -15,8 +15,9 @@ Public API:
     The PNG in the paper's form and the Markdown tables of a run.
 :func:`draw_below_rate`, :func:`draw_at_distance`
     The Monte Carlo draws of BS–UE pairs (Figs. 3–4 and Fig. 5).
-:func:`summarize`, :func:`mean_rate_curves`
-    Failure probability, E[T_c | T_c < ∞] and E[r_UE(t)] from the rows.
+:func:`summarize`, :func:`mean_rate_curves`, :func:`paired_with_prfi`
+    Failure probability, E[T_c | T_c < ∞], E[r_UE(t)], and PRFI's T_c against each
+    method's on the realizations where both succeed.
 """
 
 from prfi_ros.experiments.config import ExperimentConfig, realization_seed
@@ -31,7 +32,14 @@ from prfi_ros.experiments.runner import (
     output_paths,
     run_experiment,
 )
-from prfi_ros.experiments.summary import MeanCurve, PointSummary, mean_rate_curves, summarize
+from prfi_ros.experiments.summary import (
+    MeanCurve,
+    PairedComparison,
+    PointSummary,
+    mean_rate_curves,
+    paired_with_prfi,
+    summarize,
+)
 
 __all__ = [
     "COLUMNS",
@@ -44,12 +52,14 @@ __all__ = [
     "Draw",
     "ExperimentConfig",
     "MeanCurve",
+    "PairedComparison",
     "PointSummary",
     "RunOutcome",
     "draw_at_distance",
     "draw_below_rate",
     "mean_rate_curves",
     "output_paths",
+    "paired_with_prfi",
     "realization_seed",
     "run_experiment",
     "summarize",

@@ -10,6 +10,8 @@ from prfi_ros.experiments.runner import RunOutcome
 from prfi_ros.experiments.summary import (
     markdown_table,
     mean_rate_curves,
+    paired_table,
+    paired_with_prfi,
     planning_time_table,
     summarize,
 )
@@ -51,6 +53,13 @@ def summary_markdown(outcome: RunOutcome) -> str:
         "Mean (max) planning time per plan:\n",
         planning_time_table(summaries, head),
     ]
+    if "prfi" in cfg.methods and len(cfg.methods) > 1:
+        parts += [
+            "PRFI against each method on the same realizations, where both succeed "
+            "(realizations: PRFI E[T_c] / other E[T_c] in s (realizations where PRFI is "
+            "slower)):\n",
+            paired_table(paired_with_prfi(outcome.rows), head),
+        ]
     if cfg.spec.curves:
         curves = mean_rate_curves(outcome.curves, outcome.rows, cfg.curve_dt_s, cfg.methods)
         lines = [

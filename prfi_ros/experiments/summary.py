@@ -3,6 +3,9 @@
 * Figs. 4 and 5: per swept value and method, the failure probability (the fraction of
   realizations whose UE rate never reaches r_UE^min) and E[T_c | T_c < ∞], the mean
   connection time over the successful realizations only.
+* Paired: PRFI's and another method's mean T_c over the same realizations, those where
+  both succeed, and how often PRFI connects later (a fair comparison: a method that only
+  succeeds in easy realizations has a small E[T_c | success]).
 * Fig. 3: E[r_UE(t)] over the realizations, each held at its last value after its
   trajectory ends (the UAVs hover there). Realizations without a trajectory (a planner
   that found none) are left out of that method's mean and counted.
@@ -129,6 +132,70 @@ def mean_rate_curves(
             )
         )
     return out
+
+
+@dataclass(frozen=True)
+class PairedComparison:
+    """PRFI against ``method`` on the realizations of one point where both succeed (s)."""
+
+    point: float
+    method: str
+    both_succeed: int
+    prfi_mean_s: float
+    other_mean_s: float
+    prfi_slower: int  # realizations where PRFI connects later than ``method``
+
+
+def paired_with_prfi(rows: Iterable[Row]) -> list[PairedComparison]:
+    """E[T_c] of PRFI and of each other method over the same successful realizations."""
+    tc: dict[tuple[float, str], dict[int, float]] = defaultdict(dict)
+    for r in rows:
+        if r["status"] == "success":
+            tc[(float(r["point"]), r["method"])][int(r["realization"])] = float(
+                r["connection_time_s"]
+            )
+    out = []
+    points = sorted({p for p, _ in tc})
+    for p in points:
+        mine = tc.get((p, "prfi"), {})
+        for m in METHODS[1:]:
+            other = tc.get((p, m), {})
+            both = sorted(set(mine) & set(other))
+            a = np.array([mine[i] for i in both])
+            b = np.array([other[i] for i in both])
+            out.append(
+                PairedComparison(
+                    point=p,
+                    method=m,
+                    both_succeed=len(both),
+                    prfi_mean_s=float(a.mean()) if both else math.nan,
+                    other_mean_s=float(b.mean()) if both else math.nan,
+                    prfi_slower=int(np.sum(a > b + 1e-9)),
+                )
+            )
+    return out
+
+
+def paired_table(pairs: Sequence[PairedComparison], point_header: str) -> str:
+    """A Markdown table: per point and method, ``n: PRFI s / other s (PRFI slower k)``."""
+    methods = [m for m in METHODS[1:] if any(c.method == m for c in pairs)]
+    by = {(c.point, c.method): c for c in pairs}
+    points = sorted({c.point for c in pairs})
+    head = [point_header] + [f"PRFI vs {METHOD_LABELS[m]}" for m in methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        cells = [f"{p:g}"]
+        for m in methods:
+            c = by.get((p, m))
+            if c is None or c.both_succeed == 0:
+                cells.append("–")
+            else:
+                cells.append(
+                    f"{c.both_succeed}: {c.prfi_mean_s:.1f} / {c.other_mean_s:.1f}"
+                    f" ({c.prfi_slower})"
+                )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(x: float, digits: int = 2) -> str:
