@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanRelays.srv"
   "srv/LoadScene.srv"
   "srv/SetAbsorption.srv"
+  "srv/ExportMissions.srv"
   DEPENDENCIES std_msgs geometry_msgs nav_msgs
 )
 

@@ -1,0 +1,420 @@
+"""waypoint_bridge_node: the latest relay plan as MAVLink missions, uploaded and started on request.
+
+Subscribes to the planner's latched ``relay_plan`` and builds one mission per UAV with the
+mission library (resampled, timed, per autopilot profile). Nothing flies by itself:
+
+- ``upload_missions`` (std_srvs/Trigger) uploads every UAV's mission to its autopilot and
+  verifies it by download; a failed upload leaves that vehicle's last good mission known
+  (``uav<k>/mission_status.last_good_plan_id``) and the upload can simply be retried;
+- ``start_missions`` (std_srvs/Trigger) arms and starts all relays together, only if every
+  vehicle holds the current plan's mission;
+- ``export_missions`` (prfi_interfaces/ExportMissions) writes ``.waypoints``/``.plan`` files.
+
+``auto_upload`` (off by default) uploads each new plan's missions as soon as they are built;
+it never starts them. ``uav<k>/mission_status`` (MissionStatus, latched) reports each UAV.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from prfi_interfaces.msg import MissionStatus, RelayPlan
+from prfi_interfaces.srv import ExportMissions
+from prfi_ros.mission import (
+    PROFILES,
+    Mission,
+    MissionError,
+    MissionUploader,
+    UploadStatus,
+    build_missions,
+    export_missions,
+    parse_connection,
+    parse_origin,
+    start_missions,
+)
+from prfi_ros.nodes.mission_messages import plan_trajectories
+from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
+from prfi_ros.nodes.qos import LATCHED_QOS
+from prfi_ros.planning.errors import ConfigError, ErrorCode, PrfiError
+
+#: Exit status when the start-up parameters are invalid.
+EXIT_INVALID_CONFIG = 2
+
+
+def _origin_problem(text: str) -> str | None:
+    try:
+        parse_origin(text)
+    except PrfiError as err:
+        return f"origin must be 'LAT,LON,ALT' (degrees, degrees, metres AMSL): {err.message}"
+    return None
+
+
+PARAMS = (
+    ParamSpec(
+        "origin",
+        "47.397742,8.545594,488.0",
+        "WGS-84 position of the map frame's origin: 'LAT,LON,ALT' (deg, deg, m above MSL)",
+        check=_origin_problem,
+    ),
+    ParamSpec("autopilot", "px4", "autopilot profile of every relay", choices=tuple(PROFILES)),
+    ParamSpec(
+        "connections",
+        ["", ""],
+        "pymavlink connection string per UAV, UAV-1 first ('' = build and export only)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "system_ids",
+        [1, 2],
+        "MAVLink system id of each UAV's autopilot, UAV-1 first",
+        value_range=(1, 255),
+        read_only=True,
+    ),
+    ParamSpec(
+        "resample_interval_s",
+        1.0,
+        "uniform resampling interval of the trajectories, s",
+        value_range=(0.1, 60.0),
+    ),
+    ParamSpec("auto_upload", False, "upload each new plan's missions at once (never starts)"),
+    ParamSpec("frame_id", "map", "frame the plans must be in", read_only=True),
+)
+
+
+@dataclass
+class UavLink:
+    """One relay: its autopilot connection, the mission built for it and its upload state."""
+
+    uav: int
+    system_id: int
+    connection: str
+    uploader: MissionUploader | None = None
+    mission: Mission | None = None
+    state: int = MissionStatus.STATE_IDLE
+    plan_id: int = 0
+    last_good_plan_id: int = 0
+    message: str = "no plan yet"
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+
+class WaypointBridgeNode(Node):
+    """Build MAVLink missions from relay plans; upload, export and start them on request."""
+
+    def __init__(self) -> None:
+        super().__init__("waypoint_bridge_node")
+        self.values = declare(self, PARAMS)
+        self.add_on_set_parameters_callback(
+            parameter_validator(PARAMS, lambda: current_values(self, PARAMS))
+        )
+        connections = list(self.values["connections"])
+        system_ids = list(self.values["system_ids"])
+        if len(system_ids) < len(connections):
+            raise ConfigError(
+                "system_ids",
+                f"{len(connections)} connections need as many system ids, got {system_ids}",
+            )
+        for k, conn in enumerate(connections, start=1):
+            if conn:
+                parse_connection(conn, field=f"connections[{k - 1}]")
+        self._links = [
+            UavLink(uav=k, system_id=int(system_ids[k - 1]), connection=str(conn))
+            for k, conn in enumerate(connections, start=1)
+        ]
+        self._plan: RelayPlan | None = None
+        self._state_lock = threading.Lock()
+        self._status_pubs: dict[int, object] = {}
+        plan_group = MutuallyExclusiveCallbackGroup()
+        command_group = MutuallyExclusiveCallbackGroup()
+        self.create_subscription(
+            RelayPlan, "relay_plan", self._on_plan, LATCHED_QOS, callback_group=plan_group
+        )
+        self.create_service(
+            Trigger, "upload_missions", self._on_upload, callback_group=command_group
+        )
+        self.create_service(Trigger, "start_missions", self._on_start, callback_group=command_group)
+        self.create_service(
+            ExportMissions, "export_missions", self._on_export, callback_group=command_group
+        )
+        for link in self._links:
+            self._publish_status(link)
+        self.get_logger().info(
+            f"waiting for relay_plan; {self._connected_summary()}; "
+            f"autopilot {self.values['autopilot']}, origin {self.values['origin']}"
+        )
+
+    # ------------------------------------------------------------------ state
+    def _param(self, name: str) -> object:
+        return self.get_parameter(name).value
+
+    def _connected_summary(self) -> str:
+        wired = [f"UAV {link.uav} -> {link.connection}" for link in self._links if link.connection]
+        return ", ".join(wired) if wired else "no autopilot connections (export only)"
+
+    def _link(self, uav: int) -> UavLink:
+        while len(self._links) < uav:
+            k = len(self._links) + 1
+            self._links.append(UavLink(uav=k, system_id=k, connection=""))
+        return self._links[uav - 1]
+
+    def _publish_status(self, link: UavLink) -> None:
+        pub = self._status_pubs.get(link.uav)
+        if pub is None:
+            pub = self.create_publisher(MissionStatus, f"uav{link.uav}/mission_status", LATCHED_QOS)
+            self._status_pubs[link.uav] = pub
+        msg = MissionStatus()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = str(self._param("frame_id"))
+        msg.uav = link.uav
+        msg.system_id = link.system_id
+        msg.connection = link.connection
+        msg.state = link.state
+        msg.plan_id = link.plan_id
+        msg.last_good_plan_id = link.last_good_plan_id
+        msg.item_count = link.mission.count if link.mission else 0
+        msg.message = link.message
+        pub.publish(msg)
+
+    def _set(self, link: UavLink, state: int, message: str) -> None:
+        link.state, link.message = state, message
+        self._publish_status(link)
+
+    # ------------------------------------------------------------------ plans
+    def _on_plan(self, plan: RelayPlan) -> None:
+        frame = str(self._param("frame_id"))
+        try:
+            if plan.header.frame_id and plan.header.frame_id != frame:
+                raise ConfigError(
+                    "relay_plan.header.frame_id",
+                    f"plan is in frame '{plan.header.frame_id}', the bridge expects '{frame}'",
+                )
+            missions = build_missions(
+                plan_trajectories(plan),
+                parse_origin(str(self._param("origin"))),
+                str(self._param("autopilot")),
+                resample_s=float(self._param("resample_interval_s")),
+            )
+        except PrfiError as err:
+            with self._state_lock:
+                self._plan = None
+                for link in self._links:
+                    link.mission = None
+                    link.plan_id = plan.plan_id
+                    self._set(link, MissionStatus.STATE_FAILED, f"no mission built: {err}")
+            self.get_logger().error(f"plan {plan.plan_id}: no missions built: {err}")
+            return
+        with self._state_lock:
+            self._plan = plan
+            for mission in missions:
+                link = self._link(mission.uav)
+                link.mission = mission
+                link.plan_id = plan.plan_id
+                self._set(
+                    link,
+                    MissionStatus.STATE_READY,
+                    f"mission of {mission.count} items built from plan {plan.plan_id}",
+                )
+        self.get_logger().info(
+            f"plan {plan.plan_id}: built {len(missions)} missions "
+            f"({', '.join(str(m.count) for m in missions)} items)"
+        )
+        if bool(self._param("auto_upload")) and any(link.connection for link in self._links):
+            threading.Thread(target=self._upload_all, name="auto_upload", daemon=True).start()
+
+    # ------------------------------------------------------------------ upload
+    def _uploader(self, link: UavLink) -> MissionUploader:
+        if link.uploader is None:
+
+            def on_status(event: UploadStatus, link: UavLink = link) -> None:
+                if event.state in ("connecting", "uploading", "verifying"):
+                    detail = f" ({event.sent}/{event.total})" if event.total else ""
+                    link.message = f"{event.state}: {event.message}{detail}"
+                    self._publish_status(link)
+
+            link.uploader = MissionUploader(
+                link.connection, link.system_id, uav=link.uav, on_status=on_status
+            )
+        return link.uploader
+
+    def _upload_one(self, link: UavLink, results: dict[int, str | None]) -> None:
+        with link.lock:
+            mission, plan_id = link.mission, link.plan_id
+            if mission is None:
+                results[link.uav] = "no mission built"
+                return
+            self._set(link, MissionStatus.STATE_UPLOADING, f"uploading {mission.count} items")
+            try:
+                report = self._uploader(link).upload(mission)
+            except PrfiError as err:
+                kept = (
+                    f"; the vehicle keeps plan {link.last_good_plan_id}'s mission"
+                    if link.last_good_plan_id
+                    else ""
+                )
+                text = f"{err}{kept}; retry with upload_missions"
+                self._set(link, MissionStatus.STATE_FAILED, text)
+                results[link.uav] = text
+                return
+            link.last_good_plan_id = plan_id
+            notes = f" ({'; '.join(report.notes)})" if report.notes else ""
+            self._set(
+                link,
+                MissionStatus.STATE_UPLOADED,
+                f"{report.items} items uploaded and verified in {report.duration_s:.1f} s{notes}",
+            )
+            results[link.uav] = None
+
+    def _upload_all(self) -> tuple[bool, str]:
+        with self._state_lock:
+            if self._plan is None:
+                return False, "no plan to upload: no relay_plan received, or it built no mission"
+            links = [link for link in self._links if link.mission is not None]
+        wired = [link for link in links if link.connection]
+        if not wired:
+            return False, "no autopilot connections configured (parameter connections)"
+        results: dict[int, str | None] = {}
+        threads = [
+            threading.Thread(target=self._upload_one, args=(link, results), daemon=True)
+            for link in wired
+        ]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        failed = {uav: why for uav, why in results.items() if why}
+        unwired = [link.uav for link in links if not link.connection]
+        parts = [f"UAV {uav}: {why}" for uav, why in sorted(failed.items())]
+        if unwired:
+            parts.append(f"not connected (export only): UAV {', '.join(map(str, unwired))}")
+        ok_uavs = sorted(uav for uav, why in results.items() if why is None)
+        if ok_uavs:
+            parts.insert(0, f"uploaded and verified: UAV {', '.join(map(str, ok_uavs))}")
+        message = "; ".join(parts)
+        log = self.get_logger().warning if failed else self.get_logger().info
+        log(f"upload_missions: {message}")
+        return not failed, message
+
+    def _on_upload(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        try:
+            response.success, response.message = self._upload_all()
+        except Exception as exc:  # a node never dies on a request
+            response.success, response.message = False, f"upload failed unexpectedly: {exc!r}"
+            self.get_logger().error(response.message)
+        return response
+
+    # ------------------------------------------------------------------ start
+    def _on_start(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._state_lock:
+            links = [link for link in self._links if link.mission is not None]
+        if not links:
+            response.success, response.message = False, "no missions: no plan received yet"
+            return response
+        missing = [link.uav for link in links if not link.connection]
+        if missing:
+            response.success = False
+            response.message = (
+                f"cannot start together: UAV {', '.join(map(str, missing))} has no autopilot "
+                "connection (parameter connections); nothing was armed or started"
+            )
+            return response
+        stale = [link.uav for link in links if link.last_good_plan_id != link.plan_id]
+        if stale:
+            response.success = False
+            response.message = (
+                f"UAV {', '.join(map(str, stale))} does not hold the current plan's mission; "
+                "call upload_missions first; nothing was armed or started"
+            )
+            return response
+        try:
+            report = start_missions(
+                [self._uploader(link) for link in links], [link.mission for link in links]
+            )
+        except PrfiError as err:
+            response.success, response.message = False, str(err)
+            self.get_logger().error(f"start_missions: {err}")
+            return response
+        except Exception as exc:  # a node never dies on a request
+            response.success, response.message = False, f"start failed unexpectedly: {exc!r}"
+            self.get_logger().error(response.message)
+            return response
+        for link in links:
+            self._set(link, MissionStatus.STATE_STARTED, f"mission of plan {link.plan_id} started")
+        response.success = True
+        response.message = (
+            f"started UAV {', '.join(str(link.uav) for link in links)} "
+            f"(start commands at most {report.lateness_s:.2f} s late)"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    # ------------------------------------------------------------------ export
+    def _on_export(
+        self, request: ExportMissions.Request, response: ExportMissions.Response
+    ) -> ExportMissions.Response:
+        with self._state_lock:
+            plan = self._plan
+            missions = [link.mission for link in self._links if link.mission is not None]
+        if plan is None or not missions:
+            response.error_code = ExportMissions.Response.NO_PLAN
+            response.error_msg = "no missions to export: no relay_plan received, or it built none"
+            return response
+        if not request.directory:
+            response.error_code = ExportMissions.Response.INVALID_ARGUMENT
+            response.error_msg = "directory: give the folder to write the mission files to"
+            return response
+        try:
+            written = export_missions(missions, request.directory)
+        except PrfiError as err:
+            response.error_code = int(ErrorCode.INVALID_ARGUMENT)
+            response.error_msg = f"directory: {err.message}"
+            return response
+        response.error_code = ExportMissions.Response.SUCCESS
+        response.plan_id = plan.plan_id
+        response.files = [str(path) for path in written]
+        self.get_logger().info(f"exported plan {plan.plan_id} to {request.directory}")
+        return response
+
+    def close_links(self) -> None:
+        """Close every autopilot connection."""
+        for link in self._links:
+            if link.uploader is not None:
+                link.uploader.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run waypoint_bridge_node until shut down; 2 if the start-up parameters are invalid."""
+    rclpy.init(args=args)
+    node: WaypointBridgeNode | None = None
+    executor: MultiThreadedExecutor | None = None
+    code = 0
+    try:
+        node = WaypointBridgeNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, MissionError) as err:
+        rclpy.logging.get_logger("waypoint_bridge_node").fatal(
+            f"invalid parameter '{err.field}': {err.message}"
+        )
+        code = EXIT_INVALID_CONFIG
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.close_links()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,230 @@
+"""waypoint_bridge_node as a process: relay plans in over DDS, missions out over MAVLink.
+
+The autopilots are real mission-protocol peers: MAVSDK's MissionRawServer, one fresh
+instance per UAV and test, over loopback UDP. The relay plan is published by the test
+(latched, as planner_node does), so this test needs no planner.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from pymavlink import mavwp
+from ros_client import RosClient
+from std_srvs.srv import Trigger
+
+from prfi_interfaces.msg import MissionStatus, RelayPlan
+from prfi_interfaces.srv import ExportMissions
+from prfi_ros.mission import build_missions, parse_origin, parse_plan
+from prfi_ros.mission.testing import MavsdkMissionPeer, demo_plan
+from prfi_ros.nodes.plan_messages import stamp_plus
+from prfi_ros.nodes.processes import NodeProcess, node_command
+from prfi_ros.nodes.qos import LATCHED_QOS
+
+ORIGIN = "47.397742,8.545594,488.0"
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _relay_plan(plan_id: int = 7) -> RelayPlan:
+    """The hand-made two-relay demo plan as planner_node would publish it."""
+    doc = parse_plan(demo_plan())
+    epoch = Time(sec=1000, nanosec=0)
+    msg = RelayPlan()
+    msg.header.frame_id = "map"
+    msg.header.stamp = epoch
+    msg.plan_id = plan_id
+    msg.planner = "prfi"
+    for traj in doc.trajectories:
+        path = Path()
+        path.header.frame_id = "map"
+        path.header.stamp = epoch
+        for t, (x, y, z) in zip(traj.t, traj.xyz, strict=True):
+            pose = PoseStamped()
+            pose.header.frame_id = "map"
+            pose.header.stamp = stamp_plus(epoch, float(t))
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = x, y, z
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        msg.paths.append(path)
+    return msg
+
+
+class BridgeHarness:
+    """A bridge process, a client that publishes plans and watches mission status."""
+
+    def __init__(self, ros_env, tmp_path, parameters):
+        self.node = NodeProcess(
+            "waypoint_bridge_node",
+            node_command("prfi_ros.nodes.waypoint_bridge_node", parameters),
+            env=ros_env,
+            log_path=tmp_path / "bridge.log",
+        ).start()
+        self.client = RosClient("bridge_test_client")
+        self.status: dict[int, MissionStatus] = {}
+        for k in (1, 2):
+            self.client.node.create_subscription(
+                MissionStatus,
+                f"uav{k}/mission_status",
+                lambda msg: self.status.__setitem__(msg.uav, msg),
+                LATCHED_QOS,
+            )
+        self.plan_pub = self.client.node.create_publisher(RelayPlan, "relay_plan", LATCHED_QOS)
+
+    def publish_plan(self, plan: RelayPlan) -> None:
+        self.plan_pub.publish(plan)
+        self.client.wait_for(
+            lambda: all(
+                k in self.status
+                and self.status[k].plan_id == plan.plan_id
+                and self.status[k].state != MissionStatus.STATE_IDLE
+                for k in (1, 2)
+            ),
+            timeout_s=20.0,
+            what=f"missions built from plan {plan.plan_id}",
+        )
+
+    def trigger(self, service: str, timeout_s: float = 60.0) -> Trigger.Response:
+        return self.client.call(Trigger, service, Trigger.Request(), timeout_s=timeout_s)
+
+    def close(self) -> None:
+        self.client.close()
+        self.node.stop()
+
+
+@pytest.fixture
+def peers():
+    ports = [_free_udp_port(), _free_udp_port()]
+    made = [MavsdkMissionPeer(("127.0.0.1", port), system_id=k) for k, port in enumerate(ports, 1)]
+    yield ports, made
+    for peer in made:
+        peer.close()
+
+
+def test_bridge_builds_exports_uploads_and_guards_start(ros_env, tmp_path, peers):
+    ports, mavsdk_peers = peers
+    bridge = BridgeHarness(
+        ros_env,
+        tmp_path,
+        {
+            "origin": ORIGIN,
+            "autopilot": "px4",
+            "connections": f"['udpin:127.0.0.1:{ports[0]}', 'udpin:127.0.0.1:{ports[1]}']",
+            "system_ids": "[1, 2]",
+        },
+    )
+    try:
+        plan = _relay_plan()
+        bridge.publish_plan(plan)
+        assert all(bridge.status[k].state == MissionStatus.STATE_READY for k in (1, 2))
+        expected = build_missions(parse_plan(demo_plan()), parse_origin(ORIGIN), "px4")
+        assert [bridge.status[k].item_count for k in (1, 2)] == [m.count for m in expected]
+
+        # Starting before any upload is refused, and says why.
+        refused = bridge.trigger("start_missions")
+        assert not refused.success
+        assert "upload_missions first" in refused.message
+
+        # Export: files a person or QGroundControl loads, with the bridge's missions.
+        request = ExportMissions.Request(directory=str(tmp_path / "missions"))
+        exported = bridge.client.call(ExportMissions, "export_missions", request)
+        assert exported.error_code == ExportMissions.Response.SUCCESS, exported.error_msg
+        assert exported.plan_id == plan.plan_id
+        for k, mission in enumerate(expected, start=1):
+            loader = mavwp.MAVWPLoader()
+            assert loader.load(str(tmp_path / "missions" / f"uav{k}.waypoints")) == mission.count
+
+        # Upload to the two MAVSDK autopilots, verified by download.
+        uploaded = bridge.trigger("upload_missions")
+        assert uploaded.success, uploaded.message + bridge.node.output()
+        for peer, mission in zip(mavsdk_peers, expected, strict=True):
+            received = peer.wait_received(timeout_s=10.0)
+            assert received is not None and len(received) == mission.count
+            assert [it.command for it in received] == [it.command for it in mission.items]
+        bridge.client.wait_for(
+            lambda: all(
+                bridge.status[k].state == MissionStatus.STATE_UPLOADED
+                and bridge.status[k].last_good_plan_id == plan.plan_id
+                for k in (1, 2)
+            ),
+            timeout_s=10.0,
+            what="UPLOADED status for both UAVs",
+        )
+        assert bridge.node.alive()
+    finally:
+        bridge.close()
+
+
+def test_failed_upload_keeps_last_good_mission_and_node_alive(ros_env, tmp_path, peers):
+    ports, _ = peers
+    silent = _free_udp_port()  # nobody will ever send from here: no heartbeat
+    bridge = BridgeHarness(
+        ros_env,
+        tmp_path,
+        {
+            "origin": ORIGIN,
+            "connections": f"['udpin:127.0.0.1:{ports[0]}', 'udpin:127.0.0.1:{silent}']",
+            "system_ids": "[1, 2]",
+        },
+    )
+    try:
+        bridge.publish_plan(_relay_plan(plan_id=3))
+        started = time.monotonic()
+        result = bridge.trigger("upload_missions", timeout_s=90.0)
+        assert time.monotonic() - started < 85.0
+        assert not result.success
+        assert "UAV 2" in result.message and "retry" in result.message
+        assert "uploaded and verified: UAV 1" in result.message
+        bridge.client.wait_for(
+            lambda: (
+                bridge.status[2].state == MissionStatus.STATE_FAILED
+                and bridge.status[1].state == MissionStatus.STATE_UPLOADED
+            ),
+            timeout_s=10.0,
+            what="UAV 2 FAILED and UAV 1 UPLOADED",
+        )
+        assert bridge.status[2].last_good_plan_id == 0
+        assert bridge.status[1].last_good_plan_id == 3
+        # Start is refused while UAV 2 lacks the plan's mission; the node keeps serving.
+        refused = bridge.trigger("start_missions")
+        assert not refused.success and "UAV 2" in refused.message
+        assert bridge.node.alive()
+    finally:
+        bridge.close()
+
+
+def test_bad_origin_fails_at_start_naming_the_key(ros_env, tmp_path):
+    node = NodeProcess(
+        "waypoint_bridge_node",
+        node_command("prfi_ros.nodes.waypoint_bridge_node", {"origin": "north-pole"}),
+        env=ros_env,
+        log_path=tmp_path / "bridge_bad.log",
+    ).start()
+    try:
+        code = node.process.wait(timeout=30)
+    finally:
+        node.stop()
+    assert code == 2
+    assert "origin" in node.output()
+
+
+def test_export_without_plan_says_no_plan(ros_env, tmp_path):
+    bridge = BridgeHarness(ros_env, tmp_path, {"origin": ORIGIN})
+    try:
+        request = ExportMissions.Request(directory=str(tmp_path / "none"))
+        response = bridge.client.call(ExportMissions, "export_missions", request)
+        assert response.error_code == ExportMissions.Response.NO_PLAN
+        assert "relay_plan" in response.error_msg
+        upload = bridge.trigger("upload_missions")
+        assert not upload.success and "no plan" in upload.message
+    finally:
+        bridge.close()
