@@ -95,5 +95,9 @@ def waypoint_times(configs: np.ndarray, v_max_mps: float) -> np.ndarray:
 def trajectories_from_configs(configs: np.ndarray, v_max_mps: float) -> list[Trajectory]:
     """Per-UAV trajectories through (N, K, 3) configuration points timed by eq. (5)."""
     q = np.asarray(configs, dtype=float)
+    if q.shape[0] > 1:  # drop repeated CPs (zero-length steps)
+        keep = np.ones(q.shape[0], dtype=bool)
+        keep[1:] = np.any(np.abs(np.diff(q, axis=0)) > 0, axis=(1, 2))
+        q = q[keep]
     t = waypoint_times(q, v_max_mps)
     return [Trajectory(t, q[:, k, :]) for k in range(q.shape[1])]
