@@ -89,6 +89,8 @@ def test_returned_trajectories_are_valid_on_the_planning_model(scene, seed, rate
         assert res.error_code in {ErrorCode.UNREACHABLE_RATE, ErrorCode.NO_VALID_TRAJECTORY}
         assert res.trajectories == []
         return
+    if name == "prfi":
+        assert res.planned_cost_s <= res.initial_cost_s + 1e-9  # never worse than T_W^V
     los = FreeSpaceLosChannel(scene, RADIO)
     ev = evaluate(res.trajectories, los, bs, ue, rate, r_cc, 2.5, dt_s=0.1)
     assert ev.feasible_rates, ev.problems
