@@ -18,6 +18,7 @@ from prfi_ros.experiments import (
     run_experiment,
     write_figure,
 )
+from prfi_ros.experiments.store import rows_digest
 from prfi_ros.planning import ConfigError
 
 TINY = {
@@ -143,6 +144,11 @@ def test_same_seed_same_csv_and_other_seed_differs(runs, tmp_path):
     run_experiment(ExperimentConfig(figure="fig4", seed=8, **TINY["fig4"]), tmp_path / "b")
     _, other = read_csv(tmp_path / "b" / "fig4.csv")
     assert [r["bs_x"] for r in other] != [r["bs_x"] for r in first]
+    digests = [
+        rows_digest(rows, COLUMNS, NONDETERMINISTIC_COLUMNS) for rows in (first, again, other)
+    ]
+    assert digests[0] == digests[1] != digests[2]
+    assert rows_digest(first, COLUMNS) != rows_digest(again, COLUMNS)  # planning times differ
 
 
 def test_parallel_workers_give_the_same_csv(runs, tmp_path):

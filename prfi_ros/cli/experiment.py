@@ -13,7 +13,7 @@ import os
 import sys
 
 #: Default output directory (relative to the working directory).
-DEFAULT_OUT = "prfi-experiments"
+DEFAULT_OUT = "experiment-output"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

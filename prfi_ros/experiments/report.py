@@ -6,7 +6,13 @@ from pathlib import Path
 
 from prfi_ros.experiments.figures import METHOD_LABELS
 from prfi_ros.experiments.plots import plot_rate_vs_time, plot_sweep
-from prfi_ros.experiments.runner import RunOutcome
+from prfi_ros.experiments.runner import (
+    COLUMNS,
+    CURVE_COLUMNS,
+    NONDETERMINISTIC_COLUMNS,
+    RunOutcome,
+)
+from prfi_ros.experiments.store import rows_digest
 from prfi_ros.experiments.summary import (
     markdown_table,
     mean_rate_curves,
@@ -48,6 +54,8 @@ def summary_markdown(outcome: RunOutcome) -> str:
         f"{cfg.figure}: {cfg.mc} realizations per point, seed {cfg.seed}, "
         f"{outcome.computed_rows} rows computed, {outcome.resumed_rows} resumed, "
         f"{outcome.wall_time_s:.1f} s wall time\n",
+        f"Digest of the rows without planning times (equal digests, equal results): "
+        f"`{rows_digest(outcome.rows, COLUMNS, NONDETERMINISTIC_COLUMNS)}`\n",
         "Failure probability and mean connection time given success:\n",
         markdown_table(summaries, head),
         "Mean (max) planning time per plan:\n",
@@ -74,5 +82,9 @@ def summary_markdown(outcome: RunOutcome) -> str:
             lines.append(
                 f"| {METHOD_LABELS[c.method]} | {', '.join(vals)} | {c.without_trajectory} |"
             )
-        parts += ["Mean UE rate vs time:\n", "\n".join(lines) + "\n"]
+        parts += [
+            "Mean UE rate vs time:\n",
+            "\n".join(lines) + "\n",
+            f"Digest of the r_UE(t) samples: `{rows_digest(outcome.curves, CURVE_COLUMNS)}`\n",
+        ]
     return "\n".join(parts)

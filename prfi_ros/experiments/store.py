@@ -20,6 +20,8 @@ a temporary file and a rename), so that two complete runs give the same file.
 from __future__ import annotations
 
 import csv
+import hashlib
+import io
 import json
 import os
 from collections.abc import Callable, Iterable, Sequence
@@ -143,3 +145,17 @@ def settings_differences(old: dict[str, Any], new: dict[str, Any], prefix: str =
         elif a != b:
             out.append(name)
     return out
+
+
+def rows_digest(rows: Iterable[Row], columns: Sequence[str], skip: Sequence[str] = ()) -> str:
+    """SHA-256 of ``rows`` in their order over ``columns`` but ``skip`` (wall-clock times).
+
+    Equal digests mean equal results: compare runs across machines without the files.
+    """
+    keep = [c for c in columns if c not in skip]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(keep)
+    for r in rows:
+        writer.writerow([r[c] for c in keep])
+    return hashlib.sha256(buf.getvalue().encode("utf-8")).hexdigest()
