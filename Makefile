@@ -56,8 +56,7 @@ $(STAMP_PKG): $(STAMP_IF) $(PKG_SOURCES)
 	touch $@
 
 demo: $(STAMP_PKG)
-	$(VENV)/bin/prfi info
-	@echo "The end-to-end demo mission (planner, channel map and waypoint bridge over DDS) is coming; see docs/ARCHITECTURE.md."
+	$(VENV)/bin/prfi demo
 
 test: $(STAMP_PKG)
 	$(VENV)/bin/ruff check .

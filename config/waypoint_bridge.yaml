@@ -1,0 +1,10 @@
+# Parameters of waypoint_bridge_node (see docs/INTERFACES.md).
+waypoint_bridge_node:
+  ros__parameters:
+    origin: "47.397742,8.545594,488.0"  # WGS-84 LAT,LON,ALT (deg, deg, m AMSL) of the map origin
+    autopilot: px4                      # px4 | ardupilot
+    connections: ["", ""]               # pymavlink connection per UAV, UAV-1 first; "" = export only
+    system_ids: [1, 2]                  # MAVLink system id per UAV
+    resample_interval_s: 1.0            # s
+    auto_upload: false                  # upload each new plan at once (never starts the missions)
+    frame_id: map

@@ -1,0 +1,317 @@
+"""``prfi demo``: the whole system once, as an operator would use it.
+
+Starts channel_map_node, planner_node and waypoint_bridge_node as separate processes on a
+loopback-only DDS domain of its own, calls ``plan_relays`` for a BS/UE pair, lets the bridge
+build (and, with ``--autopilot``, upload) both missions, and writes to ``--out``:
+
+- ``plan.json``: the plan in the ``prfi plan --json`` form, as the planner answered it;
+- ``uav<k>.waypoints`` / ``uav<k>.plan`` / ``missions.json``: the bridge's missions;
+- ``trajectories_3d.png``, ``top_view.png``, ``rates.png``: pictures of the mission, the
+  rates evaluated on the tomographic channel;
+- ``logs/``: each node's output.
+
+Exit status: 0 on success, 1 if the plan or an upload failed, 2 on bad arguments or a node
+that would not start. Every node process is stopped before it returns.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+#: The bundled case: across the paper city, corner to corner, at the paper's 100 Mbit/s.
+DEFAULT_BS = "5,5,0"
+DEFAULT_UE = "95,95,0"
+DEFAULT_RATE_BPS = 100e6
+DEFAULT_ORIGIN = "47.397742,8.545594,488.0"
+
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``demo`` subcommand."""
+    p = subparsers.add_parser(
+        "demo",
+        help="run the node set once: plan a relay mission, show it and export it",
+        description=(
+            "Start the node set, plan a relay mission over DDS, build the MAVLink missions "
+            "and write files and pictures."
+        ),
+    )
+    p.add_argument("--bs", default=DEFAULT_BS, help=f"BS position X,Y,Z in m ({DEFAULT_BS})")
+    p.add_argument("--ue", default=DEFAULT_UE, help=f"UE position X,Y,Z in m ({DEFAULT_UE})")
+    p.add_argument(
+        "--rate", type=float, default=DEFAULT_RATE_BPS, help="minimum UE rate, bit/s (100e6)"
+    )
+    p.add_argument("--scene", default="paper_city", help="scene YAML or bundled name")
+    p.add_argument("--radio", default="paper", help="radio profile YAML or bundled name")
+    p.add_argument("--planner", default="prfi", help="prfi | prm | benchmark1..3")
+    p.add_argument("--relays", type=int, default=2, help="number of relay UAVs (2)")
+    p.add_argument("--seed", type=int, default=1, help="planner seed (1)")
+    p.add_argument("--out", default="demo-output", help="output folder (demo-output)")
+    p.add_argument("--origin", default=DEFAULT_ORIGIN, help="map origin LAT,LON,ALT (WGS-84)")
+    p.add_argument("--autopilot-profile", default="px4", choices=("px4", "ardupilot"), help="(px4)")
+    p.add_argument(
+        "--autopilot",
+        action="append",
+        default=[],
+        metavar="K=CONNECTION",
+        help="upload UAV K's mission to this pymavlink connection (repeat per UAV)",
+    )
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (a free one)")
+    p.add_argument("--timeout", type=float, default=60.0, help="bound on each wait, s (60)")
+    p.set_defaults(func=run)
+
+
+def _point(text: str, name: str) -> list[float]:
+    parts = text.split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise SystemExit(f"prfi demo: --{name} must be X,Y,Z in metres, got {text!r}")
+    return values
+
+
+def _connections(specs: list[str], relays: int) -> list[str]:
+    connections = [""] * relays
+    for spec in specs:
+        key, sep, connection = spec.partition("=")
+        if not sep or not key.strip().isdigit() or not connection.strip():
+            raise SystemExit(f"prfi demo: --autopilot must be K=CONNECTION, got {spec!r}")
+        k = int(key)
+        if not 1 <= k <= relays:
+            raise SystemExit(f"prfi demo: --autopilot UAV {k} is not in 1..{relays}")
+        connections[k - 1] = connection.strip()
+    return connections
+
+
+def _plan_json(response: Any, args: argparse.Namespace, bs: list, ue: list) -> dict[str, Any]:
+    """The planner's answer in the ``prfi plan --json`` form."""
+    from prfi_ros.nodes.mission_messages import path_trajectory
+    from prfi_ros.planning import ErrorCode
+
+    trajectories = []
+    for k, path in enumerate(response.paths, start=1):
+        traj = path_trajectory(k, path)
+        trajectories.append(
+            [
+                {"t": float(t), "x": float(x), "y": float(y), "z": float(z)}
+                for t, (x, y, z) in zip(traj.t, traj.xyz, strict=True)
+            ]
+        )
+
+    def finite(v: float) -> float | None:
+        return float(v) if math.isfinite(v) else None
+
+    code = int(response.error_code)
+    return {
+        "status": "success" if code == 0 else "failure",
+        "error_code": code,
+        "error_name": ErrorCode(code).name if code in ErrorCode._value2member_map_ else "",
+        "message": response.error_msg,
+        "planner": args.planner,
+        "relays": len(response.paths),
+        "seed": args.seed,
+        "scene": {"name": str(args.scene), "path": None},
+        "frame": "map",
+        "bs": bs,
+        "ue": ue,
+        "rate_bps": args.rate,
+        "planning_time_s": float(response.planning_time_s),
+        "connection_time_s": finite(response.connection_time_s),
+        "ue_rate_bps": finite(response.ue_rate_bps),
+        "plan_id": int(response.plan_id),
+        "trajectories": trajectories,
+    }
+
+
+def _pictures(args: argparse.Namespace, plan: dict[str, Any], out: Path) -> list[Path]:
+    """Draw the mission; rates evaluated on the tomographic channel."""
+    import numpy as np
+
+    from prfi_ros.planning import (
+        Trajectory,
+        evaluate,
+        load_radio_profile,
+        load_scene,
+        make_channel,
+    )
+    from prfi_ros.viz.mission_figures import plot_3d_view, plot_rates, plot_top_view
+
+    scene = load_scene(args.scene)
+    radio = load_radio_profile(args.radio)
+    trajectories = [
+        Trajectory(
+            times=np.array([w["t"] for w in traj]),
+            positions=np.array([[w["x"], w["y"], w["z"]] for w in traj]),
+        )
+        for traj in plan["trajectories"]
+    ]
+    bs, ue = np.array(plan["bs"]), np.array(plan["ue"])
+    evaluation = evaluate(
+        trajectories,
+        make_channel("tomographic", scene, radio),
+        bs,
+        ue,
+        rate_bps=args.rate,
+        r_cc_bps=1e3,
+        v_max_mps=2.5,
+        scene=scene,
+    )
+    rate = args.rate / 1e6
+    return [
+        plot_3d_view(
+            scene, bs, ue, trajectories, out / "trajectories_3d.png", f"PRFI, {rate:g} Mbit/s"
+        ),
+        plot_top_view(scene, bs, ue, trajectories, out / "top_view.png"),
+        plot_rates(evaluation, args.rate, out / "rates.png"),
+    ]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo mission; see the module docstring."""
+    bs, ue = _point(args.bs, "bs"), _point(args.ue, "ue")
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise SystemExit(f"prfi demo: --rate must be a positive bit/s value, got {args.rate}")
+    connections = _connections(args.autopilot, args.relays)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+
+    from geometry_msgs.msg import Point
+
+    from prfi_interfaces.srv import ExportMissions, PlanRelays
+    from prfi_ros.nodes.node_set import NodeSet, NodeSetError, NodeSpec, default_nodes
+    from prfi_ros.nodes.processes import config_dir, ros_environment
+
+    domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 50
+    env = ros_environment(domain)
+    os.environ.update(env)  # this process's own client joins the same domain
+    bridge_params: dict[str, object] = {
+        "origin": args.origin,
+        "autopilot": args.autopilot_profile,
+        "connections": "[" + ", ".join(f"'{c}'" for c in connections) + "]",
+        "system_ids": "[" + ", ".join(str(k) for k in range(1, args.relays + 1)) + "]",
+    }
+    bridge_file = config_dir() / "waypoint_bridge.yaml"
+    nodes = [
+        *default_nodes({"scene_file": args.scene, "radio_profile": args.radio}),
+        NodeSpec(
+            "waypoint_bridge_node",
+            "prfi_ros.nodes.waypoint_bridge_node",
+            bridge_file if bridge_file.is_file() else None,
+            bridge_params,
+            "waiting for relay_plan",
+        ),
+    ]
+    node_set = NodeSet(nodes, env=env, log_dir=out / "logs", startup_timeout_s=args.timeout)
+    print(f"prfi demo: starting the node set on ROS_DOMAIN_ID {domain} (loopback only) ...")
+    try:
+        node_set.start()
+    except NodeSetError as err:
+        print(f"prfi demo: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+    client = None
+    code = 0
+    try:
+        from prfi_ros.nodes.ros_client import RosClient
+
+        client = RosClient("prfi_demo")
+        request = PlanRelays.Request()
+        request.header.frame_id = "map"
+        request.bs, request.ue = Point(x=bs[0], y=bs[1], z=bs[2]), Point(x=ue[0], y=ue[1], z=ue[2])
+        request.min_ue_rate_bps = float(args.rate)
+        request.num_relays = int(args.relays)
+        request.planner = args.planner
+        request.seed = int(args.seed)
+        print(
+            f"prfi demo: plan_relays BS {tuple(bs)} -> UE {tuple(ue)} at "
+            f"{args.rate / 1e6:g} Mbit/s ({args.planner}, {args.relays} relays) ..."
+        )
+        response = client.call(PlanRelays, "plan_relays", request, timeout_s=args.timeout)
+        plan = _plan_json(response, args, bs, ue)
+        (out / "plan.json").write_text(json.dumps(plan, indent=2) + "\n")
+        if response.error_code != PlanRelays.Response.SUCCESS:
+            print(
+                f"prfi demo: the planner refused: [{plan['error_name']}] {response.error_msg}",
+                file=sys.stderr,
+            )
+            return EXIT_FAILED
+
+        export = ExportMissions.Request(directory=str(out.resolve()))
+        deadline = time.monotonic() + args.timeout
+        while True:  # the bridge builds the missions when the latched plan reaches it
+            exported = client.call(
+                ExportMissions, "export_missions", export, timeout_s=args.timeout
+            )
+            if exported.error_code != ExportMissions.Response.NO_PLAN or (
+                exported.plan_id == response.plan_id
+            ):
+                break
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+        if exported.error_code != ExportMissions.Response.SUCCESS:
+            print(f"prfi demo: the bridge could not export: {exported.error_msg}", file=sys.stderr)
+            return EXIT_FAILED
+        upload_note = "missions exported only (no --autopilot given)"
+        if any(connections):
+            from std_srvs.srv import Trigger
+
+            uploaded = client.call(
+                Trigger, "upload_missions", Trigger.Request(), timeout_s=args.timeout
+            )
+            upload_note = uploaded.message
+            if not uploaded.success:
+                code = EXIT_FAILED
+        pictures = _pictures(args, plan, out)
+        _print_summary(plan, out, pictures, exported.files, upload_note, time.monotonic() - started)
+    finally:
+        if client is not None:
+            client.close()
+        codes = node_set.stop()
+        alive = [name for name, proc in node_set.processes.items() if proc.alive()]
+        if alive:
+            print(f"prfi demo: processes still running: {', '.join(alive)}", file=sys.stderr)
+            code = EXIT_FAILED
+        elif code == 0 and any(c not in (0, None) for c in codes.values()):
+            print(f"prfi demo: node exit codes {codes}", file=sys.stderr)
+    return code
+
+
+def _print_summary(
+    plan: dict[str, Any],
+    out: Path,
+    pictures: list[Path],
+    files: list[str],
+    upload_note: str,
+    elapsed_s: float,
+) -> None:
+    print()
+    print(
+        f"  connection time  {plan['connection_time_s']:.1f} s "
+        "(UE rate first reaches the requirement; tomographic channel)"
+    )
+    print(f"  final UE rate    {plan['ue_rate_bps'] / 1e6:.1f} Mbit/s")
+    print(f"  planning time    {plan['planning_time_s'] * 1e3:.0f} ms (planner node)")
+    for k, traj in enumerate(plan["trajectories"], start=1):
+        end = traj[-1]
+        print(
+            f"  UAV-{k}            {len(traj)} waypoints, holds ({end['x']:.1f}, {end['y']:.1f}, "
+            f"{end['z']:.1f}) m from t = {end['t']:.1f} s"
+        )
+    print(f"  missions         {upload_note}")
+    print(f"  files in {out}/:")
+    for path in [out / "plan.json", *map(Path, files), *pictures]:
+        print(f"    {Path(path).name}")
+    print(f"prfi demo: done in {elapsed_s:.1f} s; all node processes stopped.")

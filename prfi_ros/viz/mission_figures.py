@@ -1,0 +1,175 @@
+"""Pictures of one relay mission: a 3-D view, a top view, and rates against time.
+
+Pure matplotlib on the Agg backend (no screen needed); inputs are the planning library's
+scene, trajectories and evaluation, so a researcher can draw any plan without ROS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Rectangle
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from prfi_ros.planning import Evaluation, Scene, Trajectory
+
+#: One colour per UAV (UAV-1 first), then repeating.
+UAV_COLOURS = ("tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:cyan")
+
+
+def _colour(k: int) -> str:
+    return UAV_COLOURS[k % len(UAV_COLOURS)]
+
+
+def _box_faces(lo: Sequence[float], hi: Sequence[float]) -> list[list[tuple[float, ...]]]:
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    corners = [(x, y, z) for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)]
+    faces = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
+    return [[corners[i] for i in face] for face in faces]
+
+
+def _ground_clip(scene: Scene, lo: Sequence[float], hi: Sequence[float]) -> tuple[list, list]:
+    """Box corners clipped to the region (obstacles may extend below the ground)."""
+    rlo, rhi = scene.region_lo, scene.region_hi
+    return (
+        [max(a, r) for a, r in zip(lo, rlo, strict=True)],
+        [min(b, r) for b, r in zip(hi, rhi, strict=True)],
+    )
+
+
+def plot_3d_view(
+    scene: Scene,
+    bs: Sequence[float],
+    ue: Sequence[float],
+    trajectories: Sequence[Trajectory],
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """Save a 3-D view of buildings, no-fly zones, BS, UE and every UAV's trajectory (PNG)."""
+    fig = plt.figure(figsize=(9, 7.5))
+    ax = fig.add_subplot(projection="3d")
+    for box in scene.obstacles:
+        lo, hi = _ground_clip(scene, box.lo, box.hi)
+        ax.add_collection3d(
+            Poly3DCollection(
+                _box_faces(lo, hi), facecolor="tab:red", edgecolor="darkred", alpha=0.25
+            )
+        )
+    for box in scene.no_fly_zones:
+        lo, hi = _ground_clip(scene, box.lo, box.hi)
+        ax.add_collection3d(
+            Poly3DCollection(_box_faces(lo, hi), facecolor="tab:blue", edgecolor="navy", alpha=0.1)
+        )
+    for k, traj in enumerate(trajectories):
+        p = np.asarray(traj.positions)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(k), lw=2, label=f"UAV-{k + 1}")
+        ax.scatter(*p[-1], color=_colour(k), s=50, marker="o", edgecolor="black")
+    ax.scatter(*bs, color="black", marker="^", s=90, label="BS")
+    ax.scatter(*ue, color="gold", marker="*", s=200, edgecolor="black", label="UE")
+    ax.set_xlim(scene.region_lo[0], scene.region_hi[0])
+    ax.set_ylim(scene.region_lo[1], scene.region_hi[1])
+    ax.set_zlim(scene.region_lo[2], scene.region_hi[2])
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_zlabel("z up (m)")
+    ax.view_init(elev=28, azim=-60)
+    ax.legend(loc="upper left")
+    ax.set_title(title or f"Relay trajectories: {scene.name}")
+    return _save(fig, path)
+
+
+def plot_top_view(
+    scene: Scene,
+    bs: Sequence[float],
+    ue: Sequence[float],
+    trajectories: Sequence[Trajectory],
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """Save a top view (x-y) with buildings, no-fly zones, BS, UE and trajectories (PNG)."""
+    fig, ax = plt.subplots(figsize=(7.5, 7.5))
+    for box in scene.obstacles:
+        lo, hi = _ground_clip(scene, box.lo, box.hi)
+        ax.add_patch(
+            Rectangle(
+                (lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fc="tab:red", ec="darkred", alpha=0.3
+            )
+        )
+        ax.text((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, f"{hi[2]:.0f} m", ha="center", fontsize=7)
+    for box in scene.no_fly_zones:
+        lo, hi = _ground_clip(scene, box.lo, box.hi)
+        ax.add_patch(
+            Rectangle(
+                (lo[0], lo[1]),
+                hi[0] - lo[0],
+                hi[1] - lo[1],
+                fc="tab:blue",
+                ec="navy",
+                alpha=0.15,
+                hatch="//",
+            )
+        )
+    for k, traj in enumerate(trajectories):
+        p = np.asarray(traj.positions)
+        ax.plot(p[:, 0], p[:, 1], color=_colour(k), lw=2, label=f"UAV-{k + 1}")
+        ax.plot(p[-1, 0], p[-1, 1], "o", color=_colour(k), mec="black", ms=8)
+    ax.plot(bs[0], bs[1], "^", color="black", ms=11, label="BS")
+    ax.plot(ue[0], ue[1], "*", color="gold", mec="black", ms=16, label="UE")
+    ax.set_xlim(scene.region_lo[0], scene.region_hi[0])
+    ax.set_ylim(scene.region_lo[1], scene.region_hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    ax.set_title(title or f"Top view: {scene.name} (labels: building heights)")
+    return _save(fig, path)
+
+
+def plot_rates(
+    evaluation: Evaluation,
+    rate_bps: float,
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """Save the UE rate and each hop's rate r_k(t) against time, required rate marked (PNG)."""
+    fig, ax = plt.subplots(figsize=(9, 5))
+    t = evaluation.times
+    mbps = 1e-6
+    for k in range(evaluation.relay_rates_bps.shape[1]):
+        ax.plot(
+            t, evaluation.relay_rates_bps[:, k] * mbps, color=_colour(k), lw=1.5, label=f"r_{k + 1}"
+        )
+    ax.plot(t, evaluation.ue_rate_bps * mbps, color="black", lw=2.5, label="r_UE")
+    ax.axhline(rate_bps * mbps, color="tab:red", ls="--", label="required r_UE^min")
+    if np.isfinite(evaluation.connection_time_s):
+        ax.axvline(evaluation.connection_time_s, color="grey", ls=":")
+        ax.annotate(
+            f"T_c = {evaluation.connection_time_s:.1f} s",
+            (evaluation.connection_time_s, rate_bps * mbps),
+            textcoords="offset points",
+            xytext=(6, 8),
+        )
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("rate (Mbit/s)")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    ax.set_title(title or "Rates along the trajectory (tomographic channel)")
+    return _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

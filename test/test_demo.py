@@ -1,0 +1,96 @@
+"""The main job end to end: ``prfi demo`` as a user runs it, in a temporary directory."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink import mavwp
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _node_processes_on_domain(domain: int) -> list[int]:
+    """Pids of prfi_ros node processes whose environment names ROS_DOMAIN_ID ``domain``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes()
+            environ = (entry / "environ").read_bytes()
+        except OSError:
+            continue
+        if b"prfi_ros.nodes." in cmdline and f"ROS_DOMAIN_ID={domain}\0".encode() in environ:
+            found.append(int(entry.name))
+    return found
+
+
+def _run_demo(tmp_path: Path, *extra: str, domain: int) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "prfi_ros.cli",
+            "demo",
+            "--out",
+            str(tmp_path / "out"),
+            "--domain-id",
+            str(domain),
+            "--timeout",
+            "60",
+            *extra,
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=False,
+    )
+
+
+@pytest.fixture
+def domain() -> int:
+    return 120 + os.getpid() % 30
+
+
+def test_demo_writes_every_output_and_leaves_no_process(tmp_path, domain):
+    result = _run_demo(tmp_path, domain=domain)
+    assert result.returncode == 0, result.stdout + result.stderr
+    out = tmp_path / "out"
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["status"] == "success"
+    assert plan["connection_time_s"] is not None and math.isfinite(plan["connection_time_s"])
+    assert len(plan["trajectories"]) == 2
+    for name in ("trajectories_3d.png", "top_view.png", "rates.png"):
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000, name
+    summary = json.loads((out / "missions.json").read_text())
+    for k in (1, 2):
+        loader = mavwp.MAVWPLoader()
+        count = loader.load(str(out / f"uav{k}.waypoints"))
+        assert count == summary["missions"][k - 1]["items"] > 3
+        qgc = json.loads((out / f"uav{k}.plan").read_text())
+        assert qgc["fileType"] == "Plan"
+    assert "connection time" in result.stdout and "all node processes stopped" in result.stdout
+    assert _node_processes_on_domain(domain) == []
+
+
+def test_demo_with_ue_inside_a_building_fails_clearly_and_cleans_up(tmp_path, domain):
+    result = _run_demo(tmp_path, "--ue", "15,15,0", domain=domain)
+    assert result.returncode == 1
+    assert "INSIDE_OBSTACLE" in result.stderr and "ue" in result.stderr
+    assert _node_processes_on_domain(domain) == []
+
+
+def test_demo_with_unreachable_rate_fails_clearly(tmp_path, domain):
+    result = _run_demo(tmp_path, "--rate", "5e9", domain=domain)
+    assert result.returncode == 1
+    assert "UNREACHABLE_RATE" in result.stderr
+    assert _node_processes_on_domain(domain) == []
