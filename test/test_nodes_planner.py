@@ -124,6 +124,13 @@ BAD_REQUESTS = [
     ("unknown planner", {"planner": "rrt_star"}, Code.UNKNOWN_PLANNER, "planner"),
     ("time budget too small", {"time_budget_s": 1e-6}, Code.TIMEOUT, "time_budget_s"),
     ("negative speed", {"max_speed_mps": -1.0}, Code.INVALID_ARGUMENT, "max_speed_mps"),
+    # rclpy serialises a Python int in a float64 field as 5e-324: reported, not planned with.
+    (
+        "int in a float field",
+        {"min_ue_rate_bps": 100_000_000},
+        Code.INVALID_ARGUMENT,
+        "min_ue_rate_bps",
+    ),
     ("other frame", {"header__frame_id": "odom"}, Code.INVALID_ARGUMENT, "header.frame_id"),
 ]
 
@@ -226,3 +233,22 @@ def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
     restore = [Parameter("neighbours", value=50), Parameter("grid_spacing_m", value=[0.0] * 3)]
     assert all(r.successful for r in _set_parameters(client, restore))
     assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
+
+
+def test_a_plan_that_overruns_its_budget_is_answered_in_time(node_set, client):
+    # With C = 10000 one roadmap stage takes seconds, longer than the budget; the node
+    # answers TIMEOUT after time_budget_s + timeout_grace_s (1 s) and drops the plan.
+    (result,) = _set_parameters(client, [Parameter("n_samples", value=10_000)])
+    assert result.successful, result.reason
+    try:
+        started = time.monotonic()
+        response = call_plan(
+            client, plan_request(min_ue_rate_bps=160e6, time_budget_s=0.2), node_set
+        )
+        elapsed = time.monotonic() - started
+    finally:
+        (result,) = _set_parameters(client, [Parameter("n_samples", value=500)])
+        assert result.successful
+    assert response.error_code == Code.TIMEOUT, response.error_msg
+    assert "time_budget_s" in response.error_msg
+    assert elapsed < 0.2 + 1.0 + 3.0  # budget + grace + generous slack for DDS and load

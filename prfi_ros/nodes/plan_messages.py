@@ -7,6 +7,7 @@ planned arrival time, so a consumer recovers the time of pose i as pose stamp âˆ
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,43 @@ class RequestDefaults:
     planner: str
     time_budget_s: float
     seed: int
+
+
+#: Float fields of a PlanRelays request, by name.
+FLOAT_FIELDS = (
+    "bs.x",
+    "bs.y",
+    "bs.z",
+    "ue.x",
+    "ue.y",
+    "ue.z",
+    "min_ue_rate_bps",
+    "cc_rate_bps",
+    "max_speed_mps",
+    "time_budget_s",
+)
+
+
+def subnormal_field(request: PlanRelays.Request) -> tuple[str, float] | None:
+    """The first float field holding a subnormal number (0 < |v| < 2.2e-308), if any.
+
+    rclpy in Jazzy accepts a Python int in a float64 field and serialises it as garbage
+    (5e-324 for any small positive int, NaN for a negative one); no real request holds a
+    subnormal number, so one is reported instead of being planned with.
+
+    >>> req = PlanRelays.Request()
+    >>> req.ue.y = 5e-324
+    >>> subnormal_field(req)
+    ('ue.y', 5e-324)
+    """
+    for name in FLOAT_FIELDS:
+        obj: object = request
+        for part in name.split("."):
+            obj = getattr(obj, part)
+        value = float(obj)  # type: ignore[arg-type]
+        if value != 0.0 and abs(value) < sys.float_info.min:
+            return name, value
+    return None
 
 
 def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> PlanRequest:

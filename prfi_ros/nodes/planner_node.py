@@ -14,11 +14,15 @@ the BS), each pose is stamped epoch + its planned arrival time.
 Threading: the map subscription has its own callback group; plan requests run in a
 bounded group (at most ``max_parallel_plans`` at once) on a MultiThreadedExecutor with
 spare threads, so a slow plan or a burst of requests never starves map updates or the
-parameter services. Each plan honours its time budget (TIMEOUT when exceeded).
+parameter services. Each plan honours its time budget: the library stops with TIMEOUT when
+its budget is spent between stages, and the node answers TIMEOUT at the latest after
+time_budget_s + timeout_grace_s, abandoning a plan that is still running (it finishes on a
+daemon thread, holding its planning slot, and its result is dropped).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -44,7 +48,9 @@ from prfi_ros.nodes.plan_messages import (
     plan_request,
     relay_plan_message,
     result_paths,
+    subnormal_field,
 )
+from prfi_ros.nodes.plan_runner import PlanAbandoned, PlanRunner
 from prfi_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from prfi_ros.planning.channels import CHANNEL_NAMES
 from prfi_ros.planning.errors import ConfigError, ErrorCode, PrfiError
@@ -117,6 +123,12 @@ PARAMETERS = (
         check=_grid_spacing_check,
     ),
     ParamSpec("planning_channel", "los", "channel model PRFI/PRM plan on", choices=CHANNEL_NAMES),
+    ParamSpec(
+        "timeout_grace_s",
+        1.0,
+        "extra wait beyond the time budget before a plan is abandoned with TIMEOUT, s",
+        value_range=(0.0, 60.0),
+    ),
     ParamSpec(
         "max_parallel_plans",
         2,
@@ -195,6 +207,7 @@ class PlannerNode(Node):
         self._published_uavs = 0
         self._path_pubs: dict[int, Any] = {}
         self.plan_group = BoundedCallbackGroup(int(values["max_parallel_plans"]))
+        self.runner = PlanRunner(int(values["max_parallel_plans"]))
         self.create_subscription(
             ChannelMap,
             "channel_map",
@@ -343,6 +356,15 @@ class PlannerNode(Node):
                 f"positions must be in the map frame '{frame}' (or ''), got "
                 f"'{request.header.frame_id}'",
             )
+        bad = subnormal_field(request)
+        if bad is not None:
+            return self._fail(
+                response,
+                ErrorCode.INVALID_ARGUMENT,
+                bad[0],
+                f"{bad[1]!r} is not a usable number: was a Python int put in this float64 "
+                "field? rclpy serialises ints there wrongly; send a float (e.g. 100e6)",
+            )
         lib_request = plan_request(request, request_defaults(values))
         planner = self._planner_for(entry, values)
         try:
@@ -355,7 +377,22 @@ class PlannerNode(Node):
                 f"the planner cannot be prepared on map revision {entry.revision} with the "
                 f"node's parameters (grid_spacing_m?): {err}",
             )
-        result = planner.plan(lib_request)
+        budget = lib_request.time_budget_s
+        if budget is None or not math.isfinite(budget) or budget <= 0:
+            budget = float(values["time_budget_s"])  # the library rejects the request itself
+        grace = float(values["timeout_grace_s"])
+        started = time.perf_counter()
+        try:
+            result = self.runner.run(lambda: planner.plan(lib_request), budget + grace)
+        except PlanAbandoned as exc:
+            response.planning_time_s = time.perf_counter() - started
+            return self._fail(
+                response,
+                ErrorCode.TIMEOUT,
+                "time_budget_s",
+                f"no plan within time_budget_s {budget:g} s + timeout_grace_s {grace:g} s "
+                f"({'abandoned while running' if exc.started else 'every planning slot busy'})",
+            )
         if not result.ok:
             fill_response(response, result, [])
             self.get_logger().warning(f"plan_relays: {response.error_msg}")
