@@ -15,4 +15,5 @@ planner_node:
     neighbours: 50                  # nearest neighbours per roadmap node
     grid_spacing_m: [0.0, 0.0, 0.0] # m; all 0: the map's flight grid (paper: 12 x 12 x 8)
     planning_channel: los           # los | tomographic
+    timeout_grace_s: 1.0            # s past the budget before TIMEOUT and abandoning the plan
     max_parallel_plans: 2           # requests served at once (read-only)
