@@ -19,6 +19,8 @@ from visualization_msgs.msg import MarkerArray
 
 from prfi_interfaces.msg import ChannelMap
 from prfi_interfaces.srv import LoadScene, PlanRelays, SetAbsorption
+from prfi_ros.nodes.map_codec import channel_map_message
+from prfi_ros.nodes.map_model import ChannelMapModel
 from prfi_ros.nodes.node_set import NodeSet, default_nodes
 from prfi_ros.nodes.processes import NodeProcess, node_command
 from prfi_ros.nodes.qos import LATCHED_QOS
@@ -277,3 +279,26 @@ def test_invalid_start_up_parameters_exit_non_zero_naming_the_key(
         node.stop()
     assert code == 2, node.output()
     assert f"invalid parameter '{key}'" in node.output()
+
+
+def test_a_malformed_map_gives_invalid_map_and_a_good_one_recovers(ros_env, tmp_path):
+    _, planner_spec = default_nodes()
+    planner_spec.ready_marker = "serving plan_relays"
+    planner = NodeSet([planner_spec], env=ros_env, log_dir=tmp_path / "p").start()
+    client = RosClient("prfi_map_publisher")
+    try:
+        publisher = client.node.create_publisher(ChannelMap, "channel_map", LATCHED_QOS)
+        good = channel_map_message(ChannelMapModel.load("paper_city", "paper"), 7, "map")
+        bad = channel_map_message(ChannelMapModel.load("paper_city", "paper"), 6, "map")
+        bad.cell_flags = bad.cell_flags[:-3]
+        publisher.publish(bad)
+        response = plan_on_revision(client, 6)
+        assert response.error_code == PlanRelays.Response.INVALID_MAP, response.error_msg
+        assert "cell_flags" in response.error_msg
+        publisher.publish(good)
+        response = plan_on_revision(client, 7)
+        assert response.error_code == PlanRelays.Response.SUCCESS, response.error_msg
+        planner.check_alive()
+    finally:
+        client.close()
+        planner.stop()
