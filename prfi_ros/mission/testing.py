@@ -184,6 +184,9 @@ class PeerScript:
     - ``home``: ``(lat_e7, lon_e7, alt_m)`` put at seq 0 when stored (ArduPilot's home).
     - ``final_ack``: ``False`` stores the mission but never sends the closing ACK (as if it
       were lost on the link).
+    - ``abandon_at``: on first receiving item ``abandon_at``, silently drop the transfer (as
+      MAVSDK does after five unanswered requests); later transfers go through.
+    - ``alter``: applied to each item as it is stored (an autopilot that changes items).
     - ``arm_result`` / ``start_result``: ``MAV_RESULT`` for arming / ``MISSION_START``
       (``None``: no answer).
     """
@@ -198,6 +201,8 @@ class PeerScript:
     invalid_sequence_on_duplicate: bool = False
     home: tuple[int, int, float] | None = None
     final_ack: bool = True
+    abandon_at: int | None = None
+    alter: Callable[[MissionItem], MissionItem] | None = None
     arm_result: int | None = 0
     start_result: int | None = 0
 
@@ -229,6 +234,7 @@ class ScriptedPeer:
         self._expect: int | None = None
         self._last_request = 0.0
         self._repeats = dict(self.script.repeat_requests)
+        self._abandoned = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
@@ -303,6 +309,10 @@ class ScriptedPeer:
             self._expect = None
             self._ack(self.script.nack[1])
             return
+        if self.script.abandon_at == seq and not self._abandoned:
+            self._abandoned = True
+            self._expect = None
+            return
         item = MissionItem(
             seq=seq,
             frame=msg.frame,
@@ -329,6 +339,8 @@ class ScriptedPeer:
             return
         self._expect = None
         stored = list(self._incoming)
+        if self.script.alter is not None:
+            stored = [self.script.alter(it) for it in stored]
         if self.script.home is not None and stored:
             lat, lon, alt = self.script.home
             stored[0] = MissionItem(seq=0, frame=0, command=16, x=lat, y=lon, z=alt)

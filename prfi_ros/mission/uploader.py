@@ -4,10 +4,15 @@ Upload (MAVLink mission protocol, ``mission_type`` MISSION): we send ``MISSION_C
 autopilot asks for each item with ``MISSION_REQUEST_INT`` (PX4, MAVSDK) or the legacy
 ``MISSION_REQUEST`` (ArduPilot) and we answer both with ``MISSION_ITEM_INT``; it ends with
 ``MISSION_ACK``. Whoever waits resends: with no request ``count_timeout_s`` after the count
-we resend the count; with no next request ``item_timeout_s`` after an item we resend the
-item; at most ``max_retries`` times in a row, then :class:`MissionTimeoutError`. A repeated
-or out-of-order request is a re-request and is answered (more than ``max_requests_per_item``
-for one item is a :class:`MissionProtocolError`). An ACK ``MAV_MISSION_INVALID_SEQUENCE``
+we resend the count (at most ``max_retries`` times, then :class:`MissionTimeoutError`);
+after an item the autopilot is the one waiting, and it re-requests what it did not get. We
+never resend items on our own: a duplicate item resets MAVSDK's re-request timer and
+ArduPilot answers it with ``INVALID_SEQUENCE``, so resending can only stall a transfer. If
+the autopilot stays silent ``request_timeout_s`` after an item (it gave up: MAVSDK after
+five requests, ArduPilot after 8 s), the transfer is restarted from the count, up to
+``transfer_attempts`` in all. A repeated or out-of-order request is a re-request and is
+answered (more than ``max_requests_per_item`` for one item is a
+:class:`MissionProtocolError`). An ACK ``MAV_MISSION_INVALID_SEQUENCE``
 mid-transfer is ArduPilot noting a duplicate item and is not fatal; any other error ACK ends
 the transfer with :class:`MissionRejectedError`.
 
@@ -52,20 +57,47 @@ MAV_MISSION_TYPE_MISSION = 0
 MAV_COMP_ID_AUTOPILOT1 = 1
 
 
+class _Stalled(Exception):
+    """The autopilot went quiet mid-upload; the transfer may be restarted."""
+
+
 @dataclass(frozen=True)
 class ProtocolSettings:
-    """Timeouts (s) and retry bounds of the mission protocol (MAVLink's defaults)."""
+    """Timeouts (s) and retry bounds of the mission protocol.
+
+    - ``count_timeout_s``: wait for the reply to MISSION_COUNT or MISSION_REQUEST_LIST
+      before resending it (at most ``max_retries`` times).
+    - ``item_timeout_s``: download: wait for an item before requesting it again (at most
+      ``max_retries`` times).
+    - ``request_timeout_s``: upload: the autopilot re-requests lost items itself (PX4 and
+      MAVSDK every 0.25-0.5 s, ArduPilot every 1 s); this much silence after an item means
+      the transfer stalled, and it is restarted from MISSION_COUNT, at most
+      ``transfer_attempts`` times in all.
+    - ``max_requests_per_item``: more requests than this for one item is a protocol error.
+    - ``heartbeat_timeout_s``: wait for the autopilot's heartbeat.
+    """
 
     count_timeout_s: float = 1.5
     item_timeout_s: float = 0.25
+    request_timeout_s: float = 2.5
     max_retries: int = 5
+    transfer_attempts: int = 3
     max_requests_per_item: int = 12
     heartbeat_timeout_s: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in ("count_timeout_s", "item_timeout_s", "heartbeat_timeout_s"):
+        for name in (
+            "count_timeout_s",
+            "item_timeout_s",
+            "request_timeout_s",
+            "heartbeat_timeout_s",
+        ):
             if not getattr(self, name) > 0:
                 raise MissionConfigError(name, f"{getattr(self, name)!r} must be positive")
+        if not (isinstance(self.transfer_attempts, int) and self.transfer_attempts >= 1):
+            raise MissionConfigError(
+                "transfer_attempts", f"{self.transfer_attempts!r} must be an integer >= 1"
+            )
         for name in ("max_retries", "max_requests_per_item"):
             if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 0):
                 raise MissionConfigError(name, f"{getattr(self, name)!r} must be an integer >= 0")
@@ -92,7 +124,7 @@ class UploadReport:
     fingerprint: str
     duration_s: float = 0.0
     count_resends: int = 0
-    item_resends: int = 0
+    restarts: int = 0
     rerequests: int = 0
     legacy_requests: int = 0
     invalid_sequence_acks: int = 0
@@ -272,47 +304,76 @@ class MissionUploader:
 
     def _upload(self, mission: Mission) -> UploadReport:
         s = self.settings
-        items = mission.items
-        n = len(items)
+        n = mission.count
         if n == 0:
             raise MissionConfigError(self._field(self.uav, "mission"), "the mission is empty")
         report = UploadReport(self.uav, self.target_system, n, mission.fingerprint)
         t0 = time.monotonic()
-        send_count = lambda: self.link.mav.mission_count_send(  # noqa: E731
-            self.target_system, self.target_component, n, MAV_MISSION_TYPE_MISSION
-        )
-        self._emit("uploading", f"sending {n} items", 0, n)
         self._transfer_started = True
+        for attempt in range(1, s.transfer_attempts + 1):
+            try:
+                self._transfer(mission, report)
+                break
+            except _Stalled as stall:
+                if attempt == s.transfer_attempts:
+                    raise MissionTimeoutError(
+                        self._field(self.uav, "upload"),
+                        f"{self.who} stopped requesting items ({stall}) in each of "
+                        f"{attempt} attempts",
+                    ) from None
+                report.restarts += 1
+                report.notes.append(f"restarted the transfer after: {stall}")
+        report.duration_s = time.monotonic() - t0
+        return report
+
+    def _transfer(self, mission: Mission, report: UploadReport) -> None:
+        """One transfer from MISSION_COUNT to the final ACK (or to silence after the last
+        item, left for the download to settle)."""
+        s = self.settings
+        items = mission.items
+        n = len(items)
+
+        def send_count() -> None:
+            self.link.mav.mission_count_send(
+                self.target_system, self.target_component, n, MAV_MISSION_TYPE_MISSION
+            )
+
+        self._emit("uploading", f"sending {n} items", 0, n)
         send_count()
         deadline = time.monotonic() + s.count_timeout_s
         last_sent: int | None = None
         highest = -1
-        retries = 0
+        count_tries = 1
         requests: Counter[int] = Counter()
         types = ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"]
         while True:
             msg = self.link.recv(types, deadline, self._from_target)
             if msg is None:
-                if retries >= s.max_retries:
-                    if highest == n - 1:
-                        break  # every item went out; the download will tell
-                    raise self._timeout(last_sent, n, retries)
-                retries += 1
-                if last_sent is None:
+                if last_sent is None:  # nobody took the count
+                    if count_tries > s.max_retries:
+                        raise MissionTimeoutError(
+                            self._field(self.uav, "upload"),
+                            f"{self.who} did not answer MISSION_COUNT ({n} items) after "
+                            f"{count_tries} tries {s.count_timeout_s:g} s apart; check the "
+                            "link, the system id and that the autopilot is not busy with "
+                            "another transfer",
+                        )
+                    count_tries += 1
                     report.count_resends += 1
                     send_count()
                     deadline = time.monotonic() + s.count_timeout_s
-                else:
-                    report.item_resends += 1
-                    self._send_item(items[last_sent])
-                    deadline = time.monotonic() + s.item_timeout_s
-                continue
+                    continue
+                if highest == n - 1:
+                    return  # every item went out; only the final ACK is missing
+                raise _Stalled(
+                    f"no request for {s.request_timeout_s:g} s after item {last_sent} of {n}"
+                )
             kind = msg.get_type()
             if kind == "MISSION_ACK":
                 if msg.type == MAV_MISSION_ACCEPTED:
                     if highest == n - 1:
                         report.final_ack = True
-                        break
+                        return
                     continue  # a stale ACK from an earlier transfer
                 if msg.type == MAV_MISSION_INVALID_SEQUENCE and highest >= 0:
                     report.invalid_sequence_acks += 1
@@ -338,28 +399,12 @@ class MissionUploader:
                 report.legacy_requests += 1
             if seq > highest:
                 highest = seq
-                retries = 0
                 self._emit("uploading", f"item {seq + 1}/{n}", seq + 1, n)
             self._send_item(items[seq])
             last_sent = seq
-            deadline = time.monotonic() + (s.count_timeout_s if seq == n - 1 else s.item_timeout_s)
-        report.duration_s = time.monotonic() - t0
-        return report
-
-    def _timeout(self, last_sent: int | None, n: int, retries: int) -> MissionError:
-        s = self.settings
-        if last_sent is None:
-            return MissionTimeoutError(
-                self._field(self.uav, "upload"),
-                f"{self.who} did not answer MISSION_COUNT ({n} items) after {retries + 1} "
-                f"tries {s.count_timeout_s:g} s apart; check the link, the system id and "
-                "that the autopilot is not busy with another transfer",
-            )
-        return MissionTimeoutError(
-            self._field(self.uav, "upload"),
-            f"{self.who} stopped requesting items after item {last_sent} of {n} "
-            f"({retries + 1} tries {s.item_timeout_s:g} s apart)",
-        )
+            # The autopilot drives the transfer: it re-requests what it did not get. We only
+            # wait, and call the transfer stalled after request_timeout_s of silence.
+            deadline = time.monotonic() + s.request_timeout_s
 
     def _rejected(
         self, result: int, last_sent: int | None, items: tuple[MissionItem, ...]
@@ -376,67 +421,100 @@ class MissionUploader:
     # -- download ---------------------------------------------------------------------
 
     def download(self) -> tuple[MissionItem, ...]:
-        """The mission the autopilot holds now."""
+        """The mission the autopilot holds now.
+
+        We are the receiver here: an item that does not come within ``item_timeout_s`` is
+        requested again (``max_retries`` times). If the autopilot gave up on the transfer,
+        the download restarts from MISSION_REQUEST_LIST, up to ``transfer_attempts`` in all.
+        """
         self.connect()
         s = self.settings
-        link = self.link
-        field_ = self._field(self.uav, "download")
-
-        def exchange(send: Callable[[], None], types: list[str], timeout: float, accept: Any):
-            for _ in range(s.max_retries + 1):
-                send()
-                msg = link.recv([*types, "MISSION_ACK"], time.monotonic() + timeout, accept)
-                if msg is None:
-                    continue
-                if msg.get_type() == "MISSION_ACK":
-                    if msg.type in (MAV_MISSION_ACCEPTED, MAV_MISSION_INVALID_SEQUENCE):
-                        continue  # late ACK of an earlier transfer
-                    raise MissionRejectedError(
-                        field_,
-                        f"{self.who} refused the download with {mission_result_name(msg.type)}:"
-                        f" {explain_mission_result(msg.type)}",
-                        result=msg.type,
-                    )
-                return msg
-            raise MissionTimeoutError(
-                field_,
-                f"{self.who} did not answer {types[0].replace('MISSION_', '')} request after "
-                f"{s.max_retries + 1} tries {timeout:g} s apart",
-            )
-
-        count_msg = exchange(
-            lambda: link.mav.mission_request_list_send(
-                self.target_system, self.target_component, MAV_MISSION_TYPE_MISSION
-            ),
-            ["MISSION_COUNT"],
-            s.count_timeout_s,
-            lambda m: self._from_target(m),
-        )
-        items = []
-        for seq in range(int(count_msg.count)):
-
-            def is_item(m: Any, seq: int = seq) -> bool:
-                if not self._from_target(m):
-                    return False
-                return m.get_type() == "MISSION_ACK" or int(m.seq) == seq
-
-            msg = exchange(
-                lambda seq=seq: link.mav.mission_request_int_send(
-                    self.target_system, self.target_component, seq, MAV_MISSION_TYPE_MISSION
-                ),
-                ["MISSION_ITEM_INT", "MISSION_ITEM"],
-                s.item_timeout_s,
-                is_item,
-            )
-            items.append(_item_from_message(msg))
-            self._emit("verifying", f"item {seq + 1}/{count_msg.count}", seq + 1, count_msg.count)
-        link.mav.mission_ack_send(
+        got: dict[int, MissionItem] = {}
+        count = 0
+        for attempt in range(1, s.transfer_attempts + 1):
+            # From item 0 again: MAVSDK serves a new transfer only in sequence.
+            got.clear()
+            count = int(self._download_count().count)
+            try:
+                for seq in range(count):
+                    got[seq] = self._download_item(seq)
+                    self._emit("verifying", f"item {seq + 1}/{count}", seq + 1, count)
+                break
+            except _Stalled as stall:
+                if attempt == s.transfer_attempts:
+                    raise MissionTimeoutError(
+                        self._field(self.uav, "download"),
+                        f"{self.who} {stall}, in each of {attempt} download attempts",
+                    ) from None
+        self.link.mav.mission_ack_send(
             self.target_system,
             self.target_component,
             MAV_MISSION_ACCEPTED,
             MAV_MISSION_TYPE_MISSION,
         )
-        return tuple(items)
+        return tuple(got[seq] for seq in range(count))
+
+    def _exchange(
+        self, send: Callable[[], None], types: list[str], timeout: float, accept: Any
+    ) -> Any | None:
+        """Send, wait for one of ``types``; resend up to ``max_retries`` times."""
+        for _ in range(self.settings.max_retries + 1):
+            send()
+            msg = self.link.recv([*types, "MISSION_ACK"], time.monotonic() + timeout, accept)
+            if msg is None:
+                continue
+            if msg.get_type() == "MISSION_ACK":
+                if msg.type in (MAV_MISSION_ACCEPTED, MAV_MISSION_INVALID_SEQUENCE):
+                    continue  # late ACK of an earlier transfer
+                raise MissionRejectedError(
+                    self._field(self.uav, "download"),
+                    f"{self.who} refused the download with {mission_result_name(msg.type)}: "
+                    f"{explain_mission_result(msg.type)}",
+                    result=msg.type,
+                )
+            return msg
+        return None
+
+    def _download_count(self) -> Any:
+        s = self.settings
+        msg = self._exchange(
+            lambda: self.link.mav.mission_request_list_send(
+                self.target_system, self.target_component, MAV_MISSION_TYPE_MISSION
+            ),
+            ["MISSION_COUNT"],
+            s.count_timeout_s,
+            self._from_target,
+        )
+        if msg is None:
+            raise MissionTimeoutError(
+                self._field(self.uav, "download"),
+                f"{self.who} did not answer MISSION_REQUEST_LIST after {s.max_retries + 1} "
+                f"tries {s.count_timeout_s:g} s apart",
+            )
+        return msg
+
+    def _download_item(self, seq: int) -> MissionItem:
+        s = self.settings
+
+        def is_item(m: Any) -> bool:
+            if not self._from_target(m):
+                return False
+            return m.get_type() == "MISSION_ACK" or int(m.seq) == seq
+
+        msg = self._exchange(
+            lambda: self.link.mav.mission_request_int_send(
+                self.target_system, self.target_component, seq, MAV_MISSION_TYPE_MISSION
+            ),
+            ["MISSION_ITEM_INT", "MISSION_ITEM"],
+            s.item_timeout_s,
+            is_item,
+        )
+        if msg is None:
+            raise _Stalled(
+                f"did not send item {seq} after {s.max_retries + 1} requests "
+                f"{s.item_timeout_s:g} s apart"
+            )
+        return _item_from_message(msg)
 
     def verify(self, mission: Mission) -> list[Mismatch]:
         """Download the autopilot's mission and list how it differs from ``mission``."""
