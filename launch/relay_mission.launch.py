@@ -1,4 +1,4 @@
-"""Start the prfi_ros node set: channel_map_node and planner_node, with config/*.yaml.
+"""Start the prfi_ros node set: channel_map_node, planner_node and waypoint_bridge_node.
 
     ros2 launch prfi_ros relay_mission.launch.py
     ros2 launch prfi_ros relay_mission.launch.py scene_file:=/path/city.yaml radio_profile:=paper
@@ -7,16 +7,15 @@ Without ``ros2 launch`` (e.g. a pip-only venv), ``prfi_ros.nodes.node_set.NodeSe
 the same nodes with the same parameter files as processes.
 """
 
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from launch import LaunchDescription
-
 
 def generate_launch_description() -> LaunchDescription:
-    """channel_map_node + planner_node; launch arguments override the YAML files."""
+    """The three nodes; launch arguments override the YAML files."""
     config = PathJoinSubstitution([FindPackageShare("prfi_ros"), "config"])
     arguments = [
         DeclareLaunchArgument(
@@ -28,6 +27,11 @@ def generate_launch_description() -> LaunchDescription:
             "planner_params",
             default_value=PathJoinSubstitution([config, "planner.yaml"]),
             description="parameter file of planner_node",
+        ),
+        DeclareLaunchArgument(
+            "bridge_params",
+            default_value=PathJoinSubstitution([config, "waypoint_bridge.yaml"]),
+            description="parameter file of waypoint_bridge_node",
         ),
         DeclareLaunchArgument(
             "scene_file",
@@ -60,4 +64,11 @@ def generate_launch_description() -> LaunchDescription:
         output="screen",
         parameters=[LaunchConfiguration("planner_params")],
     )
-    return LaunchDescription([*arguments, channel_map_node, planner_node])
+    waypoint_bridge_node = Node(
+        package="prfi_ros",
+        executable="waypoint_bridge_node",
+        name="waypoint_bridge_node",
+        output="screen",
+        parameters=[LaunchConfiguration("bridge_params")],
+    )
+    return LaunchDescription([*arguments, channel_map_node, planner_node, waypoint_bridge_node])

@@ -13,9 +13,10 @@ from pathlib import Path
 import yaml
 
 from prfi_ros.nodes.channel_map_node import PARAMETERS as CHANNEL_MAP_PARAMETERS
-from prfi_ros.nodes.node_set import default_nodes
+from prfi_ros.nodes.node_set import relay_mission_nodes
 from prfi_ros.nodes.parameters import check_value
 from prfi_ros.nodes.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from prfi_ros.nodes.waypoint_bridge_node import PARAMETERS as BRIDGE_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "launch" / "relay_mission.launch.py"
@@ -32,14 +33,16 @@ def test_launch_file_starts_the_node_set_with_the_bundled_parameter_files():
     names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in names
     strings = _string_constants(tree)
-    for spec in default_nodes():
+    for spec in relay_mission_nodes():
         assert spec.name in strings  # executable and node name
         assert spec.params_file is not None and spec.params_file.name in strings
 
 
 def test_parameter_files_match_the_declared_parameters():
     for spec, declared in zip(
-        default_nodes(), (CHANNEL_MAP_PARAMETERS, PLANNER_PARAMETERS), strict=True
+        relay_mission_nodes(),
+        (CHANNEL_MAP_PARAMETERS, PLANNER_PARAMETERS, BRIDGE_PARAMETERS),
+        strict=True,
     ):
         data = yaml.safe_load(spec.params_file.read_text())
         values = data[spec.name]["ros__parameters"]

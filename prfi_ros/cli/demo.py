@@ -190,8 +190,8 @@ def run(args: argparse.Namespace) -> int:
     from geometry_msgs.msg import Point
 
     from prfi_interfaces.srv import ExportMissions, PlanRelays
-    from prfi_ros.nodes.node_set import NodeSet, NodeSetError, NodeSpec, default_nodes
-    from prfi_ros.nodes.processes import config_dir, ros_environment
+    from prfi_ros.nodes.node_set import NodeSet, NodeSetError, relay_mission_nodes
+    from prfi_ros.nodes.processes import ros_environment
 
     domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 50
     env = ros_environment(domain)
@@ -202,17 +202,9 @@ def run(args: argparse.Namespace) -> int:
         "connections": "[" + ", ".join(f"'{c}'" for c in connections) + "]",
         "system_ids": "[" + ", ".join(str(k) for k in range(1, args.relays + 1)) + "]",
     }
-    bridge_file = config_dir() / "waypoint_bridge.yaml"
-    nodes = [
-        *default_nodes({"scene_file": args.scene, "radio_profile": args.radio}),
-        NodeSpec(
-            "waypoint_bridge_node",
-            "prfi_ros.nodes.waypoint_bridge_node",
-            bridge_file if bridge_file.is_file() else None,
-            bridge_params,
-            "waiting for relay_plan",
-        ),
-    ]
+    nodes = relay_mission_nodes(
+        {"scene_file": args.scene, "radio_profile": args.radio}, None, bridge_params
+    )
     node_set = NodeSet(nodes, env=env, log_dir=out / "logs", startup_timeout_s=args.timeout)
     print(f"prfi demo: starting the node set on ROS_DOMAIN_ID {domain} (loopback only) ...")
     try:

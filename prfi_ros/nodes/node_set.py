@@ -26,6 +26,7 @@ from prfi_ros.nodes.processes import NodeProcess, config_dir, ros_environment, r
 #: Log lines that show a node is ready (printed by the nodes themselves).
 CHANNEL_MAP_READY = "published channel_map revision"
 PLANNER_READY = "prepared map revision"
+BRIDGE_READY = "waiting for relay_plan"
 
 
 class NodeSetError(RuntimeError):
@@ -85,6 +86,30 @@ def default_nodes(
             dict(planner_parameters or {}),
             PLANNER_READY,
         ),
+    ]
+
+
+def bridge_node(parameters: Mapping[str, object] | None = None) -> NodeSpec:
+    """waypoint_bridge_node with the bundled ``waypoint_bridge.yaml``."""
+    path = config_dir() / "waypoint_bridge.yaml"
+    return NodeSpec(
+        "waypoint_bridge_node",
+        "prfi_ros.nodes.waypoint_bridge_node",
+        path if path.is_file() else None,
+        dict(parameters or {}),
+        BRIDGE_READY,
+    )
+
+
+def relay_mission_nodes(
+    channel_map_parameters: Mapping[str, object] | None = None,
+    planner_parameters: Mapping[str, object] | None = None,
+    bridge_parameters: Mapping[str, object] | None = None,
+) -> list[NodeSpec]:
+    """The whole node set of ``launch/relay_mission.launch.py``: map, planner and bridge."""
+    return [
+        *default_nodes(channel_map_parameters, planner_parameters),
+        bridge_node(bridge_parameters),
     ]
 
 

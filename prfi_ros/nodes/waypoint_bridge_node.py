@@ -57,7 +57,7 @@ def _origin_problem(text: str) -> str | None:
     return None
 
 
-PARAMS = (
+PARAMETERS = (
     ParamSpec(
         "origin",
         "47.397742,8.545594,488.0",
@@ -110,9 +110,9 @@ class WaypointBridgeNode(Node):
 
     def __init__(self) -> None:
         super().__init__("waypoint_bridge_node")
-        self.values = declare(self, PARAMS)
+        self.values = declare(self, PARAMETERS)
         self.add_on_set_parameters_callback(
-            parameter_validator(PARAMS, lambda: current_values(self, PARAMS))
+            parameter_validator(PARAMETERS, lambda: current_values(self, PARAMETERS))
         )
         connections = list(self.values["connections"])
         system_ids = list(self.values["system_ids"])
