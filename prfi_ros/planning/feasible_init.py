@@ -17,15 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse.csgraph import dijkstra
 
 from prfi_ros.planning.errors import NoValidTrajectoryError, UnreachableRateError
+from prfi_ros.planning.lazy_search import LazyGraph, lazy_shortest_path, shortest_path
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext, limiting_hop_message
-
-#: Weight given to zero-length edges (scipy ignores explicit zeros in sparse graphs).
-ZERO_WEIGHT = 1e-9
 
 
 @dataclass
@@ -37,21 +33,6 @@ class FeasibleInit:
     lifts: int
     uav2_path: np.ndarray
     takeoff: int
-
-
-def shortest_path(
-    matrix: sparse.csr_matrix, source: int, targets: np.ndarray
-) -> tuple[list[int] | None, float]:
-    """Shortest path from ``source`` to the nearest node with ``targets`` True, and its cost."""
-    dist, pred = dijkstra(matrix, directed=True, indices=source, return_predecessors=True)
-    cand = np.nonzero(targets & np.isfinite(dist))[0]
-    if cand.size == 0:
-        return None, np.inf
-    goal = int(cand[np.argmin(dist[cand])])
-    path = [goal]
-    while path[-1] != source:
-        path.append(int(pred[path[-1]]))
-    return path[::-1], float(dist[goal])
 
 
 def takeoff_point(ctx: RequestContext, allowed: np.ndarray) -> int:
@@ -73,59 +54,6 @@ def takeoff_point(ctx: RequestContext, allowed: np.ndarray) -> int:
         if np.any(ok):
             return int(chunk[np.argmax(ok)])
     raise NoValidTrajectoryError("bs", "no clear straight climb from the BS to the flight grid")
-
-
-class _LazyGraph:
-    """A directed graph whose edges are checked (in batches) only when a path uses them."""
-
-    def __init__(self, n_nodes: int, u: np.ndarray, v: np.ndarray, w: np.ndarray) -> None:
-        self.n = n_nodes
-        self.u, self.v = u.astype(np.int64), v.astype(np.int64)
-        self.w = np.maximum(w, ZERO_WEIGHT)
-        self.state = np.zeros(u.size, dtype=np.int8)  # 0 unknown, 1 valid, -1 invalid
-        key = self.u * n_nodes + self.v
-        self._order = np.argsort(key)
-        self._sorted_keys = key[self._order]
-
-    def edge_ids(self, path: list[int]) -> np.ndarray:
-        """Indices of the edges along ``path``."""
-        p = np.asarray(path, dtype=np.int64)
-        keys = p[:-1] * self.n + p[1:]
-        pos = np.searchsorted(self._sorted_keys, keys)
-        return self._order[pos]
-
-    def matrix(self) -> sparse.csr_matrix:
-        """CSR matrix of the edges not known to be invalid."""
-        keep = self.state >= 0
-        return sparse.csr_matrix(
-            (self.w[keep], (self.u[keep], self.v[keep])), shape=(self.n, self.n)
-        )
-
-
-def lazy_shortest_path(
-    graph: _LazyGraph,
-    source: int,
-    targets: np.ndarray,
-    check,
-    deadline: Deadline,
-    max_iterations: int,
-    stage: str,
-) -> tuple[list[int] | None, float]:
-    """Shortest valid path: search, check the unknown edges on it, drop failures, repeat."""
-    for _ in range(max_iterations):
-        deadline.check(stage)
-        path, cost = shortest_path(graph.matrix(), source, targets)
-        if path is None or len(path) < 2:
-            return path, cost
-        ids = graph.edge_ids(path)
-        unknown = ids[graph.state[ids] == 0]
-        if unknown.size == 0:
-            return path, cost
-        ok = check(graph.u[unknown], graph.v[unknown])
-        graph.state[unknown] = np.where(ok, 1, -1)
-        if np.all(ok):
-            return path, cost
-    raise NoValidTrajectoryError(None, f"{stage}: edge checking did not settle")
 
 
 def _uav2_tentative_path(ctx: RequestContext, n2: np.ndarray, d2: np.ndarray, s: int) -> list[int]:
@@ -178,7 +106,7 @@ def _uav1_path(
         else:
             w += [length[ce], np.zeros(sn.size)]
     uu, vv, ww = (np.concatenate(x) for x in (u, v, w))
-    graph = _LazyGraph(n_layers * g, uu, vv, ww)
+    graph = LazyGraph(n_layers * g, uu, vv, ww)
     targets = np.zeros(n_layers * g, dtype=bool)
     targets[(n_layers - 1) * g + np.nonzero(d1)[0]] = True
 
@@ -240,9 +168,7 @@ def feasible_initialization(
     deadline.check("tentative path")
     if k == 1:
         keep = n_set[grid.adj_src] & n_set[grid.adj_dst]
-        graph = _LazyGraph(
-            grid.n_points, grid.adj_src[keep], grid.adj_dst[keep], grid.adj_len[keep]
-        )
+        graph = LazyGraph(grid.n_points, grid.adj_src[keep], grid.adj_dst[keep], grid.adj_len[keep])
 
         def check1(eu: np.ndarray, ev: np.ndarray) -> np.ndarray:
             return ctx.edges_feasible(grid.points[eu][:, None, :], grid.points[ev][:, None, :])

@@ -19,7 +19,12 @@ import numpy as np
 
 from prfi_ros.planning.baselines import benchmark_trajectories, stop_at_best_rate
 from prfi_ros.planning.channels import Channel, make_channel
-from prfi_ros.planning.errors import ErrorCode, PrfiError, UnreachableRateError
+from prfi_ros.planning.errors import (
+    ErrorCode,
+    NoValidTrajectoryError,
+    PrfiError,
+    UnreachableRateError,
+)
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
@@ -150,7 +155,7 @@ class Planner:
             result.error_code = err.code
             result.field = err.field
             result.message = err.message
-            if not valid_planner_keeps_trajectory(result):
+            if not _keeps_failed_trajectory(result):
                 result.trajectories = []
             result.connection_time_s = math.inf
         except Exception as exc:  # a bug must not take a node down: report it as UNKNOWN
@@ -176,8 +181,6 @@ class Planner:
         return ev
 
     def _plan_roadmap(self, valid: ValidRequest, deadline: Deadline, result: PlanResult) -> None:
-        from prfi_ros.planning.errors import NoValidTrajectoryError
-
         s = self.settings
         ctx = self.context(valid)
         deadline.check("request set-up")
@@ -219,12 +222,9 @@ class Planner:
                 sampling_set_sizes=stats.set_sizes,
             )
             deadline.check("roadmap construction")
-            try:
-                rm = roadmap_shortest_path(
-                    ctx, nodes, s.neighbours, deadline, forced, s.max_lazy_iterations
-                )
-            except NoValidTrajectoryError:
-                raise
+            rm = roadmap_shortest_path(
+                ctx, nodes, s.neighbours, deadline, forced, s.max_lazy_iterations
+            )
             diag.update(roadmap_nodes=rm.n_nodes, roadmap_edges=rm.n_edges)
             result.planned_cost_s = rm.cost_s
             trajs = trajectories_from_configs(rm.configs, valid.v_max_mps)
@@ -242,8 +242,6 @@ class Planner:
         )
 
     def _plan_benchmark(self, valid: ValidRequest, result: PlanResult) -> None:
-        from prfi_ros.planning.errors import NoValidTrajectoryError
-
         trajs = benchmark_trajectories(
             valid.planner,
             self.scene,
@@ -277,6 +275,6 @@ class Planner:
         result.message = f"{valid.planner}: connection after {ev.connection_time_s:.2f} s"
 
 
-def valid_planner_keeps_trajectory(result: PlanResult) -> bool:
+def _keeps_failed_trajectory(result: PlanResult) -> bool:
     """Benchmarks keep their (failed) trajectory, for rate-vs-time curves."""
     return result.planner.startswith("benchmark") and bool(result.trajectories)

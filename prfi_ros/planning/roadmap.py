@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prfi_ros.planning.errors import NoValidTrajectoryError
-from prfi_ros.planning.feasible_init import _LazyGraph, lazy_shortest_path
+from prfi_ros.planning.lazy_search import LazyGraph, lazy_shortest_path
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext, path_cost_s
 
@@ -116,7 +116,7 @@ def roadmap_shortest_path(
     w = config_distance(configs[i], configs[j])
     u = np.concatenate([i, j])
     v = np.concatenate([j, i])
-    graph = _LazyGraph(m, u, v, np.concatenate([w, w]))
+    graph = LazyGraph(m, u, v, np.concatenate([w, w]))
     for a, b in forced:
         graph.state[graph.edge_ids([int(a), int(b)])] = 1
         graph.state[graph.edge_ids([int(b), int(a)])] = 1
