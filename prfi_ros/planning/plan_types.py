@@ -55,7 +55,12 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class PlanRequest:
-    """One plan request. ``None`` means the planner's setting (r_cc_bps, v_max)."""
+    """One plan request: positions (m), rates (bit/s), speed (m/s), budget (s).
+
+    ``None`` means the planner's setting (``r_cc_bps``, ``v_max``), no budget, or a fresh
+    seed (reported in the result). ``time_budget_s`` bounds planning alone, not the
+    per-scene preparation.
+    """
 
     bs: Sequence[float]
     ue: Sequence[float]
