@@ -37,10 +37,10 @@ def test_samples_lie_on_the_path_and_keep_motion_changes(case):
     # Samples follow the piecewise-linear plan.
     expected = np.stack([np.interp(ts, t, xyz[:, k]) for k in range(3)], axis=1)
     np.testing.assert_allclose(ps, expected, atol=1e-9)
-    # Times increase; no gap longer than the interval plus the dropped-sample margin (0.25 of
-    # it, the default min_gap_fraction); uniform samples are multiples of the interval.
+    # Times increase; a gap is at most the interval plus a dropped-sample margin at each end
+    # (0.25 of it, the default min_gap_fraction); uniform samples are multiples of it.
     gaps = np.diff(ts)
-    assert np.all(gaps > 0) and np.all(gaps <= 1.25 * interval + 1e-9)
+    assert np.all(gaps > 0) and np.all(gaps <= 1.5 * interval + 1e-9)
     extra = ts[~np.isin(ts, kept)]
     np.testing.assert_allclose(extra / interval, np.round(extra / interval), atol=1e-9)
 

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "prfi_ros.cli.info",
     "prfi_ros.cli.plan",
+    "prfi_ros.cli.mission",
     "prfi_ros.cli.experiment",
     "prfi_ros.cli.demo",
 )

@@ -4,7 +4,8 @@ The samples are the multiples of the interval inside the trajectory's time span,
 waypoint where the motion changes (a turn, a change of speed, the start or end of a wait).
 A uniform sample closer than ``min_gap_fraction`` x interval to such a waypoint is dropped:
 the kept waypoint already pins the motion there, and very short legs make autopilots switch
-waypoints erratically.
+waypoints erratically. Consecutive samples are therefore at most
+``(1 + 2 min_gap_fraction)`` intervals apart.
 
 >>> t = np.array([0.0, 2.5, 4.0])
 >>> xyz = np.array([[0.0, 0, 10], [5, 0, 10], [5, 3, 10]])

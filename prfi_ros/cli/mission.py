@@ -1,0 +1,294 @@
+"""``prfi mission``: turn PLAN.json into autopilot missions, upload them, start them.
+
+- ``prfi mission export PLAN.json --origin LAT,LON,ALT --autopilot px4|ardupilot --out DIR``
+  writes ``uav<k>.waypoints`` (QGC WPL 110), ``uav<k>.plan`` (QGroundControl) and
+  ``missions.json`` per UAV.
+- ``prfi mission upload PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...``
+  uploads UAV K's mission over CONNECTION and verifies it by downloading it back.
+- ``prfi mission start PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...
+  --confirm`` checks every UAV holds its mission, arms them and starts them together.
+
+Exit status: 0 done, 1 a transfer or start failed, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``mission`` subcommand and its ``export``, ``upload`` and ``start`` actions."""
+    parser = subparsers.add_parser(
+        "mission",
+        help="export, upload and start MAVLink missions from a plan",
+        description="Turn PLAN.json (from `prfi plan --json`) into MAVLink missions.",
+    )
+    actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+
+    export = actions.add_parser("export", help="write .waypoints and .plan files per UAV")
+    _common(export)
+    export.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    export.set_defaults(func=run)
+
+    upload = actions.add_parser("upload", help="upload each UAV's mission and verify it")
+    _common(upload)
+    _links(upload)
+    upload.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the download-and-compare after an acknowledged upload",
+    )
+    upload.set_defaults(func=run)
+
+    start = actions.add_parser(
+        "start", help="check, arm and start every UAV's mission together (explicit only)"
+    )
+    _common(start)
+    _links(start)
+    start.add_argument(
+        "--no-arm", action="store_true", help="the vehicles are armed already; only start"
+    )
+    start.add_argument(
+        "--confirm",
+        action="store_true",
+        help="really arm and start the vehicles (without it, only say what would happen)",
+    )
+    start.set_defaults(func=run)
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("plan", metavar="PLAN.json", help="output of `prfi plan --json`")
+    parser.add_argument(
+        "--origin",
+        required=True,
+        metavar="LAT,LON,ALT",
+        help="WGS-84 position of the map origin: degrees, degrees, metres",
+    )
+    parser.add_argument(
+        "--autopilot", required=True, choices=("px4", "ardupilot"), help="autopilot profile"
+    )
+    parser.add_argument(
+        "--resample",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="resampling interval in seconds (default 1)",
+    )
+
+
+def _links(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--uav",
+        action="append",
+        required=True,
+        metavar="K=CONNECTION",
+        help="UAV K (1 = nearest the base station) is reached over CONNECTION, e.g. "
+        "1=udpin:0.0.0.0:14540 or 2=serial:/dev/ttyUSB0:57600; repeat per UAV",
+    )
+    parser.add_argument(
+        "--sysid",
+        action="append",
+        default=[],
+        metavar="K=ID",
+        help="MAVLink system id of UAV K (default: the first autopilot heard on its link)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=1.5,
+        metavar="S",
+        help="wait for a count or command reply, seconds (default 1.5; items 0.25)",
+    )
+    parser.add_argument("--retries", type=int, default=5, help="resends per message (default 5)")
+    parser.add_argument(
+        "--heartbeat-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="wait for each autopilot's heartbeat, seconds (default 5)",
+    )
+
+
+def _pairs(values: list[str], option: str) -> dict[int, str]:
+    from prfi_ros.mission.errors import MissionConfigError
+
+    out: dict[int, str] = {}
+    for value in values:
+        key, sep, rest = value.partition("=")
+        if not sep or not key.strip().isdigit() or int(key) < 1 or not rest.strip():
+            raise MissionConfigError(option, f"expected K=VALUE with K >= 1, got {value!r}")
+        k = int(key)
+        if k in out:
+            raise MissionConfigError(option, f"UAV {k} is given twice")
+        out[k] = rest.strip()
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``prfi mission ACTION``; print what happened; return the exit status."""
+    from prfi_ros.mission import (
+        MissionConfigError,
+        MissionError,
+        PlanFileError,
+        build_missions,
+        parse_origin,
+        read_plan,
+    )
+    from prfi_ros.mission.builder import MissionOptions
+
+    try:
+        plan = read_plan(args.plan)
+        origin = parse_origin(args.origin)
+        options = MissionOptions(resample_s=args.resample)
+        missions = build_missions(plan, origin, args.autopilot, options=options)
+        if args.action == "export":
+            return _export(args, missions)
+        links = _pairs(args.uav, "uav")
+        sysids = {k: _sysid(v) for k, v in _pairs(args.sysid, "sysid").items()}
+        unknown = sorted(set(links) - {m.uav for m in missions})
+        if unknown:
+            raise MissionConfigError(
+                "uav", f"the plan has UAVs 1..{len(missions)}; no UAV {unknown[0]}"
+            )
+        if args.action == "upload":
+            return _upload(args, missions, links, sysids)
+        return _start(args, missions, links, sysids)
+    except (PlanFileError, MissionConfigError) as err:
+        print(f"prfi mission {args.action}: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except MissionError as err:
+        print(f"prfi mission {args.action}: {err}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _sysid(text: str) -> int:
+    from prfi_ros.mission.errors import MissionConfigError
+
+    if not text.isdigit() or not 1 <= int(text) <= 255:
+        raise MissionConfigError("sysid", f"system id {text!r} is not in 1..255")
+    return int(text)
+
+
+def _export(args: argparse.Namespace, missions: list[Any]) -> int:
+    from prfi_ros.mission import export_missions
+
+    for path in export_missions(missions, args.out):
+        print(path)
+    for m in missions:
+        print(
+            f"UAV {m.uav}: {m.count} items ({m.profile}), start +{m.start_delay_s:.2f} s, "
+            f"climb {m.takeoff_speed_mps:.2f} m/s, holds the final position from "
+            f"{m.end_time_s:.1f} s, fingerprint {m.fingerprint}"
+        )
+    return 0
+
+
+def _settings(args: argparse.Namespace) -> Any:
+    from prfi_ros.mission import MissionConfigError, ProtocolSettings
+
+    if not args.timeout > 0 or not args.heartbeat_timeout > 0:
+        raise MissionConfigError("timeout", "timeouts must be positive seconds")
+    if args.retries < 0:
+        raise MissionConfigError("retries", f"{args.retries} must be >= 0")
+    return ProtocolSettings(
+        count_timeout_s=args.timeout,
+        max_retries=args.retries,
+        heartbeat_timeout_s=args.heartbeat_timeout,
+    )
+
+
+def _uploaders(args: argparse.Namespace, links: dict[int, str], sysids: dict[int, int]) -> dict:
+    from prfi_ros.mission import MissionUploader
+
+    settings = _settings(args)
+    made: dict[int, Any] = {}
+    try:
+        for k, connection in sorted(links.items()):
+            made[k] = MissionUploader(connection, sysids.get(k), uav=k, settings=settings)
+    except Exception:
+        for up in made.values():
+            up.close()
+        raise
+    return made
+
+
+def _upload(
+    args: argparse.Namespace, missions: list[Any], links: dict[int, str], sysids: dict[int, int]
+) -> int:
+    from prfi_ros.mission import MissionError
+
+    uploaders = _uploaders(args, links, sysids)
+    failed: list[int] = []
+    try:
+        for m in missions:
+            if m.uav not in uploaders:
+                print(f"UAV {m.uav}: no --uav given, its mission was NOT uploaded")
+                failed.append(m.uav)
+                continue
+            try:
+                rep = uploaders[m.uav].upload(m, verify=not args.no_verify)
+            except MissionError as err:
+                print(f"UAV {m.uav}: FAILED: {err}", file=sys.stderr)
+                failed.append(m.uav)
+                continue
+            extra = "; ".join(rep.notes)
+            print(
+                f"UAV {m.uav} (system {rep.system}): {rep.items} items in "
+                f"{rep.duration_s:.2f} s, {'verified' if rep.verified else 'acknowledged'}, "
+                f"fingerprint {rep.fingerprint} (re-requests {rep.rerequests}, "
+                f"count resends {rep.count_resends}, restarts {rep.restarts})"
+                + (f"; {extra}" if extra else "")
+            )
+    finally:
+        for up in uploaders.values():
+            up.close()
+    if failed:
+        print(
+            f"missions are NOT all in place (UAV {', '.join(map(str, failed))}): do not start; "
+            "fix and rerun the upload",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    print("all missions in place; start them with `prfi mission start ... --confirm`")
+    return 0
+
+
+def _start(
+    args: argparse.Namespace, missions: list[Any], links: dict[int, str], sysids: dict[int, int]
+) -> int:
+    from prfi_ros.mission import MissionConfigError, start_missions
+
+    missing = [m.uav for m in missions if m.uav not in links]
+    if missing:
+        raise MissionConfigError(
+            "uav",
+            f"the relays start together: give --uav for every UAV (missing: "
+            f"{', '.join(map(str, missing))})",
+        )
+    plan = ", ".join(f"UAV {m.uav} at +{m.start_delay_s:.2f} s" for m in missions)
+    if not args.confirm:
+        print(
+            f"would check each mission, {'arm and ' if not args.no_arm else ''}start: {plan}."
+            " Add --confirm to do it."
+        )
+        return EXIT_BAD_INPUT
+    uploaders = _uploaders(args, links, sysids)
+    try:
+        report = start_missions(
+            [uploaders[m.uav] for m in missions],
+            missions,
+            arm=not args.no_arm,
+            command_timeout_s=args.timeout,
+            retries=args.retries,
+            on_status=lambda uav, text: print(f"UAV {uav}: {text}"),
+        )
+    finally:
+        for up in uploaders.values():
+            up.close()
+    print(f"all missions started (latest start {report.lateness_s * 1000:.0f} ms behind schedule)")
+    return 0
