@@ -105,6 +105,38 @@ def _chords_chunk(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
     return chord
 
 
+def _chord_one_box(p: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Chord length (m) of segments p + t·d, t ∈ [0, 1], inside one open box (1-D result)."""
+    t_enter = np.zeros(p.shape[0])
+    t_exit = np.ones(p.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(3):
+            da, pa = d[:, axis], p[:, axis]
+            parallel = da == 0.0
+            inv = 1.0 / np.where(parallel, 1.0, da)
+            t1 = (lo[axis] - pa) * inv
+            t2 = (hi[axis] - pa) * inv
+            tmin = np.where(parallel, -np.inf, np.minimum(t1, t2))
+            tmax = np.where(parallel, np.inf, np.maximum(t1, t2))
+            outside = parallel & ~((pa > lo[axis]) & (pa < hi[axis]))
+            tmax[outside] = -np.inf
+            np.maximum(t_enter, tmin, out=t_enter)
+            np.minimum(t_exit, tmax, out=t_exit)
+    chord = np.clip(t_exit - t_enter, 0.0, None) * np.linalg.norm(d, axis=1)
+    chord[chord < CHORD_TOLERANCE_M] = 0.0
+    return chord
+
+
+def _aabb_candidates(
+    seg_lo: np.ndarray, seg_hi: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """Indices of segments whose bounding box meets the open box (lo, hi)."""
+    m = (seg_lo[:, 0] < hi[0]) & (seg_hi[:, 0] > lo[0])
+    m &= (seg_lo[:, 1] < hi[1]) & (seg_hi[:, 1] > lo[1])
+    m &= (seg_lo[:, 2] < hi[2]) & (seg_hi[:, 2] > lo[2])
+    return np.nonzero(m)[0]
+
+
 def segment_box_chords(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Length (m) of each segment ``p[i]``–``q[i]`` inside each open box ``(lo[j], hi[j])``.
 
@@ -133,7 +165,8 @@ def segment_line_integral(
 ) -> np.ndarray:
     """Line integral (value·m) of a field equal to ``values[j]`` inside disjoint box j, else 0.
 
-    Returns an (N,) array for (N,3) segment endpoints; chunked so that memory stays bounded.
+    Returns an (N,) array for (N,3) segment endpoints. Each box is tested only against the
+    segments whose bounding box meets it.
     """
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -141,14 +174,15 @@ def segment_line_integral(
     values = np.asarray(values, dtype=float).reshape(-1)
     lo = np.asarray(lo, dtype=float).reshape(-1, 3)
     hi = np.asarray(hi, dtype=float).reshape(-1, 3)
-    n, m = p.shape[0], lo.shape[0]
-    if m == 0:
-        return np.zeros(n)
-    out = np.empty(n)
-    step = max(1, CHUNK_SEGMENTS * 16 // max(m, 16))
-    for start in range(0, n, step):
-        stop = min(n, start + step)
-        out[start:stop] = _chords_chunk(p[start:stop], q[start:stop], lo, hi) @ values
+    out = np.zeros(p.shape[0])
+    if lo.shape[0] == 0 or p.shape[0] == 0:
+        return out
+    d = q - p
+    seg_lo, seg_hi = np.minimum(p, q), np.maximum(p, q)
+    for j in range(lo.shape[0]):
+        idx = _aabb_candidates(seg_lo, seg_hi, lo[j], hi[j])
+        if idx.size:
+            out[idx] += values[j] * _chord_one_box(p[idx], d[idx], lo[j], hi[j])
     return out
 
 
@@ -159,14 +193,16 @@ def segments_blocked(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarra
     p, q = np.broadcast_arrays(np.atleast_2d(p), np.atleast_2d(q))
     lo = np.asarray(lo, dtype=float).reshape(-1, 3)
     hi = np.asarray(hi, dtype=float).reshape(-1, 3)
-    n, m = p.shape[0], lo.shape[0]
-    if m == 0:
-        return np.zeros(n, dtype=bool)
-    out = np.empty(n, dtype=bool)
-    step = max(1, CHUNK_SEGMENTS * 16 // max(m, 16))
-    for start in range(0, n, step):
-        stop = min(n, start + step)
-        out[start:stop] = np.any(_chords_chunk(p[start:stop], q[start:stop], lo, hi) > 0, axis=1)
+    out = np.zeros(p.shape[0], dtype=bool)
+    if lo.shape[0] == 0 or p.shape[0] == 0:
+        return out
+    d = q - p
+    seg_lo, seg_hi = np.minimum(p, q), np.maximum(p, q)
+    for j in range(lo.shape[0]):
+        idx = _aabb_candidates(seg_lo, seg_hi, lo[j], hi[j])
+        idx = idx[~out[idx]]
+        if idx.size:
+            out[idx[_chord_one_box(p[idx], d[idx], lo[j], hi[j]) > 0]] = True
     return out
 
 
