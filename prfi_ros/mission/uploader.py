@@ -168,7 +168,7 @@ class MissionUploader:
         self.autopilot: Heartbeat | None = None
         self.last_good: Mission | None = None
         self.last_error: MissionError | None = None
-        self._transfer_started = False
+        self._count_sent = self._transfer_started = False
 
     @staticmethod
     def _field(uav: int | None, name: str) -> str:
@@ -228,7 +228,7 @@ class MissionUploader:
         :class:`~prfi_ros.mission.errors.MissionError` is raised; :attr:`last_good` keeps the
         previous verified mission and :attr:`last_error` the error.
         """
-        self._transfer_started = False
+        self._count_sent = self._transfer_started = False
         try:
             self.check_profile(mission.profile)
             report = self._upload(mission)
@@ -268,17 +268,18 @@ class MissionUploader:
         return report
 
     def _with_recovery_hint(self, exc: MissionError) -> MissionError:
-        if getattr(exc, "_hinted", False) or not self._transfer_started:
+        if getattr(exc, "_hinted", False) or not self._count_sent:
             return exc
         good = (
             f"the last mission verified on it is {self.last_good.fingerprint}"
             if self.last_good is not None
             else "no mission has been verified on it yet"
         )
-        exc.message = (
-            f"{exc.message}. The autopilot may now hold a partial or old mission: do not "
-            f"start it; {good}; retry the upload."
-        )
+        if self._transfer_started:
+            state = "The autopilot may now hold a partial or old mission: do not start it"
+        else:
+            state = "No item was transferred"
+        exc.message = f"{exc.message}. {state}; {good}; retry the upload."
         exc.args = (exc.message,)
         exc._hinted = True  # type: ignore[attr-defined]
         return exc
@@ -309,7 +310,7 @@ class MissionUploader:
             raise MissionConfigError(self._field(self.uav, "mission"), "the mission is empty")
         report = UploadReport(self.uav, self.target_system, n, mission.fingerprint)
         t0 = time.monotonic()
-        self._transfer_started = True
+        self._count_sent = True
         for attempt in range(1, s.transfer_attempts + 1):
             try:
                 self._transfer(mission, report)
@@ -318,8 +319,8 @@ class MissionUploader:
                 if attempt == s.transfer_attempts:
                     raise MissionTimeoutError(
                         self._field(self.uav, "upload"),
-                        f"{self.who} stopped requesting items ({stall}) in each of "
-                        f"{attempt} attempts",
+                        f"{self.who} stopped requesting items ({stall}); "
+                        f"{attempt} attempt{'s' if attempt > 1 else ''}",
                     ) from None
                 report.restarts += 1
                 report.notes.append(f"restarted the transfer after: {stall}")
@@ -380,6 +381,7 @@ class MissionUploader:
                     continue
                 raise self._rejected(msg.type, last_sent, items)
             seq = int(msg.seq)
+            self._transfer_started = True
             if not 0 <= seq < n:
                 raise MissionProtocolError(
                     self._field(self.uav, "upload"),
@@ -444,7 +446,8 @@ class MissionUploader:
                 if attempt == s.transfer_attempts:
                     raise MissionTimeoutError(
                         self._field(self.uav, "download"),
-                        f"{self.who} {stall}, in each of {attempt} download attempts",
+                        f"{self.who} {stall}; {attempt} download attempt"
+                        f"{'s' if attempt > 1 else ''}",
                     ) from None
         self.link.mav.mission_ack_send(
             self.target_system,
