@@ -173,3 +173,14 @@ def test_plans_on_the_voxelised_city_equal_plans_on_the_box_city(paper_city):
         for ta, tb in zip(ra.trajectories, rb.trajectories, strict=True):
             assert np.allclose(ta.positions, tb.positions)
             assert np.allclose(ta.times, tb.times)
+
+
+def test_voxel_field_overhanging_the_region_is_clipped(paper_city):
+    vox = paper_city.to_voxels(3.0)  # 34 × 34 × 24 voxels: 102 × 102 × 72 m
+    assert vox.upper[0] > paper_city.region_hi[0]
+    back = Scene.from_voxels(
+        vox, 10, 70, region_lo=paper_city.region_lo, region_hi=paper_city.region_hi
+    )
+    assert back.region_hi == paper_city.region_hi
+    assert all(b.hi[0] <= 100 and b.hi[2] <= 70 for b in back.obstacles)
+    assert len(back.obstacles) >= 9

@@ -129,10 +129,22 @@ class Scene:
         become no-fly boxes.
         """
         ex, ey, ez = voxels.edges()
+        r_lo = np.asarray(voxels.origin if region_lo is None else region_lo, dtype=float)
+        r_hi = np.asarray(voxels.upper if region_hi is None else region_hi, dtype=float)
+
+        def clipped(cells: list) -> list:
+            """Merged boxes cut to the region (a field may overhang it); empty ones dropped."""
+            out = []
+            for lo, hi, label in cells:
+                lo_c, hi_c = np.maximum(lo, r_lo), np.minimum(hi, r_hi)
+                if np.all(lo_c < hi_c):
+                    out.append((tuple(lo_c.tolist()), tuple(hi_c.tolist()), label))
+            return out
+
         labels, table = label_values(voxels.absorption_db_per_m, voxels.obstacle)
         obstacles: list[Box] = []
         absorbers: list[Box] = []
-        for lo, hi, label in merge_cells(labels, ex, ey, ez):
+        for lo, hi, label in clipped(merge_cells(labels, ex, ey, ez)):
             alpha, is_obstacle = table[label - 1]
             if is_obstacle:
                 obstacles.append(Box(lo, hi, f"obstacle{len(obstacles)}", float(alpha)))
@@ -140,11 +152,13 @@ class Scene:
                 absorbers.append(Box(lo, hi, f"absorber{len(absorbers)}", float(alpha)))
         no_fly = [
             Box(lo, hi, f"no_fly{i}")
-            for i, (lo, hi, _) in enumerate(merge_cells(voxels.no_fly.astype(int), ex, ey, ez))
+            for i, (lo, hi, _) in enumerate(
+                clipped(merge_cells(voxels.no_fly.astype(int), ex, ey, ez))
+            )
         ]
         return cls(
-            region_lo=tuple(region_lo) if region_lo is not None else voxels.origin,
-            region_hi=tuple(region_hi) if region_hi is not None else voxels.upper,
+            region_lo=tuple(r_lo.tolist()),
+            region_hi=tuple(r_hi.tolist()),
             min_fly_height=min_fly_height,
             max_fly_height=max_fly_height,
             obstacles=tuple(obstacles),
