@@ -162,3 +162,22 @@ def test_start_needs_every_uav(plan_file, capsys):
         ]
     )
     assert code == 2 and "missing: 2" in capsys.readouterr().err
+
+
+def test_a_shared_link_needs_a_system_id_per_uav(plan_file, capsys):
+    code = main(
+        [
+            "mission",
+            "upload",
+            str(plan_file),
+            "--origin",
+            ORIGIN,
+            "--autopilot",
+            "px4",
+            "--uav",
+            "1=udpin:127.0.0.1:0",
+            "--uav",
+            "2=udpin:127.0.0.1:0",
+        ]
+    )
+    assert code == 2 and "share udpin:127.0.0.1:0: give --sysid" in capsys.readouterr().err

@@ -127,3 +127,29 @@ def test_without_verification_an_unuploaded_mission_is_refused(fleet):
     missions = _missions([0.0, 0.0])
     with pytest.raises(StartError, match="no verified upload"):
         start_missions(uploaders, missions, verify=False)
+
+
+def test_two_vehicles_on_one_link_start_together():
+    """Two stand-ins behind one ground-side socket (one radio, two system ids)."""
+    from prfi_ros.mission import MavLink
+
+    link = MavLink("udpin:127.0.0.1:0")
+    port = link.conn.port.getsockname()[1]
+    peers = [
+        ScriptedPeer(PeerScript(), system_id=k, connect_to=("127.0.0.1", port)) for k in (6, 7)
+    ]
+    try:
+        uploaders = [
+            MissionUploader(link, k, uav=n, settings=FAST) for n, k in enumerate((6, 7), start=1)
+        ]
+        missions = _missions([0.0, 0.0])
+        for up, m in zip(uploaders, missions, strict=True):
+            up.upload(m)
+        report = start_missions(uploaders, missions)
+        assert sorted(report.acked_at_s) == [1, 2]
+        for peer in peers:
+            assert [c for _, c, _ in peer.commands] == [400, 300]
+    finally:
+        for peer in peers:
+            peer.close()
+        link.close()

@@ -142,3 +142,20 @@ def test_lossy_link_drops_a_fifth_each_way_and_still_verifies(plan, link):
     sent = lost + relay.passed["to_target"] + relay.passed["from_target"]
     assert 0.1 < lost / sent < 0.3  # the relay really lost about a fifth
     assert report.rerequests + report.restarts + report.count_resends > 0
+
+
+def test_two_autopilots_on_one_link(plan, link):
+    """One radio, two system ids: each MAVSDK peer gets only its own mission."""
+    first, second = build_missions(plan, ORIGIN, "px4")
+    with (
+        MavsdkMissionPeer((LOOPBACK, _port(link)), system_id=2) as peer2,
+        MavsdkMissionPeer((LOOPBACK, _port(link)), system_id=3) as peer3,
+    ):
+        up2 = MissionUploader(link, 2, uav=1)
+        up3 = MissionUploader(link, 3, uav=2)
+        up2.upload(first)
+        up3.upload(second)
+        got2, got3 = peer2.wait_received(3.0), peer3.wait_received(3.0)
+        assert len(peer2.received) == 1 and len(peer3.received) == 1
+    assert compare_items(first.items, got2, "px4") == []
+    assert compare_items(second.items, got3, "px4") == []

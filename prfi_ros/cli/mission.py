@@ -203,16 +203,27 @@ def _settings(args: argparse.Namespace) -> Any:
 
 
 def _uploaders(args: argparse.Namespace, links: dict[int, str], sysids: dict[int, int]) -> dict:
-    from prfi_ros.mission import MissionUploader
+    from prfi_ros.mission import MavLink, MissionConfigError, MissionUploader
 
     settings = _settings(args)
+    shared = [c for c in set(links.values()) if list(links.values()).count(c) > 1]
+    for connection in shared:
+        users = sorted(k for k, c in links.items() if c == connection)
+        if any(k not in sysids for k in users):
+            raise MissionConfigError(
+                "sysid",
+                f"UAVs {', '.join(map(str, users))} share {connection}: give --sysid for each",
+            )
+    opened: dict[str, Any] = {}
     made: dict[int, Any] = {}
     try:
         for k, connection in sorted(links.items()):
-            made[k] = MissionUploader(connection, sysids.get(k), uav=k, settings=settings)
+            if connection not in opened:  # one radio may carry several UAVs
+                opened[connection] = MavLink(connection, field=f"uav{k}.connection")
+            made[k] = MissionUploader(opened[connection], sysids.get(k), uav=k, settings=settings)
     except Exception:
-        for up in made.values():
-            up.close()
+        for link in opened.values():
+            link.close()
         raise
     return made
 

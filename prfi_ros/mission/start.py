@@ -195,7 +195,11 @@ def _start_all(
     retries: int,
     say: Callable[[int, str], None],
 ) -> tuple[int, int | None] | None:
-    """Send MISSION_START to each UAV at its delay; ``(index, result)`` of a failure."""
+    """Send MISSION_START to each UAV at its delay; ``(index, result)`` of a failure.
+
+    Several UAVs may share one link (one radio, several system ids): ACKs are read per
+    link and handed to the UAV whose system sent them.
+    """
     t0 = time.monotonic()
     due = {i: t0 + m.start_delay_s for i, (_, m) in enumerate(pairs)}
     tries: dict[int, int] = {}
@@ -208,25 +212,37 @@ def _start_all(
             _send(up, MAV_CMD_MISSION_START, [0.0, 0.0], 0)
             report.sent_at_s[_uav(up, mission)] = time.monotonic() - t0
             tries[i], deadline[i] = 1, time.monotonic() + timeout_s
-        for i in list(deadline):
+        links = {id(pairs[i][0].link): pairs[i][0].link for i in deadline}
+        for link in links.values():
+            waiting = {pairs[i][0].target_system: i for i in deadline if pairs[i][0].link is link}
+
+            def accept(msg: Any, link: Any = link, waiting: dict[int, int] = waiting) -> bool:
+                return (
+                    msg.command == MAV_CMD_MISSION_START
+                    and msg.get_srcSystem() in waiting
+                    and link.addressed_to_us(msg, msg.get_srcSystem())
+                )
+
+            msg = link.recv(["COMMAND_ACK"], time.monotonic() + 0.002, accept)
+            if msg is None:
+                continue
+            i = waiting[msg.get_srcSystem()]
             up, mission = pairs[i]
-            accept = _is_ack(up, MAV_CMD_MISSION_START)
-            msg = up.link.recv(["COMMAND_ACK"], time.monotonic() + 0.002, accept)
-            if msg is not None and msg.result == MAV_RESULT_IN_PROGRESS:
+            if msg.result == MAV_RESULT_IN_PROGRESS:
                 deadline[i] = time.monotonic() + timeout_s
-            elif msg is not None and msg.result == MAV_RESULT_ACCEPTED:
+            elif msg.result == MAV_RESULT_ACCEPTED:
                 del deadline[i]
                 uav = _uav(up, mission)
                 report.acked_at_s[uav] = time.monotonic() - t0
                 say(uav, f"mission started at +{report.sent_at_s[uav]:.3f} s")
-            elif msg is not None:
+            else:
                 return i, int(msg.result)
-            elif time.monotonic() > deadline[i]:
-                if tries[i] > retries:
-                    return i, None
-                _send(up, MAV_CMD_MISSION_START, [0.0, 0.0], tries[i])
-                tries[i] += 1
-                deadline[i] = time.monotonic() + timeout_s
+        for i in [i for i, at in deadline.items() if time.monotonic() > at]:
+            if tries[i] > retries:
+                return i, None
+            _send(pairs[i][0], MAV_CMD_MISSION_START, [0.0, 0.0], tries[i])
+            tries[i] += 1
+            deadline[i] = time.monotonic() + timeout_s
         if due and not deadline:
             time.sleep(max(0.0, min(min(due.values()) - time.monotonic(), 0.05)))
     return None

@@ -210,19 +210,28 @@ class PeerScript:
 class ScriptedPeer:
     """A scripted autopilot-side mission peer (a test stand-in; see the module docstring).
 
-    It listens on ``udpin:127.0.0.1:<port>``; connect with ``udpout:127.0.0.1:<port>``.
+    It listens on ``udpin:127.0.0.1:<port>`` (connect with :attr:`connection`), or with
+    ``connect_to`` sends to a ground side that listens. It ignores messages targeted at
+    another system, so several peers can share one ground-side link.
     :attr:`stored` is the last mission it accepted, :attr:`requests` every seq it asked
     for, :attr:`commands` every ``(monotonic time, command, param1)`` it received.
     """
 
-    def __init__(self, script: PeerScript | None = None, system_id: int = 1) -> None:
+    def __init__(
+        self,
+        script: PeerScript | None = None,
+        system_id: int = 1,
+        connect_to: tuple[str, int] | None = None,
+    ) -> None:
         from prfi_ros.mission._mavlink import mavutil
 
         self.script = script or PeerScript()
         self.system_id = system_id
-        self.conn = mavutil.mavlink_connection(
-            f"udpin:{LOOPBACK}:0", source_system=system_id, source_component=1
-        )
+        if connect_to is None:  # listen; the ground side connects with self.connection
+            device = f"udpin:{LOOPBACK}:0"
+        else:  # send to a ground side that listens (several peers may share it)
+            device = f"udpout:{connect_to[0]}:{connect_to[1]}"
+        self.conn = mavutil.mavlink_connection(device, source_system=system_id, source_component=1)
         self.port = self.conn.port.getsockname()[1]
         self.connection = f"udpout:{LOOPBACK}:{self.port}"
         self.stored: tuple[MissionItem, ...] = ()
@@ -245,9 +254,8 @@ class ScriptedPeer:
         last_beat = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
-            if self.script.heartbeat and now - last_beat > 0.5 and self.conn.port:
-                if getattr(self.conn, "last_address", None):
-                    self.conn.mav.heartbeat_send(2, self.script.autopilot, 0, 0, 3)
+            if self.script.heartbeat and now - last_beat > 0.5:
+                self.conn.mav.heartbeat_send(2, self.script.autopilot, 0, 0, 3)
                 last_beat = now
             try:
                 msg = self.conn.recv_match(blocking=True, timeout=0.02)
@@ -262,6 +270,8 @@ class ScriptedPeer:
                 self._request(self._expect)
 
     def _handle(self, msg: Any) -> None:
+        if getattr(msg, "target_system", 0) not in (0, self.system_id):
+            return  # for another vehicle on a shared link
         kind = msg.get_type()
         if kind == "HEARTBEAT" and self.script.heartbeat:
             self.conn.mav.heartbeat_send(2, self.script.autopilot, 0, 0, 3)
