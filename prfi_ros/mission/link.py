@@ -22,6 +22,7 @@ connection | 'udp:localhost' needs HOST:PORT after 'udp:' (e.g. udp:127.0.0.1:14
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -93,7 +94,9 @@ class MavLink:
     """One MAVLink connection, as a ground station.
 
     Every wait is bounded by a deadline; while waiting, a GCS heartbeat goes out every
-    ``heartbeat_period_s`` (a UDP autopilot that listens needs to hear us first).
+    ``heartbeat_period_s`` (a UDP autopilot that listens needs to hear us first). Several
+    uploaders may share one link (one radio, several system ids); :attr:`lock` keeps their
+    transfers one at a time.
     """
 
     def __init__(
@@ -132,6 +135,8 @@ class MavLink:
         self.mav = self.conn.mav
         self.system = source_system
         self.component = source_component
+        #: Held for a whole transfer or start: one exchange at a time on a shared link.
+        self.lock = threading.RLock()
 
     def heartbeat(self) -> None:
         """Send a GCS heartbeat now."""

@@ -18,6 +18,7 @@ flying and need the operator.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -114,6 +115,24 @@ def start_missions(
     """Check, arm and start all missions together; ``uploaders[i]`` flies ``missions[i]``."""
     if len(uploaders) != len(missions):
         raise StartError("uav", f"{len(uploaders)} autopilots for {len(missions)} missions")
+    links = {id(up.link): up.link for up in uploaders}
+    with contextlib.ExitStack() as held:
+        for key in sorted(links):
+            held.enter_context(links[key].lock)
+        return _start_locked(
+            uploaders, missions, arm, verify, command_timeout_s, retries, on_status
+        )
+
+
+def _start_locked(
+    uploaders: Sequence[MissionUploader],
+    missions: Sequence[Mission],
+    arm: bool,
+    verify: bool,
+    command_timeout_s: float,
+    retries: int,
+    on_status: Callable[[int, str], None] | None,
+) -> StartReport:
     say = on_status or (lambda uav, text: None)
     pairs = list(zip(uploaders, missions, strict=True))
     report = StartReport()

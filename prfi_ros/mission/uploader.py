@@ -228,6 +228,10 @@ class MissionUploader:
         :class:`~prfi_ros.mission.errors.MissionError` is raised; :attr:`last_good` keeps the
         previous verified mission and :attr:`last_error` the error.
         """
+        with self.link.lock:
+            return self._upload_checked(mission, verify)
+
+    def _upload_checked(self, mission: Mission, verify: bool) -> UploadReport:
         self._count_sent = self._transfer_started = False
         try:
             self.check_profile(mission.profile)
@@ -429,6 +433,10 @@ class MissionUploader:
         requested again (``max_retries`` times). If the autopilot gave up on the transfer,
         the download restarts from MISSION_REQUEST_LIST, up to ``transfer_attempts`` in all.
         """
+        with self.link.lock:
+            return self._download()
+
+    def _download(self) -> tuple[MissionItem, ...]:
         self.connect()
         s = self.settings
         got: dict[int, MissionItem] = {}
