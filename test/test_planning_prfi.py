@@ -1,6 +1,7 @@
 """PRFI (Algorithm 1) and plain PR on real scenes: validity, guarantees and special cases."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -183,3 +184,17 @@ def test_larger_sample_count_and_time_weights_still_valid(radio):
     assert res.ok, res.message
     assert _valid_on(planner, res, req, FreeSpaceLosChannel(planner.scene, radio)).valid
     assert res.planned_cost_s <= res.initial_cost_s + 1e-9
+
+
+def test_time_budget_is_honoured_inside_a_large_roadmap(city):
+    """With C = 10 000 the nearest-neighbour stage alone takes seconds; the budget stops it."""
+    big = Planner(city.scene, city.radio, PlannerSettings(n_samples=10_000))
+    big.prepare()
+    started = time.monotonic()
+    res = big.plan(
+        PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, time_budget_s=0.05, seed=1)
+    )
+    elapsed = time.monotonic() - started
+    assert res.error_code.name == "TIMEOUT", res.message
+    # Stopped within one chunk of the kNN stage, not after the whole roadmap (seconds).
+    assert elapsed < 1.5, elapsed

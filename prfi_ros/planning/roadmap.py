@@ -59,8 +59,13 @@ def _squared_config_distances(configs: np.ndarray, rows: slice) -> np.ndarray:
     return out
 
 
-def nearest_neighbour_edges(configs: np.ndarray, neighbours: int) -> tuple[np.ndarray, np.ndarray]:
-    """Undirected kNN edges (i < j) under the max-over-UAVs Euclidean metric."""
+def nearest_neighbour_edges(
+    configs: np.ndarray, neighbours: int, deadline: Deadline | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Undirected kNN edges (i < j) under the max-over-UAVs Euclidean metric.
+
+    ``deadline`` is checked between row chunks, so a large roadmap honours the time budget.
+    """
     m = configs.shape[0]
     kk = min(neighbours, m - 1)
     if kk <= 0:
@@ -68,6 +73,8 @@ def nearest_neighbour_edges(configs: np.ndarray, neighbours: int) -> tuple[np.nd
     rows, cols = [], []
     chunk = max(_ROW_CHUNK, 4_000_000 // max(m, 1))
     for start in range(0, m, chunk):
+        if deadline is not None:
+            deadline.check("roadmap nearest neighbours")
         stop = min(m, start + chunk)
         d = _squared_config_distances(configs, slice(start, stop))
         d[np.arange(stop - start), np.arange(start, stop)] = np.inf
@@ -107,7 +114,7 @@ def roadmap_shortest_path(
     """
     configs = ctx.positions(nodes)
     m = configs.shape[0]
-    i, j = nearest_neighbour_edges(configs, neighbours)
+    i, j = nearest_neighbour_edges(configs, neighbours, deadline)
     forced = np.asarray(known_valid or [], dtype=np.int64).reshape(-1, 2)
     if forced.size:
         fi, fj = forced.min(axis=1), forced.max(axis=1)
