@@ -59,6 +59,8 @@ def test_items_follow_the_profile(plan, autopilot):
             else:
                 assert it.frame == 6
                 assert math.isnan(it.param4) if autopilot == "px4" else it.param4 == 0
+        radii = {it.param2 for it in items[first:] if it.command == MAV_CMD_NAV_WAYPOINT}
+        assert radii == ({1.0} if autopilot == "px4" else {0.0})
         holds = [it.param1 for it in items if it.command == MAV_CMD_NAV_WAYPOINT][first:]
         if autopilot == "ardupilot":
             assert all(h == int(h) for h in holds)  # ArduCopter keeps whole seconds

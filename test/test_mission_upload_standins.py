@@ -156,13 +156,15 @@ def test_a_transfer_the_peer_abandons_is_restarted(missions):
 
 def test_ardupilot_style_peer(missions):
     """Stand-in speaks like ArduPilot: legacy MISSION_REQUEST, INVALID_SEQUENCE for a
-    duplicate, and home written over seq 0."""
+    duplicate, home written over seq 0, and items stored as ArduCopter stores them
+    (whole-second holds only, centimetre altitudes, frame 3 on the way back)."""
     mission = missions["ardupilot"][0]
     script = PeerScript(
         autopilot=3,
         legacy_requests=True,
         invalid_sequence_on_duplicate=True,
         home=(473977000, 85455000, 490.25),
+        ardupilot_storage=True,
     )
     with ScriptedPeer(script) as peer:
         up = _uploader(peer)
@@ -170,7 +172,26 @@ def test_ardupilot_style_peer(missions):
         up.close()
     assert report.legacy_requests == mission.count and report.verified
     assert peer.stored[0].z == pytest.approx(490.25)  # home replaced the placeholder...
-    assert peer.stored[1:] == mission.items[1:]  # ...and the take-off survived at seq 1
+    assert peer.stored[1].command == 22  # ...and the take-off survived at seq 1
+    assert any(it.frame == 3 for it in peer.stored)  # stored differently, yet verified
+
+
+def test_a_px4_style_acceptance_radius_would_not_survive_ardupilot(missions):
+    """Why the ArduPilot profile sends param2 = 0: ArduCopter does not keep it."""
+    mission = missions["ardupilot"][0]
+    with_radius = dataclasses.replace(
+        mission,
+        items=tuple(
+            dataclasses.replace(it, param2=1.0) if it.command == 16 and it.seq > 0 else it
+            for it in mission.items
+        ),
+    )
+    with ScriptedPeer(PeerScript(autopilot=3, ardupilot_storage=True)) as peer:
+        up = _uploader(peer)
+        with pytest.raises(MissionVerifyError) as err:
+            up.upload(with_radius)
+        up.close()
+    assert {m.field for m in err.value.mismatches} == {"param2"}
 
 
 def test_a_mission_for_the_wrong_autopilot_is_refused(missions):

@@ -52,7 +52,8 @@ class MissionOptions:
     """How trajectories become missions (metres, seconds, metres per second).
 
     - ``resample_s``: uniform resampling interval.
-    - ``acceptance_radius_m``: NAV_WAYPOINT param2.
+    - ``acceptance_radius_m``: NAV_WAYPOINT param2 (PX4; ArduCopter ignores it and uses
+      ``WPNAV_RADIUS``, so the ArduPilot profile sends 0).
     - ``takeoff_radius_m``: the take-off climbs straight up while the plan stays within this
       horizontal distance of the take-off point.
     - ``min_takeoff_alt_m``: lowest take-off altitude above the take-off ground.
@@ -267,7 +268,7 @@ class _ItemWriter:
         self.options = options
         self._rows: list[tuple[dict[str, float], np.ndarray | None]] = []
         acc = options.acceptance_radius_m
-        self.acceptance = float(max(1, round(acc))) if profile.integer_acceptance else acc
+        self.acceptance = acc if profile.acceptance_radius else 0.0
 
     def finish(self) -> tuple[MissionItem, ...]:
         """The items, numbered from 0."""

@@ -38,7 +38,8 @@ class AutopilotProfile:
       DO_CHANGE_SPEED (PX4 accepts it only in ``MAV_FRAME_MISSION``).
     - ``accepted_position_frames``: position frames the autopilot accepts.
     - ``integer_hold``: hold times are whole seconds (ArduCopter stores them as integers);
-      ``integer_acceptance``: the acceptance radius is whole metres (ArduPilot).
+      ``acceptance_radius``: param2 of NAV_WAYPOINT is the acceptance radius (PX4);
+      ArduCopter neither stores nor returns it (it uses ``WPNAV_RADIUS``), so it is 0.
     - ``yaw_param``: param4 of position items (NaN = PX4's "keep the default heading").
     - ``mav_autopilot``: ``MAV_AUTOPILOT`` in its heartbeat; ``qgc_firmware_type``: the
       ``firmwareType`` QGroundControl writes in ``.plan`` files.
@@ -49,7 +50,7 @@ class AutopilotProfile:
     qgc_firmware_type: int
     home_placeholder: bool
     integer_hold: bool
-    integer_acceptance: bool
+    acceptance_radius: bool
     yaw_param: float
     position_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     command_frame: int = MAV_FRAME_MISSION
@@ -75,7 +76,7 @@ PX4 = AutopilotProfile(
     qgc_firmware_type=MAV_AUTOPILOT_PX4,
     home_placeholder=False,
     integer_hold=False,
-    integer_acceptance=False,
+    acceptance_radius=True,
     yaw_param=math.nan,
 )
 
@@ -85,7 +86,7 @@ ARDUPILOT = AutopilotProfile(
     qgc_firmware_type=MAV_AUTOPILOT_ARDUPILOTMEGA,
     home_placeholder=True,
     integer_hold=True,
-    integer_acceptance=True,
+    acceptance_radius=False,
     yaw_param=0.0,
 )
 

@@ -187,6 +187,9 @@ class PeerScript:
     - ``abandon_at``: on first receiving item ``abandon_at``, silently drop the transfer (as
       MAVSDK does after five unanswered requests); later transfers go through.
     - ``alter``: applied to each item as it is stored (an autopilot that changes items).
+    - ``ardupilot_storage``: store items the way ArduCopter's AP_Mission does and serve
+      them back so: a waypoint keeps only its hold (whole seconds, uint16), altitudes are
+      centimetres, relative-altitude frames come back as ``MAV_FRAME_GLOBAL_RELATIVE_ALT``.
     - ``arm_result`` / ``start_result``: ``MAV_RESULT`` for arming / ``MISSION_START``
       (``None``: no answer).
     """
@@ -203,6 +206,7 @@ class PeerScript:
     final_ack: bool = True
     abandon_at: int | None = None
     alter: Callable[[MissionItem], MissionItem] | None = None
+    ardupilot_storage: bool = False
     arm_result: int | None = 0
     start_result: int | None = 0
 
@@ -351,6 +355,8 @@ class ScriptedPeer:
         stored = list(self._incoming)
         if self.script.alter is not None:
             stored = [self.script.alter(it) for it in stored]
+        if self.script.ardupilot_storage:
+            stored = [_as_ardupilot_stores(it) for it in stored]
         if self.script.home is not None and stored:
             lat, lon, alt = self.script.home
             stored[0] = MissionItem(seq=0, frame=0, command=16, x=lat, y=lon, z=alt)
@@ -392,6 +398,27 @@ class ScriptedPeer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _as_ardupilot_stores(item: MissionItem) -> MissionItem:
+    """What ArduCopter hands back for ``item`` (AP_Mission's storage, simplified)."""
+    import dataclasses
+
+    frame = {6: 3, 5: 0}.get(item.frame, item.frame)
+    z = round(item.z * 100) / 100 if item.frame in (0, 3, 5, 6) else item.z
+    if item.command == 16 and item.seq > 0:
+        return dataclasses.replace(
+            item,
+            frame=frame,
+            z=z,
+            param1=float(int(item.param1) & 0xFFFF),
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+        )
+    if item.command in (17, 22):
+        return dataclasses.replace(item, frame=frame, z=z, param2=0.0, param4=0.0)
+    return dataclasses.replace(item, frame=frame, z=z)
 
 
 def demo_plan() -> dict[str, Any]:
