@@ -22,8 +22,7 @@ import sys
 from typing import Any
 
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import PointCloud2
@@ -41,12 +40,12 @@ from prfi_ros.nodes.parameters import (
     parameter_validator,
 )
 from prfi_ros.nodes.qos import LATCHED_QOS
+from prfi_ros.nodes.spin import run_node
 from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_markers
 from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
 from prfi_ros.planning.errors import ConfigError, PrfiError
 
 #: Exit code when the start-up parameters are invalid.
-EXIT_INVALID_CONFIG = 2
 
 #: Parameters that define the map: changing one reloads the scene.
 MAP_KEYS = ("scene_file", "radio_profile", "voxel_size_m", "max_voxels")
@@ -246,26 +245,7 @@ class ChannelMapNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run channel_map_node until shut down; 2 if the start-up parameters are invalid."""
-    rclpy.init(args=args)
-    node: ChannelMapNode | None = None
-    code = 0
-    try:
-        node = ChannelMapNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as err:
-        rclpy.logging.get_logger("channel_map_node").fatal(
-            f"invalid parameter '{err.field}': {err.message}"
-        )
-        code = EXIT_INVALID_CONFIG
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node("channel_map_node", ChannelMapNode, lambda _: SingleThreadedExecutor(), args)
 
 
 if __name__ == "__main__":

@@ -31,10 +31,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
-import rclpy
 from nav_msgs.msg import Path
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from prfi_interfaces.msg import ChannelMap, RelayPlan
@@ -52,6 +51,7 @@ from prfi_ros.nodes.plan_messages import (
 )
 from prfi_ros.nodes.plan_runner import PlanAbandoned, PlanRunner
 from prfi_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
+from prfi_ros.nodes.spin import run_node
 from prfi_ros.planning.channels import CHANNEL_NAMES
 from prfi_ros.planning.errors import ConfigError, ErrorCode, PrfiError
 from prfi_ros.planning.plan_types import (
@@ -69,7 +69,6 @@ from prfi_ros.planning.scene import Scene
 __all__ = ["LATCHED_QOS", "PARAMETERS", "PlannerNode", "main"]
 
 #: Exit code when the start-up parameters are invalid.
-EXIT_INVALID_CONFIG = 2
 
 _MAX_RATE_BPS = 1e12
 
@@ -435,29 +434,12 @@ class PlannerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run planner_node until shut down; 2 if the start-up parameters are invalid."""
-    rclpy.init(args=args)
-    node: PlannerNode | None = None
-    executor: MultiThreadedExecutor | None = None
-    code = 0
-    try:
-        node = PlannerNode()
-        executor = MultiThreadedExecutor(num_threads=node.plan_group.limit + 2)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as err:
-        rclpy.logging.get_logger("planner_node").fatal(
-            f"invalid parameter '{err.field}': {err.message}"
-        )
-        code = EXIT_INVALID_CONFIG
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(
+        "planner_node",
+        PlannerNode,
+        lambda node: MultiThreadedExecutor(num_threads=node.plan_group.limit + 2),
+        args,
+    )
 
 
 if __name__ == "__main__":

@@ -20,9 +20,8 @@ import sys
 import threading
 from dataclasses import dataclass, field
 
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -31,7 +30,6 @@ from prfi_interfaces.srv import ExportMissions
 from prfi_ros.mission import (
     PROFILES,
     Mission,
-    MissionError,
     MissionUploader,
     UploadStatus,
     build_missions,
@@ -43,10 +41,8 @@ from prfi_ros.mission import (
 from prfi_ros.nodes.mission_messages import plan_trajectories
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
+from prfi_ros.nodes.spin import run_node
 from prfi_ros.planning.errors import ConfigError, ErrorCode, PrfiError
-
-#: Exit status when the start-up parameters are invalid.
-EXIT_INVALID_CONFIG = 2
 
 
 def _origin_problem(text: str) -> str | None:
@@ -381,7 +377,7 @@ class WaypointBridgeNode(Node):
         self.get_logger().info(f"exported plan {plan.plan_id} to {request.directory}")
         return response
 
-    def close_links(self) -> None:
+    def close(self) -> None:
         """Close every autopilot connection."""
         for link in self._links:
             if link.uploader is not None:
@@ -390,30 +386,9 @@ class WaypointBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run waypoint_bridge_node until shut down; 2 if the start-up parameters are invalid."""
-    rclpy.init(args=args)
-    node: WaypointBridgeNode | None = None
-    executor: MultiThreadedExecutor | None = None
-    code = 0
-    try:
-        node = WaypointBridgeNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, MissionError) as err:
-        rclpy.logging.get_logger("waypoint_bridge_node").fatal(
-            f"invalid parameter '{err.field}': {err.message}"
-        )
-        code = EXIT_INVALID_CONFIG
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.close_links()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(
+        "waypoint_bridge_node", WaypointBridgeNode, lambda _: MultiThreadedExecutor(4), args
+    )
 
 
 if __name__ == "__main__":
