@@ -9,8 +9,15 @@ from __future__ import annotations
 import os
 
 import pytest
+from hypothesis import settings
 
 from prfi_ros.nodes.processes import ros_environment
+
+# Property tests: random exploration on developers' machines; in CI (CI=true) the same
+# examples every run, so a red CI always points at a change, never at a lucky draw.
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 #: This run's DDS domain (1..100); fixed before any rclpy.init in this process.
 DOMAIN_ID = 1 + os.getpid() % 100
