@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -93,4 +94,34 @@ def test_demo_with_unreachable_rate_fails_clearly(tmp_path, domain):
     result = _run_demo(tmp_path, "--rate", "5e9", domain=domain)
     assert result.returncode == 1
     assert "UNREACHABLE_RATE" in result.stderr
+    assert _node_processes_on_domain(domain) == []
+
+
+def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
+    """--autopilot: the bridge uploads to two MAVSDK MissionRawServer autopilots on loopback."""
+    from prfi_ros.mission.testing import MavsdkMissionPeer
+
+    ports = []
+    for _ in range(2):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            ports.append(sock.getsockname()[1])
+    peers = [MavsdkMissionPeer(("127.0.0.1", port), system_id=k) for k, port in enumerate(ports, 1)]
+    try:
+        result = _run_demo(
+            tmp_path,
+            "--autopilot",
+            f"udpin:127.0.0.1:{ports[0]}",
+            f"2=udpin:127.0.0.1:{ports[1]}",
+            domain=domain,
+        )
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert "uploaded and verified: UAV 1, 2" in result.stdout
+        summary = json.loads((tmp_path / "out" / "missions.json").read_text())
+        for peer, mission in zip(peers, summary["missions"], strict=True):
+            received = peer.wait_received(timeout_s=5.0)
+            assert received is not None and len(received) == mission["items"]
+    finally:
+        for peer in peers:
+            peer.close()
     assert _node_processes_on_domain(domain) == []

@@ -60,10 +60,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--autopilot-profile", default="px4", choices=("px4", "ardupilot"), help="(px4)")
     p.add_argument(
         "--autopilot",
-        action="append",
+        action="extend",
+        nargs="+",
         default=[],
-        metavar="K=CONNECTION",
-        help="upload UAV K's mission to this pymavlink connection (repeat per UAV)",
+        metavar="CONNECTION",
+        help=(
+            "upload the missions to these pymavlink connections, UAV-1 first "
+            "(or K=CONNECTION for UAV K), e.g. udpin:0.0.0.0:14540"
+        ),
     )
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (a free one)")
     p.add_argument("--timeout", type=float, default=60.0, help="bound on each wait, s (60)")
@@ -82,15 +86,26 @@ def _point(text: str, name: str) -> list[float]:
 
 
 def _connections(specs: list[str], relays: int) -> list[str]:
+    """Per-UAV connection strings from ``CONNECTION`` (next UAV) or ``K=CONNECTION`` specs.
+
+    >>> _connections(["udpin:0.0.0.0:14540", "2=tcp:127.0.0.1:5760"], 2)
+    ['udpin:0.0.0.0:14540', 'tcp:127.0.0.1:5760']
+    """
     connections = [""] * relays
     for spec in specs:
-        key, sep, connection = spec.partition("=")
-        if not sep or not key.strip().isdigit() or not connection.strip():
-            raise SystemExit(f"prfi demo: --autopilot must be K=CONNECTION, got {spec!r}")
-        k = int(key)
+        key, sep, rest = spec.partition("=")
+        if sep and key.strip().isdigit():
+            k, connection = int(key), rest.strip()
+        else:
+            free = [i for i, c in enumerate(connections, start=1) if not c]
+            if not free:
+                raise SystemExit(f"prfi demo: more --autopilot connections than {relays} relays")
+            k, connection = free[0], spec.strip()
         if not 1 <= k <= relays:
             raise SystemExit(f"prfi demo: --autopilot UAV {k} is not in 1..{relays}")
-        connections[k - 1] = connection.strip()
+        if not connection:
+            raise SystemExit(f"prfi demo: --autopilot {spec!r} has no connection string")
+        connections[k - 1] = connection
     return connections
 
 
