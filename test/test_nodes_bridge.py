@@ -228,3 +228,33 @@ def test_export_without_plan_says_no_plan(ros_env, tmp_path):
         assert not upload.success and "no plan" in upload.message
     finally:
         bridge.close()
+
+
+def test_auto_upload_uploads_each_new_plan_but_never_starts(ros_env, tmp_path, peers):
+    ports, mavsdk_peers = peers
+    bridge = BridgeHarness(
+        ros_env,
+        tmp_path,
+        {
+            "origin": ORIGIN,
+            "connections": f"['udpin:127.0.0.1:{ports[0]}', 'udpin:127.0.0.1:{ports[1]}']",
+            "system_ids": "[1, 2]",
+            "auto_upload": True,
+        },
+    )
+    try:
+        bridge.publish_plan(_relay_plan(plan_id=11))
+        bridge.client.wait_for(
+            lambda: all(
+                bridge.status[k].state == MissionStatus.STATE_UPLOADED
+                and bridge.status[k].last_good_plan_id == 11
+                for k in (1, 2)
+            ),
+            timeout_s=30.0,
+            what="both missions uploaded without a service call",
+        )
+        for peer in mavsdk_peers:
+            assert peer.wait_received(timeout_s=5.0) is not None
+        assert all(bridge.status[k].state != MissionStatus.STATE_STARTED for k in (1, 2))
+    finally:
+        bridge.close()
