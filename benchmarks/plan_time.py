@@ -3,7 +3,8 @@
 Usage: ``python benchmarks/plan_time.py [--draws 20] [--scaling-draws 10] [--no-scaling]``
 
 Reports: per-scene preparation time; median and max planning time of PRFI over seeded
-BS/UE draws at 100 Mbit/s (the paper's Fig. 4 draw); success count; peak memory (max RSS);
+BS/UE draws at 100 Mbit/s (the paper's Fig. 4 draw,
+``prfi_ros.experiments.draw_below_rate``); success count; peak memory (max RSS);
 and a scaling table over flight grids of 1×, 2× and 4× the points and C = 500, 2000, 8000.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from prfi_ros.experiments.draws import draw_below_rate
 from prfi_ros.planning import (
     Planner,
     PlannerSettings,
@@ -28,17 +30,17 @@ from prfi_ros.planning import (
     load_radio_profile,
     load_scene,
 )
-from prfi_ros.planning.draws import draw_bs_ue
 
 GRIDS = {"1x": (12, 12, 8), "2x": (17, 17, 8), "4x": (24, 24, 8)}
 SAMPLES = (500, 2000, 8000)
 
 
 def draws(scene, radio, n: int, rate: float, seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """``n`` BS/UE pairs drawn as in the paper's Fig. 4 (seeded)."""
+    """``n`` BS/UE pairs drawn as in the paper's Fig. 4 (seeded; ``draw_below_rate``)."""
     rng = np.random.default_rng(seed)
     channel = TomographicChannel(scene, radio)
-    return [draw_bs_ue(scene, channel, rate, rng) for _ in range(n)]
+    pairs = [draw_below_rate(rng, channel, rate) for _ in range(n)]
+    return [(d.bs, d.ue) for d in pairs]
 
 
 def run_case(scene, radio, settings, pairs, rate: float, planner_name: str = "prfi") -> dict:

@@ -7,7 +7,7 @@ import pytest
 
 from prfi_ros.experiments import ExperimentConfig, draw_at_distance, draw_below_rate
 from prfi_ros.experiments.config import draw_rng, planner_seed, realization_seed
-from prfi_ros.experiments.draws import outside_padded_footprints
+from prfi_ros.experiments.draws import draw_ground_points, outside_padded_footprints
 from prfi_ros.planning import (
     ErrorCode,
     FreeSpaceLosChannel,
@@ -29,6 +29,23 @@ def test_padded_footprints_follow_the_paper_city(channel):
     pts = np.array([[4.9, 15.0], [5.0, 15.0], [15.0, 15.0], [25.1, 25.1], [30.0, 30.0]])
     assert outside_padded_footprints(scene, pts, 5.0).tolist() == [True, False, False, True, True]
     assert outside_padded_footprints(scene, pts, 0.0).tolist() == [True, True, False, True, True]
+
+
+def test_ground_points_avoid_padded_buildings(channel):
+    scene = channel.scene
+    pts = draw_ground_points(np.random.default_rng(3), scene, 500, padding_m=5.0)
+    assert pts.shape == (500, 3)
+    assert np.all(pts[:, 2] == 0)
+    assert np.all(scene.in_region(pts))
+    for b in scene.obstacles:
+        inside = np.all(
+            (pts[:, :2] >= np.subtract(b.lo[:2], 5)) & (pts[:, :2] <= np.add(b.hi[:2], 5)), axis=1
+        )
+        assert not inside.any()
+    assert draw_ground_points(np.random.default_rng(3), scene, 0).shape == (0, 3)
+    with pytest.raises(InvalidArgumentError) as err:
+        draw_ground_points(np.random.default_rng(3), scene, 2, padding_m=1000.0)
+    assert err.value.field == "padding_m"
 
 
 @pytest.mark.parametrize("rate_mbps", [10.0, 100.0, 200.0])

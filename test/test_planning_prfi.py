@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from prfi_ros.experiments.draws import draw_below_rate
 from prfi_ros.planning import (
     FreeSpaceLosChannel,
     Planner,
@@ -16,7 +17,6 @@ from prfi_ros.planning import (
     load_radio_profile,
     load_scene,
 )
-from prfi_ros.planning.draws import draw_bs_ue
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,8 @@ def test_prfi_is_valid_on_its_model_and_never_worse_than_its_initialisation(
     scene = city.scene
     los = FreeSpaceLosChannel(scene, radio)
     rng = np.random.default_rng(seed)
-    bs, ue = draw_bs_ue(scene, city.evaluation_channel, rate, rng)
+    d = draw_below_rate(rng, city.evaluation_channel, rate)
+    bs, ue = d.bs, d.ue
     req = PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=seed)
     res = city.plan(req)
     if not res.ok:
@@ -69,7 +70,8 @@ def test_prfi_is_valid_on_its_model_and_never_worse_than_its_initialisation(
 def test_prfi_succeeds_on_every_paper_draw_at_100_mbps(city):
     rng = np.random.default_rng(99)
     for i in range(8):
-        bs, ue = draw_bs_ue(city.scene, city.evaluation_channel, 100e6, rng)
+        d = draw_below_rate(rng, city.evaluation_channel, 100e6)
+        bs, ue = d.bs, d.ue
         res = city.plan(PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=100e6, seed=i))
         assert res.ok, res.message
         assert 0 <= res.connection_time_s < 60
@@ -114,7 +116,8 @@ def test_proposition_1_construction_and_prfi_within_its_bound(city, radio):
     rng = np.random.default_rng(5)
     checked = 0
     while checked < 4:
-        bs, ue = draw_bs_ue(scene, city.evaluation_channel, rate, rng)
+        draw = draw_below_rate(rng, city.evaluation_channel, rate)
+        bs, ue = draw.bs, draw.ue
         d = float(np.hypot(*(ue - bs)[:2]))
         if d > radio.max_distance_m(rate + rcc):
             continue
@@ -198,3 +201,16 @@ def test_time_budget_is_honoured_inside_a_large_roadmap(city):
     assert res.error_code.name == "TIMEOUT", res.message
     # Stopped within one chunk of the kNN stage, not after the whole roadmap (seconds).
     assert elapsed < 1.5, elapsed
+
+
+def test_planning_on_the_tomographic_channel_is_valid_there(radio):
+    scene = load_scene("paper_city")
+    planner = Planner(scene, radio, PlannerSettings(planning_channel="tomographic"))
+    rng = np.random.default_rng(6)
+    for i in range(3):
+        d = draw_below_rate(rng, planner.evaluation_channel, 160e6)
+        req = PlanRequest(bs=d.bs.tolist(), ue=d.ue.tolist(), rate_bps=160e6, seed=i)
+        res = planner.plan(req)
+        assert res.ok, res.message
+        ev = planner.evaluate(res.trajectories, planner.validate(req))
+        assert ev.valid, ev.problems

@@ -11,18 +11,19 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from prfi_ros.experiments.draws import draw_ground_points
 from prfi_ros.planning import (
     Box,
     ErrorCode,
     FreeSpaceLosChannel,
     GridSpec,
+    InvalidArgumentError,
     Planner,
     PlanRequest,
     RadioProfile,
     Scene,
     evaluate,
 )
-from prfi_ros.planning.draws import random_ground_points
 from prfi_ros.planning.geometry import segments_blocked
 
 RADIO = RadioProfile(6e9, 20e6, 17.0, 12.0, 12.0, -67.0, name="paper")
@@ -70,8 +71,8 @@ def test_returned_trajectories_are_valid_on_the_planning_model(scene, seed, rate
     name, relays = planner
     rng = np.random.default_rng(seed)
     try:
-        bs, ue = random_ground_points(scene, rng, 2, pad_m=1.0, max_rounds=20)
-    except Exception:  # buildings cover the ground: nothing to plan
+        bs, ue = draw_ground_points(rng, scene, 2, padding_m=1.0)
+    except InvalidArgumentError:  # buildings cover the ground: nothing to plan
         return
     p = Planner(scene, RADIO)
     req = PlanRequest(

@@ -15,13 +15,15 @@ Public API:
     The PNG in the paper's form and the Markdown tables of a run.
 :func:`draw_below_rate`, :func:`draw_at_distance`
     The Monte Carlo draws of BS–UE pairs (Figs. 3–4 and Fig. 5).
+:func:`draw_ground_points`
+    Points uniform on the ground outside the padded buildings (no link condition).
 :func:`summarize`, :func:`mean_rate_curves`, :func:`paired_with_prfi`
     Failure probability, E[T_c | T_c < ∞], E[r_UE(t)], and PRFI's T_c against each
     method's on the realizations where both succeed.
 """
 
 from prfi_ros.experiments.config import ExperimentConfig, realization_seed
-from prfi_ros.experiments.draws import Draw, draw_at_distance, draw_below_rate
+from prfi_ros.experiments.draws import Draw, draw_at_distance, draw_below_rate, draw_ground_points
 from prfi_ros.experiments.figures import FIGURES, METHOD_LABELS, METHOD_RELAYS, METHODS
 from prfi_ros.experiments.report import summary_markdown, write_figure
 from prfi_ros.experiments.runner import (
@@ -57,6 +59,7 @@ __all__ = [
     "RunOutcome",
     "draw_at_distance",
     "draw_below_rate",
+    "draw_ground_points",
     "mean_rate_curves",
     "output_paths",
     "paired_with_prfi",

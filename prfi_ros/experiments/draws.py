@@ -9,6 +9,8 @@ outside every building footprint padded by ``padding_m`` (5 m in the paper).
   given radius around it (redrawn on the circle until it is inside the region and outside
   the padded footprints); the pair is redrawn while BS and UE are in line of sight
   (no absorption along the link).
+* :func:`draw_ground_points`: ``n`` points uniform on the same padded ground, with no
+  condition on the link (e.g. to place a BS and a UE on any scene).
 
 Candidates are proposed in batches and the first acceptable one is taken, so a draw
 depends only on the generator's state:
@@ -97,6 +99,51 @@ def _uniform_ground_points(
     xy = rng.uniform((lo[0], lo[1]), (hi[0], hi[1]), size=(n, 2))
     xy[~outside_padded_footprints(scene, xy, padding_m)] = np.nan
     return xy
+
+
+def draw_ground_points(
+    rng: np.random.Generator,
+    scene: Scene,
+    n: int,
+    padding_m: float = DEFAULT_PADDING_M,
+) -> np.ndarray:
+    """``n`` ground points (an (n, 3) array, m) uniform on the region's footprint.
+
+    They lie outside every obstacle footprint padded by ``padding_m`` (as the BS and UE
+    of :func:`draw_below_rate`), at z at the bottom of the region. Candidates are proposed
+    in batches of :data:`BATCH` and kept in order; the draw fails with
+    :class:`InvalidArgumentError` on ``padding_m`` when :data:`MAX_BATCHES` batches leave
+    fewer than ``n`` points (the padded buildings cover the ground).
+
+    >>> import numpy as np
+    >>> from prfi_ros.planning import load_scene
+    >>> scene = load_scene("paper_city")
+    >>> p = draw_ground_points(np.random.default_rng(0), scene, 4)
+    >>> p.shape, bool(np.all(p[:, 2] == 0.0))
+    ((4, 3), True)
+    >>> bool(outside_padded_footprints(scene, p[:, :2], 5.0).all())
+    True
+    """
+    padding_m = _check_padding(padding_m)
+    if int(n) != n or n < 0:
+        raise InvalidArgumentError("n", f"the number of points must be an integer >= 0, got {n}")
+    n = int(n)
+    kept: list[np.ndarray] = []
+    have = 0
+    for _ in range(MAX_BATCHES):
+        if have >= n:
+            break
+        xy = _uniform_ground_points(rng, scene, BATCH, padding_m)
+        xy = xy[~np.isnan(xy[:, 0])][: n - have]
+        kept.append(xy)
+        have += xy.shape[0]
+    if have < n:
+        raise InvalidArgumentError(
+            "padding_m",
+            f"only {have} of {n} ground points outside the buildings padded by {padding_m:g} m "
+            f"in {MAX_BATCHES * BATCH} candidates",
+        )
+    return _ground(scene, np.concatenate(kept) if kept else np.empty((0, 2)))
 
 
 def _first(
