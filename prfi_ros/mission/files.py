@@ -24,6 +24,7 @@ from prfi_ros.mission.items import (
     POSITION_COMMANDS,
     Mission,
     MissionItem,
+    item_from_message,
 )
 from prfi_ros.mission.profiles import get_profile
 
@@ -168,25 +169,7 @@ def load_waypoints(path: str | Path) -> tuple[MissionItem, ...]:
         loader.load(str(path))
     except (OSError, mavwp.MAVWPError, ValueError) as exc:
         raise MissionConfigError("waypoints", f"cannot load {path}: {exc}") from exc
-    return tuple(_from_float_message(loader.wp(i)) for i in range(loader.count()))
-
-
-def _from_float_message(msg: Any) -> MissionItem:
-    global_frame = msg.frame in (0, 3, 5, 6, 10, 11)
-    return MissionItem(
-        seq=msg.seq,
-        frame=msg.frame,
-        command=msg.command,
-        param1=msg.param1,
-        param2=msg.param2,
-        param3=msg.param3,
-        param4=msg.param4,
-        x=round(msg.x * DEG_E7) if global_frame else round(msg.x),
-        y=round(msg.y * DEG_E7) if global_frame else round(msg.y),
-        z=msg.z,
-        current=msg.current,
-        autocontinue=msg.autocontinue,
-    )
+    return tuple(item_from_message(loader.wp(i)) for i in range(loader.count()))
 
 
 def _write(path: Path, text: str) -> Path:

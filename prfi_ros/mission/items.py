@@ -193,3 +193,29 @@ class Mission:
 
 def _canonical(values: tuple[Any, ...]) -> tuple[Any, ...]:
     return tuple("nan" if isinstance(v, float) and math.isnan(v) else v for v in values)
+
+
+def item_from_message(msg: Any) -> MissionItem:
+    """A :class:`MissionItem` from a pymavlink ``MISSION_ITEM_INT`` or float ``MISSION_ITEM``.
+
+    Float items (the legacy message, and what ``mavwp.MAVWPLoader`` reads from files) carry
+    latitude/longitude in degrees in global frames; they become degrees x 1e7.
+    """
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
+        x, y = x * DEG_E7, y * DEG_E7
+    return MissionItem(
+        seq=msg.seq,
+        frame=msg.frame,
+        command=msg.command,
+        param1=msg.param1,
+        param2=msg.param2,
+        param3=msg.param3,
+        param4=msg.param4,
+        x=round(x),
+        y=round(y),
+        z=msg.z,
+        current=msg.current,
+        autocontinue=msg.autocontinue,
+        mission_type=getattr(msg, "mission_type", 0),
+    )

@@ -43,7 +43,7 @@ from prfi_ros.mission.errors import (
     MissionTimeoutError,
     MissionVerifyError,
 )
-from prfi_ros.mission.items import GLOBAL_FRAMES, Mission, MissionItem
+from prfi_ros.mission.items import Mission, MissionItem, item_from_message
 from prfi_ros.mission.link import Heartbeat, MavLink
 from prfi_ros.mission.profiles import MAV_AUTOPILOT_GENERIC, get_profile
 from prfi_ros.mission.results import (
@@ -525,30 +525,8 @@ class MissionUploader:
                 f"did not send item {seq} after {s.max_retries + 1} requests "
                 f"{s.item_timeout_s:g} s apart"
             )
-        return _item_from_message(msg)
+        return item_from_message(msg)
 
     def verify(self, mission: Mission) -> list[Mismatch]:
         """Download the autopilot's mission and list how it differs from ``mission``."""
         return compare_items(mission.items, self.download(), mission.profile)
-
-
-def _item_from_message(msg: Any) -> MissionItem:
-    """A :class:`MissionItem` from ``MISSION_ITEM_INT`` or legacy float ``MISSION_ITEM``."""
-    x, y = msg.x, msg.y
-    if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES:
-        x, y = round(x * 1e7), round(y * 1e7)
-    return MissionItem(
-        seq=msg.seq,
-        frame=msg.frame,
-        command=msg.command,
-        param1=msg.param1,
-        param2=msg.param2,
-        param3=msg.param3,
-        param4=msg.param4,
-        x=round(x),
-        y=round(y),
-        z=msg.z,
-        current=msg.current,
-        autocontinue=msg.autocontinue,
-        mission_type=getattr(msg, "mission_type", 0),
-    )
