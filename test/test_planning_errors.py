@@ -2,6 +2,7 @@
 
 import math
 
+import numpy as np
 import pytest
 
 from prfi_ros.planning import (
@@ -71,7 +72,6 @@ def test_validate_raises_typed_errors(city):
     [
         ((5, 5, 0), (95, 95, 0), "BS→UAV-1"),  # ground BS: no grid point within 12.6 m
         ((0, 0, 17.5), (95, 95, 0), "UAV-2→UE"),  # BS on a grid point, UE on the ground
-        ((0, 0, 17.5), (91.67, 91.67, 61.25), "between relays"),  # both ends in the air
     ],
 )
 def test_unreachable_rate_says_which_hop_limits_it(city, bs, ue, hop):
@@ -80,6 +80,50 @@ def test_unreachable_rate_says_which_hop_limits_it(city, bs, ue, hop):
     assert res.error_code == ErrorCode.UNREACHABLE_RATE
     assert res.field == "rate_bps"
     assert hop in res.message, res.message
+
+
+def _brute_force_best_chain(planner, bs, ue, relays, r_cc=1e3):
+    """Every grid chain of 1 or 2 relays: (best r_UE, its weakest hop's name) by enumeration."""
+    grid = planner.grid
+    ch = planner.planning_channel
+    c_bs = ch.capacity(np.asarray(bs, float), grid.points)
+    c_ue = ch.capacity(grid.points, np.asarray(ue, float))
+    if relays == 1:
+        margins = np.stack([c_bs - r_cc, c_ue], axis=-1)  # (G, 2)
+        names = ["BS→UAV-1", "UAV-1→UE"]
+    else:
+        cap = planner.prepared.capacity
+        g = grid.n_points
+        margins = np.stack(
+            [
+                np.broadcast_to((c_bs - 2 * r_cc)[:, None], (g, g)),
+                cap - r_cc,
+                np.broadcast_to(c_ue[None, :], (g, g)),
+            ],
+            axis=-1,
+        ).reshape(-1, 3)
+        names = ["BS→UAV-1", "UAV-1→UAV-2", "UAV-2→UE"]
+    r_ue = margins.min(axis=1)
+    best = int(np.argmax(r_ue))
+    return float(r_ue[best]), names[int(np.argmin(margins[best]))]
+
+
+@pytest.mark.parametrize("relays", [1, 2])
+def test_unreachable_rate_names_the_weakest_hop_of_the_best_chain(city, relays):
+    """Both ends in the air, every single hop can reach the rate: the chain limits it.
+
+    With one relay there is no hop between relays: the message must name a real hop of
+    the best chain, checked against an enumeration of every chain of grid points.
+    """
+    bs, ue = (0, 0, 17.5), (91.67, 91.67, 61.25)
+    res = city.plan(PlanRequest(bs=bs, ue=ue, rate_bps=250e6, relays=relays))
+    assert res.error_code == ErrorCode.UNREACHABLE_RATE, res.message
+    best, weakest = _brute_force_best_chain(city, bs, ue, relays)
+    assert best < 250e6
+    assert f"limited by the {weakest} hop of the best chain" in res.message, res.message
+    assert f"reaches {best:.4g} bit/s" in res.message, res.message
+    if relays == 1:
+        assert "UAV-1→UAV-2" not in res.message
 
 
 def test_node_survives_bad_requests_then_plans_a_good_one(city):

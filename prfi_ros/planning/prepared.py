@@ -212,38 +212,81 @@ class RequestContext:
         return ok
 
 
-def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
-    """Whether some grid configuration reaches the rate and, if not, which hop limits it.
+def hop_name(hop: int, k: int) -> str:
+    """Name of hop ``hop`` (0 … K) of a chain of ``k`` relays: BS→UAV-1, …, UAV-K→UE."""
+    if hop == 0:
+        return "BS→UAV-1"
+    if hop == k:
+        return f"UAV-{k}→UE"
+    return f"UAV-{hop}→UAV-{hop + 1}"
 
-    Max-min dynamic programme over chains BS → q_1 → … → q_K → UE of grid points:
-    r_UE = min_j (c_j − (K − j)·r_CC). Returns ``(reachable, message)``.
+
+def best_chain(ctx: RequestContext) -> tuple[list[int], np.ndarray]:
+    """The grid chain q_1 … q_K that maximises r_UE, and its K + 1 hop margins (bit/s).
+
+    Max-min dynamic programme over chains BS → q_1 → … → q_K → UE of grid points, with
+    back-pointers: r_UE = min_j m_j where the margin of hop j is m_j = c_j − (K − j)·r_CC
+    (what hop j leaves for the UE once the relays behind it took their r_CC). The hop with
+    the smallest margin is the one that limits the chain.
     """
     k = ctx.relays
     rcc = ctx.r_cc_bps
-    best = ctx.c_bs - k * rcc  # best r_UE bound with UAV-1 at each grid point
     cap = ctx.capacity
+    best = ctx.c_bs - k * rcc  # best r_UE bound with UAV-1 at each grid point
+    back = []
+    cols = np.arange(best.size)
     for hop in range(1, k):
-        best = np.max(np.minimum(best[:, None], cap - (k - hop) * rcc), axis=0)
+        cand = np.minimum(best[:, None], cap - (k - hop) * rcc)  # (UAV-hop, UAV-hop+1)
+        arg = np.argmax(cand, axis=0)
+        back.append(arg)
+        best = cand[arg, cols]
     final = np.minimum(best, ctx.c_ue)
-    top = float(final.max()) if final.size else 0.0
-    if top >= ctx.rate_bps:
+    chain = [int(np.argmax(final))]
+    for arg in reversed(back):
+        chain.append(int(arg[chain[-1]]))
+    chain.reverse()
+    margins = np.empty(k + 1)
+    margins[0] = ctx.c_bs[chain[0]] - k * rcc
+    for hop in range(1, k):
+        margins[hop] = cap[chain[hop - 1], chain[hop]] - (k - hop) * rcc
+    margins[k] = ctx.c_ue[chain[-1]]
+    return chain, margins
+
+
+def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
+    """Whether some grid configuration reaches the rate and, if not, which hop limits it.
+
+    If even the best grid point of the BS→UAV-1 hop or of the UAV-K→UE hop falls short,
+    that hop is named; otherwise the weakest hop of the best chain (:func:`best_chain`).
+    Returns ``(reachable, message)``.
+    """
+    k = ctx.relays
+    rate = ctx.rate_bps
+    chain, margins = best_chain(ctx)
+    top = float(max(margins.min(), 0.0))
+    if top >= rate:
         return True, ""
-    hop0 = float(ctx.c_bs.max()) - k * rcc
+    hop0 = float(ctx.c_bs.max()) - k * ctx.r_cc_bps
     hop_ue = float(ctx.c_ue.max())
     limits = []
-    if hop0 < ctx.rate_bps:
+    if hop0 < rate:
         limits.append(
             f"the BS→UAV-1 hop (the best grid point gets {max(hop0, 0):.4g} bit/s after {k} × r_CC)"
         )
-    if hop_ue < ctx.rate_bps:
+    if hop_ue < rate:
         limits.append(f"the UAV-{k}→UE hop (the best grid point gets {hop_ue:.4g} bit/s)")
     if not limits:
+        weakest = int(np.argmin(margins))
+        where = ", ".join(
+            f"UAV-{j + 1} at ({x:.1f}, {y:.1f}, {z:.1f}) m"
+            for j, (x, y, z) in enumerate(ctx.grid.points[chain])
+        )
         limits.append(
-            f"the hops between relays (the best chain of {k} relays reaches "
-            f"{max(top, 0):.4g} bit/s)"
+            f"the {hop_name(weakest, k)} hop of the best chain ({where}), which reaches "
+            f"{top:.4g} bit/s"
         )
     return False, (
-        f"no configuration of {k} relays on the flight grid reaches {ctx.rate_bps:.4g} bit/s; "
+        f"no configuration of {k} relay(s) on the flight grid reaches {rate:.4g} bit/s; "
         f"limited by {' and '.join(limits)}"
     )
 
