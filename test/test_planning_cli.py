@@ -85,6 +85,17 @@ def test_bad_scene_is_a_config_error(tmp_path):
     assert d["error_name"] == "INVALID_CONFIG" and d["field"] == "region.max"
 
 
+def test_bad_algorithm_parameters_are_config_errors_naming_the_setting():
+    """--samples -5 or --neighbours 0 used to plan silently with a degenerate roadmap."""
+    base = ["--scene", "paper_city", "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1e8"]
+    for flag, value, key in (("--samples", "-5", "n_samples"), ("--neighbours", "0", "neighbours")):
+        out = _prfi(*base, flag, value, "--json")
+        assert out.returncode == 2, out.stdout
+        d = json.loads(out.stdout)
+        assert d["error_name"] == "INVALID_CONFIG" and d["field"] == key, d
+        assert value in d["message"]
+
+
 def test_batch_plans_every_line_in_order_and_survives_bad_lines(tmp_path):
     lines = [
         {"bs": [5, 5, 0], "ue": [95, 95, 0], "rate": 1e8, "seed": 1},

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from prfi_ros.planning import (
+    ConfigError,
     ErrorCode,
     InvalidArgumentError,
     Planner,
+    PlannerSettings,
     PlanRequest,
     load_radio_profile,
     load_scene,
@@ -130,3 +132,43 @@ def test_node_survives_bad_requests_then_plans_a_good_one(city):
     for bad in ({"ue": (15, 15, 0)}, {"relays": 0}, {"rate_bps": -5.0}):
         assert not city.plan(PlanRequest(**{**GOOD, **bad})).ok
     assert city.plan(PlanRequest(**GOOD, seed=1)).ok
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("eval_dt_s", 0.0),  # was a ZeroDivisionError inside plan(), reported as UNKNOWN
+        ("eval_dt_s", float("nan")),
+        ("n_samples", -5),
+        ("n_samples", 2.5),
+        ("neighbours", 0),
+        ("neighbours", True),
+        ("r_cc_bps", -1.0),
+        ("v_max_mps", 0.0),
+        ("edge_check_spacing_m", -0.1),
+        ("benchmark_height_m", float("inf")),
+        ("max_lazy_iterations", 0),
+        ("max_sampling_rounds", 0),
+        ("planning_channel", "ray_tracing"),
+        ("evaluation_channel", "LOS"),
+        ("extended_graph_weights", "tme"),  # was silently taken as "paper"
+    ],
+)
+def test_bad_planner_settings_fail_at_construction_naming_the_key(key, value):
+    with pytest.raises(ConfigError) as info:
+        PlannerSettings(**{key: value})
+    assert info.value.field == key
+    assert info.value.code == ErrorCode.INVALID_CONFIG
+    assert repr(value) in info.value.message
+
+
+def test_default_and_alternative_planner_settings_are_accepted():
+    PlannerSettings()
+    PlannerSettings(
+        n_samples=0,
+        planning_channel="tomographic",
+        extended_graph_weights="time",
+        edge_check_spacing_m=0.5,
+        benchmark_height_m=45,
+        r_cc_bps=0,
+    )

@@ -8,7 +8,8 @@ frame, plus ``scene``, ``frame``, ``rate_bps``, ``r_cc_bps``, ``v_max_mps``, ``b
 ``--batch FILE.jsonl`` plans one request per line (``bs``, ``ue``, ``rate``, optional
 ``seed``, ``planner``, ``relays``, ``r_cc``, ``v_max``, ``time_budget``) and prints one result
 per line, in order, reusing the per-scene preparation; a bad line gets its own error result.
-Exit status: 0 if every plan succeeded, 1 if any failed, 2 if the scene or radio is invalid.
+Exit status: 0 if every plan succeeded, 1 if any failed, 2 if the scene, the radio profile or
+an algorithm parameter (``--samples``, ``--neighbours``) is invalid.
 """
 
 from __future__ import annotations

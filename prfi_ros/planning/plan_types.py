@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from dataclasses import field as dc_field
 from typing import Any
 
-from prfi_ros.planning.errors import ErrorCode, PlanningTimeoutError
+from prfi_ros.planning.channels import CHANNEL_NAMES
+from prfi_ros.planning.errors import ConfigError, ErrorCode, PlanningTimeoutError
 from prfi_ros.planning.trajectory import Trajectory
 
 #: Planner names accepted by :class:`PlanRequest`.
@@ -51,6 +52,50 @@ class PlannerSettings:
     benchmark_height_m: float | None = None  # default: 1 m above the tallest obstacle
     max_lazy_iterations: int = 1000  # shortest-path rounds of lazy edge checking
     max_sampling_rounds: int = 200  # rejection-sampling rounds per plan
+
+    def __post_init__(self) -> None:
+        """Reject a bad setting at construction, naming it (:class:`ConfigError`)."""
+        _check_number(self.r_cc_bps, "r_cc_bps", minimum=0.0)
+        _check_number(self.v_max_mps, "v_max_mps", positive=True)
+        _check_int(self.n_samples, "n_samples", minimum=0)
+        _check_int(self.neighbours, "neighbours", minimum=1)
+        _check_int(self.max_lazy_iterations, "max_lazy_iterations", minimum=1)
+        _check_int(self.max_sampling_rounds, "max_sampling_rounds", minimum=1)
+        _check_number(self.eval_dt_s, "eval_dt_s", positive=True)
+        if self.edge_check_spacing_m is not None:
+            _check_number(self.edge_check_spacing_m, "edge_check_spacing_m", positive=True)
+        if self.benchmark_height_m is not None:
+            _check_number(self.benchmark_height_m, "benchmark_height_m")
+        for key, choices in (
+            ("planning_channel", CHANNEL_NAMES),
+            ("evaluation_channel", CHANNEL_NAMES),
+            ("extended_graph_weights", EXTENDED_GRAPH_WEIGHTS),
+        ):
+            value = getattr(self, key)
+            if value not in choices:
+                raise ConfigError(key, f"must be one of {', '.join(choices)}, got {value!r}")
+
+
+#: Edge weights of the extended graph (eq. 4): UAV-1's distance, or the step's travel time.
+EXTENDED_GRAPH_WEIGHTS = ("paper", "time")
+
+
+def _check_number(
+    value: object, key: str, minimum: float | None = None, positive: bool = False
+) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and minimum is not None:
+        ok = value >= minimum
+    if ok and positive:
+        ok = value > 0
+    if not ok:
+        bound = " > 0" if positive else f" >= {minimum:g}" if minimum is not None else ""
+        raise ConfigError(key, f"must be a finite number{bound}, got {value!r}")
+
+
+def _check_int(value: object, key: str, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(key, f"must be an integer >= {minimum}, got {value!r}")
 
 
 @dataclass(frozen=True)
