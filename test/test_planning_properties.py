@@ -3,6 +3,11 @@
 Every returned trajectory keeps r_k >= r_CC at every sampled time, never exceeds v_max and
 never enters an obstacle or no-fly zone, on the model it was planned on; T_c is finite
 exactly when the status is success.
+
+The required rate is raised above the direct BS–UE capacity of the planning model, so every
+example makes the relays fly: on these small open scenes most random pairs are in line of
+sight, and with the drawn rate alone nearly nine examples in ten were served directly by the
+BS (relays parked at the BS, nothing to check).
 """
 
 import math
@@ -56,7 +61,7 @@ def scenes(draw):
 
 
 @settings(
-    max_examples=30,
+    max_examples=60,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
@@ -64,16 +69,21 @@ def scenes(draw):
     scene=scenes(),
     seed=st.integers(0, 10_000),
     rate=st.floats(5e6, 220e6),
+    above_direct=st.floats(1.01, 1.4),
     planner=st.sampled_from([("prfi", 2), ("prfi", 1), ("prm", 2), ("prm", 3)]),
     r_cc=st.sampled_from([1e3, 1e6, 20e6]),
 )
-def test_returned_trajectories_are_valid_on_the_planning_model(scene, seed, rate, planner, r_cc):
+def test_returned_trajectories_are_valid_on_the_planning_model(
+    scene, seed, rate, above_direct, planner, r_cc
+):
     name, relays = planner
     rng = np.random.default_rng(seed)
     try:
         bs, ue = draw_ground_points(rng, scene, 2, padding_m=1.0)
     except InvalidArgumentError:  # buildings cover the ground: nothing to plan
         return
+    los = FreeSpaceLosChannel(scene, RADIO)
+    rate = max(rate, above_direct * float(los.capacity(bs, ue)[0]))
     p = Planner(scene, RADIO)
     req = PlanRequest(
         bs=bs.tolist(),
@@ -85,6 +95,7 @@ def test_returned_trajectories_are_valid_on_the_planning_model(scene, seed, rate
         r_cc_bps=r_cc,
     )
     res = p.plan(req)
+    assert not res.diagnostics.get("direct_link")
     assert res.ok == math.isfinite(res.connection_time_s)
     if not res.ok:
         assert res.error_code in {ErrorCode.UNREACHABLE_RATE, ErrorCode.NO_VALID_TRAJECTORY}
@@ -92,7 +103,6 @@ def test_returned_trajectories_are_valid_on_the_planning_model(scene, seed, rate
         return
     if name == "prfi":
         assert res.planned_cost_s <= res.initial_cost_s + 1e-9  # never worse than T_W^V
-    los = FreeSpaceLosChannel(scene, RADIO)
     ev = evaluate(res.trajectories, los, bs, ue, rate, r_cc, 2.5, dt_s=0.1)
     assert ev.feasible_rates, ev.problems
     assert ev.speed_ok and ev.max_speed_mps <= 2.5 + 1e-9
