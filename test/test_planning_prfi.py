@@ -17,6 +17,8 @@ from prfi_ros.planning import (
     load_radio_profile,
     load_scene,
 )
+from prfi_ros.planning.feasible_init import _lift_path, feasible_initialization
+from prfi_ros.planning.plan_types import Deadline
 
 
 @pytest.fixture(scope="module")
@@ -167,8 +169,46 @@ def test_lifting_case(radio):
     assert res.planned_cost_s <= res.initial_cost_s + 1e-9
     los = FreeSpaceLosChannel(planner.scene, radio)
     assert _valid_on(planner, res, req, los).valid
-    # the lifted UAV-2 path never goes above h_max, the lowest grid level over all towers
+    # h_max is the lowest grid level over all towers
+    levels = planner.grid.axes[2]
     assert planner.grid.h_max > planner.scene.tallest_obstacle_m
+    assert not np.any((levels > planner.scene.tallest_obstacle_m) & (levels < planner.grid.h_max))
+    # T_W^V's UAV-2 path is the lifted one: it starts and ends where the tentative path did
+    valid = planner.validate(req)
+    init = feasible_initialization(planner.context(valid), Deadline(None))
+    assert init.lifts == res.diagnostics["lifts"]
+    assert init.uav2_path[0] == init.takeoff
+    assert init.nodes[-1, 1] == init.uav2_path[-1]
+
+
+def test_lifting_rule_with_h_max(city):
+    """L(q) = q + δz if z + δz <= h_max else q; lifted path q[0], L(q[0]), …, L(q[N-1]), q[N-1]."""
+    grid = city.grid
+    assert grid.h_max == pytest.approx(43.75)  # lowest of 8.75·k above the 40 m buildings
+    dz = grid.spacing[2]
+    # a straight row of grid points at 17.5 m between the first two rows of buildings
+    row = [grid.nearest([[25.0, y, 17.5]])[0] for y in (0.0, 100 / 12, 200 / 12, 300 / 12)]
+    path = np.asarray(row)
+    assert np.allclose(grid.points[path, 2], 17.5)
+    ctx = city.context(city.validate(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=1e8)))
+    lifted = _lift_path(ctx, path)
+    pts = grid.points[lifted]
+    assert lifted[0] == path[0] and lifted[-1] == path[-1]  # start and end appended
+    assert np.allclose(pts[1:-1, 2], 17.5 + dz)  # every waypoint one level up
+    assert np.allclose(pts[1:-1, :2], grid.points[path, :2])
+    # repeated lifts climb to h_max and stop there: (43.75 − 17.5) / 8.75 = 3 lifts
+    for _ in range(3):
+        path, before = _lift_path(ctx, path), path
+        assert not np.array_equal(path, before)
+    # the row now runs at h_max, reached by a climb at the start and left by a descent
+    z = grid.points[path, 2]
+    assert np.allclose(z, [17.5, 26.25, 35.0, 43.75, 43.75, 43.75, 43.75, 35.0, 26.25, 17.5])
+    assert np.allclose(grid.points[path[3:7], :2], grid.points[row, :2])
+    assert np.array_equal(_lift_path(ctx, path), path)  # a fourth lift changes nothing
+    # a point above h_max is neither lifted nor lowered
+    high = grid.nearest([[25.0, 0.0, 52.5]])
+    assert grid.points[high[0], 2] == pytest.approx(52.5)
+    assert np.array_equal(grid.lift(high), high)
 
 
 def test_time_budget_is_honoured(city):
