@@ -254,3 +254,37 @@ def test_planning_on_the_tomographic_channel_is_valid_there(radio):
         assert res.ok, res.message
         ev = planner.evaluate(res.trajectories, planner.validate(req))
         assert ev.valid, ev.problems
+
+
+def test_direct_link_is_decided_on_the_planning_channel(city, radio):
+    """The relays stay at the BS exactly when the planning (LOS) model says the BS suffices.
+
+    Out of LOS, with a tomographic direct rate above the requirement, PRFI (planning on
+    LOS, as in the paper) still flies; judged on the tomographic channel its T_c is 0.
+    """
+    los, tomo = FreeSpaceLosChannel(city.scene, radio), city.evaluation_channel
+    rate = 160e6
+    # in line of sight, 25 m apart along x = 5 m (the buildings start at x = 10 m)
+    bs, ue = np.array([5.0, 5.0, 0.0]), np.array([5.0, 30.0, 0.0])
+    assert float(los.capacity(bs, ue)[0]) >= rate
+    res = city.plan(PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=1))
+    assert res.ok and res.diagnostics["direct_link"]
+    assert res.connection_time_s == 0.0 and res.planned_cost_s == 0.0
+    for tr in res.trajectories:
+        assert tr.positions.shape == (1, 3) and np.allclose(tr.positions[0], bs)
+    # 25 m apart across a corner of building [70, 85] × [40, 50]: no LOS, 5.3 dB absorbed
+    bs, ue = np.array([89.17, 58.52, 0.0]), np.array([81.77, 34.64, 0.0])
+    assert float(los.capacity(bs, ue)[0]) == 0.0
+    assert float(tomo.capacity(bs, ue)[0]) >= rate
+    req = PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=1)
+    res = city.plan(req)
+    assert res.ok, res.message
+    assert not res.diagnostics.get("direct_link")
+    assert res.planned_cost_s > 0  # the relays fly to a destination of the LOS model
+    assert res.connection_time_s == 0.0  # ... but the tomographic rate is met at t = 0
+    assert res.ue_rate_bps >= rate
+    assert _valid_on(city, res, req, los).valid
+    # planning on the tomographic model, the BS suffices and the relays stay there
+    tomo_planner = Planner(city.scene, radio, PlannerSettings(planning_channel="tomographic"))
+    res = tomo_planner.plan(req)
+    assert res.ok and res.diagnostics["direct_link"] and res.connection_time_s == 0.0

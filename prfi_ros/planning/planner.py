@@ -188,7 +188,12 @@ class Planner:
         k = valid.relays
         diag = result.diagnostics
         if ctx.c_bs_ue >= valid.rate_bps:
-            # the BS already serves the UE directly: the relays stay at the BS
+            # The BS already serves the UE directly on the planning channel: the start CP
+            # [q_BS, q_BS] is a destination of Sec. III-C, so the relays stay at the BS.
+            # Deliberately the planning channel, not the evaluation one: PRFI plans with the
+            # model it assumes (LOS in the paper). When BS and UE are out of LOS but the
+            # tomographic direct rate suffices, it plans a flight whose T_c, judged on the
+            # evaluation channel, is 0 all the same (docs/PLANNING.md, "Direct link").
             trajs = [Trajectory(np.zeros(1), valid.bs[None, :]) for _ in range(k)]
             result.planned_cost_s = result.initial_cost_s = 0.0
             diag["direct_link"] = True
