@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -60,6 +61,22 @@ def test_cli_refuses_to_mix_settings(tmp_path, capsys):
     assert main([*base, "--seed", "3"]) == 2
     assert "(seed)" in capsys.readouterr().err
     assert main([*base, "--seed", "3", "--restart"]) == 0
+
+
+def test_cli_shows_a_progress_bar_with_an_eta_that_counts_resumed_rows(tmp_path, capsys):
+    argv = ["experiment", "fig4", "--mc", "2", "--rates", "90", "--jobs", "1"]
+    argv += ["--out", str(tmp_path), "--methods", "benchmark1", "benchmark3"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    # tqdm's "done/total [elapsed<remaining" is the bar's count and its ETA
+    assert re.search(r"fig4: 100%.*\b4/4 \[\d\d:\d\d<\d\d:\d\d", err), err
+    # one more realization: the bar starts at the 4 resumed rows and ends at 6
+    assert main([*argv[:3], "3", *argv[4:]]) == 0
+    err = capsys.readouterr().err
+    assert re.search(r"\b4/6 \[", err) and re.search(r"\b6/6 \[", err), err
+    # --quiet shows none
+    assert main([*argv, "--quiet"]) == 0
+    assert "%|" not in capsys.readouterr().err
 
 
 def _row(point, method, status, tc="", pt="0.01", rate="1e8", real="0"):
