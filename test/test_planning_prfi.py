@@ -16,6 +16,9 @@ from prfi_ros.planning import (
     evaluate,
     load_radio_profile,
     load_scene,
+    relay_rates,
+    trajectories_from_configs,
+    waypoint_times,
 )
 from prfi_ros.planning.feasible_init import _lift_path, feasible_initialization
 from prfi_ros.planning.plan_types import Deadline
@@ -52,14 +55,24 @@ def test_prfi_is_valid_on_its_model_and_never_worse_than_its_initialisation(
     bs, ue = d.bs, d.ue
     req = PlanRequest(bs=bs.tolist(), ue=ue.tolist(), rate_bps=rate, seed=seed)
     res = city.plan(req)
-    if not res.ok:
-        assert res.error_code.name in {"UNREACHABLE_RATE", "NO_VALID_TRAJECTORY"}
-        assert math.isinf(res.connection_time_s) and res.trajectories == []
-        return
+    assert res.ok, res.message  # every case is reachable on the grid
     ev = _valid_on(city, res, req, los)
     assert ev.valid, ev.problems
     assert ev.connection_time_s <= res.planned_cost_s + 1e-9
     assert res.planned_cost_s <= res.initial_cost_s + 1e-9
+    # T_W^V itself, rebuilt and judged here: a valid trajectory on the LOS model, and PRFI
+    # connects no later than T_W^V reaches its first waypoint that serves the UE (eq. 5)
+    valid = city.validate(req)
+    init = feasible_initialization(city.context(valid), Deadline(None))
+    init_trajs = trajectories_from_configs(init.configs, valid.v_max_mps)
+    init_ev = city.evaluate(init_trajs, valid, channel=los)
+    assert init_ev.valid, init_ev.problems
+    _, r_ue = relay_rates(los, bs, init.configs, ue, valid.r_cc_bps)
+    first = int(np.argmax(r_ue >= rate * (1 - 1e-9)))
+    assert r_ue[first] >= rate * (1 - 1e-9)
+    t_init = waypoint_times(init.configs, valid.v_max_mps)[first]
+    assert res.initial_cost_s == pytest.approx(t_init)
+    assert ev.connection_time_s <= t_init + 1e-9
     # and it stays valid when judged on the tomographic channel, as in the paper
     assert _valid_on(city, res, req, city.evaluation_channel).valid
     assert res.connection_time_s <= ev.connection_time_s + 1e-9
