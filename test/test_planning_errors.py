@@ -172,3 +172,17 @@ def test_default_and_alternative_planner_settings_are_accepted():
         benchmark_height_m=45,
         r_cc_bps=0,
     )
+
+
+@pytest.mark.parametrize("planner", ["prfi", "prm", "benchmark3"])
+def test_bs_inside_a_no_fly_zone_is_rejected_naming_the_zone(planner):
+    """Was NO_VALID_TRAJECTORY "no clear straight climb" (or a roadmap with no path)."""
+    field = Planner(load_scene("open_field"), load_radio_profile("paper"))
+    for bs in ((200, 100, 0), (200, 100, 30)):  # on the ground under it, and inside it
+        res = field.plan(PlanRequest(bs=bs, ue=(350, 250, 0), rate_bps=1e8, planner=planner))
+        assert res.error_code == ErrorCode.INSIDE_OBSTACLE and res.field == "bs", res.message
+        assert "no-fly zone helipad_approach" in res.message
+    # on its face is outside; a UE under it is fine (the relays do not fly there)
+    assert field.plan(PlanRequest(bs=(180, 100, 0), ue=(350, 250, 0), rate_bps=1e8)).ok
+    res = field.plan(PlanRequest(bs=(100, 100, 0), ue=(200, 100, 0), rate_bps=1e8, seed=1))
+    assert res.ok, res.message

@@ -98,7 +98,13 @@ def test_returned_trajectories_are_valid_on_the_planning_model(
     assert not res.diagnostics.get("direct_link")
     assert res.ok == math.isfinite(res.connection_time_s)
     if not res.ok:
-        assert res.error_code in {ErrorCode.UNREACHABLE_RATE, ErrorCode.NO_VALID_TRAJECTORY}
+        assert res.error_code in {
+            ErrorCode.UNREACHABLE_RATE,
+            ErrorCode.NO_VALID_TRAJECTORY,
+            ErrorCode.INSIDE_OBSTACLE,  # the BS was drawn under the no-fly zone
+        }
+        if res.error_code == ErrorCode.INSIDE_OBSTACLE:
+            assert res.field == "bs" and "no-fly zone" in res.message
         assert res.trajectories == []
         return
     if name == "prfi":

@@ -16,6 +16,7 @@ from prfi_ros.planning.errors import (
     UnknownPlannerError,
     UnsupportedRelayCountError,
 )
+from prfi_ros.planning.geometry import boxes_to_arrays, points_in_boxes
 from prfi_ros.planning.plan_types import (
     PLANNER_NAMES,
     SUPPORTED_RELAYS,
@@ -76,6 +77,28 @@ def _point(value: object, name: str, scene: Scene) -> np.ndarray:
     return p
 
 
+def _not_in_no_fly_zone(bs: np.ndarray, scene: Scene) -> None:
+    """The relays take off at the BS: it must not lie inside a no-fly zone.
+
+    A zone standing on the ground also holds the ground points of its footprint (as
+    obstacles do), since the climb from there enters it at once.
+    """
+    if not scene.no_fly_zones:
+        return
+    lo, hi = boxes_to_arrays(scene.no_fly_zones)
+    lo = lo.copy()
+    lo[lo[:, 2] <= scene.region_lo[2] + 1e-9, 2] = -np.inf
+    inside = points_in_boxes(bs, lo, hi, closed=False)[0]
+    if np.any(inside):
+        zone = scene.no_fly_zones[int(np.argmax(inside))]
+        raise InsideObstacleError(
+            "bs",
+            f"BS at ({bs[0]:g}, {bs[1]:g}, {bs[2]:g}) m is inside no-fly zone "
+            f"{zone.name or int(np.argmax(inside))} ({zone.lo}..{zone.hi} m), where the "
+            "relays would take off",
+        )
+
+
 def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettings) -> ValidRequest:
     """Return the checked request, or raise the typed error of its first bad field."""
     planner = request.planner
@@ -93,6 +116,7 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
             f"planner {planner} supports {', '.join(map(str, supported))} relay(s), not {relays}",
         )
     bs = _point(request.bs, "bs", scene)
+    _not_in_no_fly_zone(bs, scene)
     ue = _point(request.ue, "ue", scene)
     rate = _number(request.rate_bps, "rate_bps")
     if rate <= 0:
