@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -125,3 +127,98 @@ def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
         for peer in peers:
             peer.close()
     assert _node_processes_on_domain(domain) == []
+
+
+def _start_demo(tmp_path: Path, domain: int) -> subprocess.Popen:
+    """The demo as a terminal starts it: SIGINT at its default (a test runner may ignore it)."""
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "prfi_ros.cli",
+            "demo",
+            "--out",
+            str(tmp_path / "out"),
+            "--domain-id",
+            str(domain),
+            "--timeout",
+            "60",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def _wait_until_nodes_ready(out: Path, domain: int, timeout_s: float) -> None:
+    """Until the three node processes run and each has logged its ready line."""
+    from prfi_ros.nodes.node_set import relay_mission_nodes
+
+    markers = {spec.name: spec.ready_marker for spec in relay_mission_nodes()}
+    deadline = time.monotonic() + timeout_s
+    while True:
+        logs = {name: out / "logs" / f"{name}.log" for name in markers}
+        ready = [
+            name
+            for name, marker in markers.items()
+            if logs[name].exists() and marker in logs[name].read_text(errors="replace")
+        ]
+        if len(ready) == len(markers) and len(_node_processes_on_domain(domain)) == 3:
+            return
+        assert time.monotonic() < deadline, f"only {ready} ready within {timeout_s} s"
+        time.sleep(0.02)
+
+
+def _wait_no_nodes(domain: int, timeout_s: float) -> list[int]:
+    deadline = time.monotonic() + timeout_s
+    while (left := _node_processes_on_domain(domain)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
+
+
+@pytest.mark.parametrize(
+    "signals",
+    [(signal.SIGINT,), (signal.SIGTERM,), (signal.SIGINT, signal.SIGINT)],
+    ids=["ctrl-c", "sigterm", "ctrl-c-twice"],
+)
+def test_interrupted_demo_stops_every_node_and_says_so(tmp_path, domain, signals):
+    """Ctrl-C (SIGINT to the demo), SIGTERM, or an impatient second Ctrl-C during the
+    teardown, once the three nodes are up and the demo is planning: exit 130, nothing left."""
+    demo = _start_demo(tmp_path, domain)
+    try:
+        _wait_until_nodes_ready(tmp_path / "out", domain, timeout_s=60.0)
+        sent = time.monotonic()
+        for sig in signals:
+            demo.send_signal(sig)
+            time.sleep(0.05)
+        _, err = demo.communicate(timeout=30.0)
+        elapsed = time.monotonic() - sent
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+            demo.communicate()
+    left = _wait_no_nodes(domain, timeout_s=5.0)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert demo.returncode == 130, err
+    assert f"interrupted ({signals[0].name})" in err and "all node processes stopped" in err
+    assert "Traceback" not in err, err
+    assert left == []
+    assert elapsed < 10.0  # every node stops on the first SIGINT, without escalation
+
+
+def test_killed_demo_leaves_no_node_behind(tmp_path, domain):
+    """SIGKILL runs no teardown; the kernel's parent-death signal stops the running nodes."""
+    demo = _start_demo(tmp_path, domain)
+    try:
+        _wait_until_nodes_ready(tmp_path / "out", domain, timeout_s=60.0)
+        demo.kill()
+        demo.communicate(timeout=10.0)
+    finally:
+        if demo.poll() is None:
+            demo.kill()
+    left = _wait_no_nodes(domain, timeout_s=15.0)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == []

@@ -11,7 +11,10 @@ build (and, with ``--autopilot``, upload) both missions, and writes to ``--out``
 - ``logs/``: each node's output.
 
 Exit status: 0 on success, 1 if the plan or an upload failed, 2 on bad arguments or a node
-that would not start. Every node process is stopped before it returns.
+that would not start, 130 when interrupted (Ctrl-C, SIGTERM or SIGHUP). Every node process
+is stopped before it returns; a signal that arrives while they are being stopped does not
+cut that short (and should the demo itself be killed, the nodes get SIGTERM from the kernel:
+see :mod:`prfi_ros.nodes.processes`).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -33,6 +37,10 @@ DEFAULT_ORIGIN = "47.397742,8.545594,488.0"
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+#: Signals that end the demo early, like Ctrl-C: the node set is stopped first.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -192,6 +200,27 @@ def _pictures(args: argparse.Namespace, plan: dict[str, Any], out: Path) -> list
     ]
 
 
+def _raise_interrupt(signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _say_still_stopping(signum: int, _frame: object) -> None:
+    print(
+        f"prfi demo: {signal.Signals(signum).name}: still stopping the node processes ...",
+        file=sys.stderr,
+    )
+
+
+def _set_handlers(handler: Any) -> dict[int, Any]:
+    """Install ``handler`` for STOP_SIGNALS; return the previous handlers."""
+    return {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+
+
+def _restore_handlers(previous: dict[int, Any]) -> None:
+    for sig, handler in previous.items():
+        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo mission; see the module docstring."""
     bs, ue = _point(args.bs, "bs"), _point(args.ue, "ue")
@@ -202,9 +231,6 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
 
-    from geometry_msgs.msg import Point
-
-    from prfi_interfaces.srv import ExportMissions, PlanRelays
     from prfi_ros.nodes.node_set import NodeSet, NodeSetError, relay_mission_nodes
     from prfi_ros.nodes.processes import ros_environment
 
@@ -221,19 +247,58 @@ def run(args: argparse.Namespace) -> int:
         {"scene_file": args.scene, "radio_profile": args.radio}, None, bridge_params
     )
     node_set = NodeSet(nodes, env=env, log_dir=out / "logs", startup_timeout_s=args.timeout)
-    print(f"prfi demo: starting the node set on ROS_DOMAIN_ID {domain} (loopback only) ...")
+    previous = _set_handlers(_raise_interrupt)  # SIGTERM and SIGHUP end it like Ctrl-C
     try:
-        node_set.start()
-    except NodeSetError as err:
-        print(f"prfi demo: {err}", file=sys.stderr)
-        return EXIT_USAGE
+        try:
+            print(f"prfi demo: starting the node set on ROS_DOMAIN_ID {domain} (loopback only) ...")
+            try:
+                node_set.start()
+            except NodeSetError as err:
+                print(f"prfi demo: {err}", file=sys.stderr)
+                code = EXIT_USAGE
+            else:
+                code = _mission(args, bs, ue, connections, out, started)
+        except KeyboardInterrupt as exc:
+            why = str(exc) or "SIGINT"
+            print(
+                f"\nprfi demo: interrupted ({why}); stopping the node processes ...",
+                file=sys.stderr,
+            )
+            code = EXIT_INTERRUPTED
+        finally:
+            _set_handlers(_say_still_stopping)  # a second Ctrl-C must not cut the teardown short
+            codes = node_set.stop()
+    finally:
+        _restore_handlers(previous)
+    alive = [name for name, proc in node_set.processes.items() if proc.alive()]
+    if alive:
+        print(f"prfi demo: processes still running: {', '.join(alive)}", file=sys.stderr)
+        return EXIT_FAILED
+    if code == 0 and any(c not in (0, None) for c in codes.values()):
+        print(f"prfi demo: node exit codes {codes}", file=sys.stderr)
+    print(
+        "prfi demo: all node processes stopped.",
+        file=sys.stdout if code == 0 else sys.stderr,
+    )
+    return code
 
-    client = None
-    code = 0
+
+def _mission(
+    args: argparse.Namespace,
+    bs: list[float],
+    ue: list[float],
+    connections: list[str],
+    out: Path,
+    started: float,
+) -> int:
+    """Plan over DDS, export (and upload) the missions, draw; the node set is running."""
+    from geometry_msgs.msg import Point
+
+    from prfi_interfaces.srv import ExportMissions, PlanRelays
+    from prfi_ros.nodes.ros_client import RosClient
+
+    client = RosClient("prfi_demo")
     try:
-        from prfi_ros.nodes.ros_client import RosClient
-
-        client = RosClient("prfi_demo")
         request = PlanRelays.Request()
         request.header.frame_id = "map"
         request.bs, request.ue = Point(x=bs[0], y=bs[1], z=bs[2]), Point(x=ue[0], y=ue[1], z=ue[2])
@@ -271,6 +336,7 @@ def run(args: argparse.Namespace) -> int:
         if exported.error_code != ExportMissions.Response.SUCCESS:
             print(f"prfi demo: the bridge could not export: {exported.error_msg}", file=sys.stderr)
             return EXIT_FAILED
+        code = 0
         upload_note = "missions exported only (no --autopilot given)"
         if any(connections):
             from std_srvs.srv import Trigger
@@ -283,17 +349,9 @@ def run(args: argparse.Namespace) -> int:
                 code = EXIT_FAILED
         pictures = _pictures(args, plan, out)
         _print_summary(plan, out, pictures, exported.files, upload_note, time.monotonic() - started)
+        return code
     finally:
-        if client is not None:
-            client.close()
-        codes = node_set.stop()
-        alive = [name for name, proc in node_set.processes.items() if proc.alive()]
-        if alive:
-            print(f"prfi demo: processes still running: {', '.join(alive)}", file=sys.stderr)
-            code = EXIT_FAILED
-        elif code == 0 and any(c not in (0, None) for c in codes.values()):
-            print(f"prfi demo: node exit codes {codes}", file=sys.stderr)
-    return code
+        client.close()
 
 
 def _print_summary(
@@ -321,4 +379,4 @@ def _print_summary(
     print(f"  files in {out}/:")
     for path in [out / "plan.json", *map(Path, files), *pictures]:
         print(f"    {Path(path).name}")
-    print(f"prfi demo: done in {elapsed_s:.1f} s; all node processes stopped.")
+    print(f"prfi demo: done in {elapsed_s:.1f} s.")

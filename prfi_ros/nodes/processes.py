@@ -4,11 +4,19 @@ There are no PyPI wheels of ``launch``/``launch_ros``, so tests and ``prfi demo`
 node themselves. Each node runs in its own session with SIGINT restored (a process started
 from a non-interactive shell inherits SIGINT ignored), and teardown signals the whole process
 group: SIGINT first (the nodes' clean-shutdown path), then SIGTERM, then SIGKILL.
+
+A node in its own session does not get the terminal's Ctrl-C, and a launcher killed outright
+(SIGKILL, an out-of-memory kill) runs no teardown. So on Linux each node also asks the kernel
+for SIGTERM when the thread that started it ends (``PR_SET_PDEATHSIG``); SIGTERM is a clean
+shutdown for an rclpy node. Start nodes from a thread that outlives them (the main thread).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import functools
 import os
 import signal
 import subprocess
@@ -55,8 +63,35 @@ def ros_environment(
     return env
 
 
+#: prctl(2) option: the signal a process gets when its parent thread ends.
+PR_SET_PDEATHSIG = 1
+
+
+def _load_prctl() -> object | None:
+    """libc's prctl on Linux (looked up before any fork), else None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        return libc.prctl
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _load_prctl()
+
+
 def _restore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _child_setup(parent_pid: int, stop_with_parent: bool) -> None:
+    """In the child before exec: default SIGINT; SIGTERM when the parent thread ends."""
+    _restore_sigint()
+    if stop_with_parent and _PRCTL is not None:
+        _PRCTL(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)  # type: ignore[operator]
+        if os.getppid() != parent_pid:  # the parent ended before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def ros_param_args(parameters: Mapping[str, object]) -> list[str]:
@@ -74,12 +109,17 @@ def ros_param_args(parameters: Mapping[str, object]) -> list[str]:
 
 @dataclass
 class NodeProcess:
-    """One node (or any command) running as a process group, with its output in a file."""
+    """One node (or any command) running as a process group, with its output in a file.
+
+    ``stop_with_parent`` (Linux): the process gets SIGTERM when the thread that started it
+    ends, so a launcher that is killed outright leaves no node behind.
+    """
 
     name: str
     argv: Sequence[str]
     env: Mapping[str, str] | None = None
     log_path: Path | None = None
+    stop_with_parent: bool = True
     process: subprocess.Popen | None = field(default=None, init=False, repr=False)
 
     def start(self) -> NodeProcess:
@@ -96,7 +136,7 @@ class NodeProcess:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
-                preexec_fn=_restore_sigint,
+                preexec_fn=functools.partial(_child_setup, os.getpid(), self.stop_with_parent),
             )
         return self
 

@@ -9,6 +9,9 @@ from typing import Any
 import rclpy
 from rclpy.node import Node
 
+#: Longest single wait inside a call, s: how late a signal such as Ctrl-C may be handled.
+SPIN_SLICE_S = 0.1
+
 
 class RosClient:
     """A test-side rclpy node; every wait is bounded and raises TimeoutError when exceeded."""
@@ -30,9 +33,12 @@ class RosClient:
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"service {name} not available within {timeout_s} s")
             future = client.call_async(request)
-            self.executor.spin_until_future_complete(
-                future, timeout_sec=max(0.0, deadline - time.monotonic())
-            )
+            # Short slices: a signal (Ctrl-C) is handled between them, not only when the
+            # response arrives (rcl_wait is not interrupted by signals).
+            while not future.done() and time.monotonic() < deadline:
+                self.executor.spin_until_future_complete(
+                    future, timeout_sec=min(SPIN_SLICE_S, max(0.0, deadline - time.monotonic()))
+                )
             if not future.done():
                 raise TimeoutError(f"service {name} gave no response within {timeout_s} s")
             return future.result()
