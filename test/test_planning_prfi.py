@@ -5,13 +5,16 @@ import time
 
 import numpy as np
 import pytest
+from scipy.stats import chisquare
 
 from prfi_ros.experiments.draws import draw_below_rate
 from prfi_ros.planning import (
     FreeSpaceLosChannel,
+    GridSpec,
     Planner,
     PlannerSettings,
     PlanRequest,
+    Scene,
     Trajectory,
     evaluate,
     load_radio_profile,
@@ -22,6 +25,7 @@ from prfi_ros.planning import (
 )
 from prfi_ros.planning.feasible_init import _lift_path, feasible_initialization
 from prfi_ros.planning.plan_types import Deadline
+from prfi_ros.planning.sampling import sample_around_path, sampling_sets
 
 
 @pytest.fixture(scope="module")
@@ -301,3 +305,55 @@ def test_direct_link_is_decided_on_the_planning_channel(city, radio):
     tomo_planner = Planner(city.scene, radio, PlannerSettings(planning_channel="tomographic"))
     res = tomo_planner.plan(req)
     assert res.ok and res.diagnostics["direct_link"] and res.connection_time_s == 0.0
+
+
+def test_sampling_draws_in_proportion_to_inverse_distance(radio):
+    """Sec. III-B: q̃_k from its set minus {q_k}, with probability ∝ 1/‖q̃_k − q_k‖.
+
+    An open scene, so no pair is rejected and each UAV's marginal is exactly that law.
+    """
+    scene = Scene(
+        region_lo=(0, 0, 0),
+        region_hi=(50, 50, 30),
+        min_fly_height=5,
+        max_fly_height=30,
+        grid=GridSpec(counts=(6, 6, 4)),
+    )
+    planner = Planner(scene, radio)
+    ctx = planner.context(planner.validate(PlanRequest(bs=(1, 1, 0), ue=(45, 45, 0), rate_bps=1e9)))
+    grid = planner.grid
+    assert [s.size for s in sampling_sets(ctx)] == [grid.n_points] * 2
+    own = (5, 40)
+    samples, stats = sample_around_path(
+        ctx, grid.points[[list(own)]], 30_000, np.random.default_rng(0), Deadline(None)
+    )
+    assert samples.shape == (30_000, 2) and stats.accepted == 30_000
+    for k, q in enumerate(own):
+        count = np.bincount(samples[:, k], minlength=grid.n_points)
+        assert count[q] == 0  # the CP's own position is excluded
+        d = np.linalg.norm(grid.points - grid.points[q], axis=1)
+        others = d > 0
+        inverse = 1 / d[others]
+        expected = inverse / inverse.sum() * count.sum()
+        assert chisquare(count[others], expected).pvalue > 0.01
+        # the test can tell: a uniform or a 1/d² law is rejected outright
+        for law in (np.ones_like(inverse), inverse**2):
+            assert chisquare(count[others], law / law.sum() * count.sum()).pvalue < 1e-9
+
+
+def test_sampling_counts_and_sets_around_t_w_v(city):
+    """⌊C/Ñ⌋ CPs per CP of T_W^V; q̃₁ ∈ R(q_BS, 2r_CC), q̃₂ ∈ N₂, q̃₂ ∈ R(q̃₁, r_CC)."""
+    req = PlanRequest(bs=(5, 30, 0), ue=(95, 62, 0), rate_bps=120e6, seed=3)
+    ctx = city.context(city.validate(req))
+    init = feasible_initialization(ctx, Deadline(None))
+    n_tilde = init.configs.shape[0]
+    samples, _ = sample_around_path(
+        ctx, init.configs, 500, np.random.default_rng(3), Deadline(None)
+    )
+    assert samples.shape == (n_tilde * (500 // n_tilde), 2)
+    rcc = ctx.r_cc_bps
+    r_bs = ctx.c_bs >= 2 * rcc
+    n2 = np.any(ctx.capacity[r_bs] >= rcc, axis=0)
+    assert np.all(r_bs[samples[:, 0]]) and np.all(n2[samples[:, 1]])
+    assert np.all(ctx.capacity[samples[:, 0], samples[:, 1]] >= rcc)
+    assert len({tuple(s) for s in samples.tolist()}) > 0.5 * samples.shape[0]
