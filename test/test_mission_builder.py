@@ -174,3 +174,13 @@ def test_a_uav_that_never_moves_takes_off_and_loiters():
     mission = build_mission(traj, ORIGIN, "px4")
     assert [it.command for it in mission.items] == [MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LOITER_UNLIM]
     assert mission.items[0].z == pytest.approx(1.0)  # min_takeoff_alt_m
+
+
+def test_a_mission_beyond_the_mavlink_item_limit_is_refused_naming_the_uav():
+    # 70 000 s of a slow straight line: one waypoint per resampled second.
+    traj = trajectory_from_arrays(2, [0.0, 70_000.0], [[0.0, 0, 10], [700.0, 0, 10]])
+    with pytest.raises(PlanFileError) as info:
+        build_mission(traj, ORIGIN, "px4")
+    assert info.value.field == "trajectories[1]"
+    assert "65535" in info.value.message and "resample" in info.value.message
+    assert build_mission(traj, ORIGIN, "px4", MissionOptions(resample_s=60.0)).count < 2000

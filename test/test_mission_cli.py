@@ -47,6 +47,7 @@ def test_export_writes_files_per_uav(plan_file, tmp_path, capsys):
     [
         (["--origin", "47,8"], "origin"),
         (["--origin", ORIGIN, "--resample", "0"], "resample_s"),
+        (["--origin", ORIGIN, "--resample", "1e-9"], "resample_s"),  # was a MemoryError
     ],
 )
 def test_export_bad_input_exits_2_naming_the_field(plan_file, tmp_path, capsys, args, words):

@@ -64,3 +64,14 @@ def test_bad_interval():
     with pytest.raises(MissionConfigError) as err:
         resample_trajectory(np.array([0.0, 1.0]), np.zeros((2, 3)), 0.0)
     assert err.value.field == "resample_s"
+
+
+@pytest.mark.parametrize(
+    ("t_end", "interval"), [(1e12, 1.0), (30.0, 1e-9)], ids=["endless-plan", "tiny-interval"]
+)
+def test_a_resampling_too_fine_for_any_mission_is_refused_not_a_memory_error(t_end, interval):
+    t = np.array([0.0, 10.0, t_end])
+    xyz = np.array([[0.0, 0, 0], [0, 0, 10], [5, 0, 10]])
+    with pytest.raises(MissionConfigError) as info:
+        resample_trajectory(t, xyz, interval)
+    assert info.value.field == "resample_s" and "samples" in info.value.message

@@ -35,6 +35,7 @@ from prfi_ros.mission.items import (
     MAV_CMD_NAV_LOITER_UNLIM,
     MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT,
+    MAX_MISSION_ITEMS,
     Mission,
     MissionItem,
     float32,
@@ -187,10 +188,18 @@ def build_mission(
             hold = float(math.floor(hold + 1e-6))
         if i > 0 or hold > 0:  # the take-off item itself reaches the first stop
             now += writer.waypoint(stop.xyz, hold)
+    items = writer.finish()
+    if len(items) > MAX_MISSION_ITEMS:
+        raise PlanFileError(
+            f"trajectories[{trajectory.uav - 1}]",
+            f"UAV {trajectory.uav}'s mission would have {len(items)} items, more than the "
+            f"{MAX_MISSION_ITEMS} a MAVLink mission can hold; resample less often "
+            f"(resample_s {options.resample_s:g} s)",
+        )
     return Mission(
         uav=trajectory.uav,
         profile=profile.name,
-        items=writer.finish(),
+        items=items,
         origin=origin,
         start_enu=(float(start[0]), float(start[1]), float(start[2])),
         start_delay_s=float(stops[0].depart),

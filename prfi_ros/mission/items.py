@@ -157,6 +157,10 @@ class MissionItem:
         )
 
 
+#: Most items a MAVLink mission can hold (MISSION_COUNT.count is a uint16).
+MAX_MISSION_ITEMS = 65535
+
+
 @dataclass(frozen=True)
 class Mission:
     """Everything needed to upload, file, start and replay one UAV's mission.

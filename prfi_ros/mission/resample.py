@@ -22,6 +22,11 @@ import numpy as np
 
 from prfi_ros.mission.errors import MissionConfigError
 
+#: Most uniform samples one trajectory may get (8 MB of times). A MAVLink mission holds at
+#: most 65 535 items, so a trajectory that needs more is no mission: it is refused here,
+#: before memory is spent on it, instead of failing with MemoryError.
+MAX_SAMPLES = 1_000_000
+
 
 def motion_changes(t: np.ndarray, xyz: np.ndarray, speed_tol_mps: float = 0.01) -> np.ndarray:
     """Mask of the waypoints where the velocity changes by more than ``speed_tol_mps``.
@@ -60,6 +65,13 @@ def resample_trajectory(
     kept = t[motion_changes(t, xyz, speed_tol_mps)]
     first = np.ceil(t[0] / interval_s - 1e-9)
     last = np.floor(t[-1] / interval_s + 1e-9)
+    if last - first + 1 > MAX_SAMPLES:
+        raise MissionConfigError(
+            "resample_s",
+            f"resampling {t[0]:g}..{t[-1]:g} s every {interval_s:g} s gives "
+            f"{last - first + 1:.3g} samples, more than {MAX_SAMPLES}: the trajectory is far "
+            "too long for a mission, or the interval far too short",
+        )
     grid = np.arange(first, last + 1) * interval_s
     # Distance from each grid time to the nearest kept waypoint.
     idx = np.clip(np.searchsorted(kept, grid), 1, len(kept) - 1)
