@@ -357,3 +357,32 @@ def test_sampling_counts_and_sets_around_t_w_v(city):
     assert np.all(r_bs[samples[:, 0]]) and np.all(n2[samples[:, 1]])
     assert np.all(ctx.capacity[samples[:, 0], samples[:, 1]] >= rcc)
     assert len({tuple(s) for s in samples.tolist()}) > 0.5 * samples.shape[0]
+
+
+def test_uav1_path_through_the_extended_graph_lets_uav2_wait(city, radio):
+    """Eq. (4): UAV-1 moves to an adjacent grid point (or stays) at every step, UAV-2 either
+    advances one waypoint of its tentative path or waits; N₁[n] throughout, D₁ at the end."""
+    rate = 140e6
+    req = PlanRequest(bs=(91.06, 83.03, 0), ue=(5.69, 0.47, 0), rate_bps=rate)
+    valid = city.validate(req)
+    ctx = city.context(valid)
+    init = feasible_initialization(ctx, Deadline(None))
+    q1, q2 = init.nodes[1:, 0], init.nodes[1:, 1]  # row 0 is the BS
+    # UAV-2 runs through its tentative path in order, waiting at some waypoints
+    advances = q2[1:] != q2[:-1]
+    assert np.array_equal(q2[np.r_[True, advances]], init.uav2_path)
+    waits = ~advances & (q1[1:] != q1[:-1])
+    assert np.any(waits), "this case needs UAV-2 to wait while UAV-1 repositions"
+    # UAV-1 steps between 26-neighbours of F̄_G (or stays)
+    step = np.abs(city.grid.index3[q1[1:]] - city.grid.index3[q1[:-1]])
+    assert np.all(step <= 1)
+    # N₁[n] = R(q_BS, 2r_CC) ∩ R(q₂[n], r_CC) throughout, D₁ when UAV-2 arrives
+    rcc = valid.r_cc_bps
+    assert np.all(ctx.c_bs[q1] >= 2 * rcc) and np.all(ctx.capacity[q1, q2] >= rcc)
+    assert ctx.c_bs[q1[-1]] >= 2 * rcc + rate
+    assert ctx.capacity[q1[-1], q2[-1]] >= rcc + rate
+    assert ctx.c_ue[q2[-1]] >= rate
+    # and T_W^V is a valid trajectory in continuous time on the LOS model
+    trajs = trajectories_from_configs(init.configs, valid.v_max_mps)
+    ev = city.evaluate(trajs, valid, channel=FreeSpaceLosChannel(city.scene, radio))
+    assert ev.valid, ev.problems
