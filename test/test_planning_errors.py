@@ -172,6 +172,7 @@ def test_default_and_alternative_planner_settings_are_accepted():
         benchmark_height_m=45,
         r_cc_bps=0,
     )
+    PlannerSettings(n_samples=np.int64(500), neighbours=np.int32(50), eval_dt_s=np.float32(0.1))
 
 
 @pytest.mark.parametrize("planner", ["prfi", "prm", "benchmark3"])

@@ -7,6 +7,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import field as dc_field
+from numbers import Integral, Real
 from typing import Any
 
 from prfi_ros.planning.channels import CHANNEL_NAMES
@@ -83,7 +84,7 @@ EXTENDED_GRAPH_WEIGHTS = ("paper", "time")
 def _check_number(
     value: object, key: str, minimum: float | None = None, positive: bool = False
 ) -> None:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    ok = isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(value)
     if ok and minimum is not None:
         ok = value >= minimum
     if ok and positive:
@@ -94,7 +95,7 @@ def _check_number(
 
 
 def _check_int(value: object, key: str, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
         raise ConfigError(key, f"must be an integer >= {minimum}, got {value!r}")
 
 
