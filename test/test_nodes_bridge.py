@@ -7,13 +7,15 @@ instance per UAV and test, over loopback UDP. The relay plan is published by the
 
 from __future__ import annotations
 
+import math
 import socket
 import time
+from pathlib import Path
 
 import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
+from nav_msgs.msg import Path as PathMsg
 from pymavlink import mavwp
 from ros_client import RosClient
 from std_srvs.srv import Trigger
@@ -45,7 +47,7 @@ def _relay_plan(plan_id: int = 7) -> RelayPlan:
     msg.plan_id = plan_id
     msg.planner = "prfi"
     for traj in doc.trajectories:
-        path = Path()
+        path = PathMsg()
         path.header.frame_id = "map"
         path.header.stamp = epoch
         for t, (x, y, z) in zip(traj.t, traj.xyz, strict=True):
@@ -256,5 +258,95 @@ def test_auto_upload_uploads_each_new_plan_but_never_starts(ros_env, tmp_path, p
         for peer in mavsdk_peers:
             assert peer.wait_received(timeout_s=5.0) is not None
         assert all(bridge.status[k].state != MissionStatus.STATE_STARTED for k in (1, 2))
+    finally:
+        bridge.close()
+
+
+def _odd(plan_id: int, change) -> RelayPlan:
+    plan = _relay_plan(plan_id)
+    change(plan)
+    return plan
+
+
+def _set_pose(plan: RelayPlan, uav: int, i: int, **xyz: float) -> None:
+    for axis, value in xyz.items():
+        setattr(plan.paths[uav].poses[i].pose.position, axis, value)
+
+
+ODD_PLANS = [
+    # (what, change to the demo plan, words in UAV 1's status message)
+    ("no paths", lambda p: p.paths.clear(), "(paths)"),
+    ("a path without poses", lambda p: p.paths[0].poses.clear(), "(paths[0])"),
+    ("one pose", lambda p: p.paths[0].poses.__delitem__(slice(1, None)), "items built"),
+    ("NaN position", lambda p: _set_pose(p, 0, 2, y=math.nan), "NON_FINITE_INPUT"),
+    (
+        "plan in another frame",
+        lambda p: setattr(p.header, "frame_id", "odom"),
+        "relay_plan.header.frame_id",
+    ),
+    (
+        "a path in another frame",
+        lambda p: setattr(p.paths[1].header, "frame_id", "odom"),
+        "relay_plan.paths[1].header.frame_id",
+    ),
+    (
+        "stamps going back",
+        lambda p: setattr(p.paths[0].poses[2].header, "stamp", p.paths[0].poses[0].header.stamp),
+        "times must increase",
+    ),
+    (
+        "a plan lasting 10^9 s",  # was a multi-GB allocation in the resampler
+        lambda p: setattr(
+            p.paths[0].poses[-1].header, "stamp", stamp_plus(p.paths[0].header.stamp, 1e9)
+        ),
+        "resample_s",
+    ),
+]
+
+
+def test_odd_plans_never_end_the_bridge_and_the_status_says_why(ros_env, tmp_path):
+    bridge = BridgeHarness(ros_env, tmp_path, {"origin": ORIGIN})
+    try:
+        for plan_id, (what, change, words) in enumerate(ODD_PLANS, start=20):
+            bridge.publish_plan(_odd(plan_id, change))
+            status = bridge.status[1]
+            assert words in status.message, (what, status.message)
+            if words == "items built":
+                assert status.state == MissionStatus.STATE_READY, (what, status.message)
+            else:
+                assert status.state == MissionStatus.STATE_FAILED, (what, status.message)
+                export = ExportMissions.Request(directory=str(tmp_path / "odd"))
+                response = bridge.client.call(ExportMissions, "export_missions", export)
+                assert response.error_code == ExportMissions.Response.NO_PLAN, what
+            assert bridge.node.alive(), (what, bridge.node.output())
+        bridge.publish_plan(_relay_plan(plan_id=99))
+        assert all(bridge.status[k].state == MissionStatus.STATE_READY for k in (1, 2))
+    finally:
+        bridge.close()
+
+
+def test_a_smaller_plan_drops_the_missions_of_uavs_it_does_not_have(ros_env, tmp_path):
+    bridge = BridgeHarness(ros_env, tmp_path, {"origin": ORIGIN})
+    uav3: list[MissionStatus] = []
+    bridge.client.node.create_subscription(
+        MissionStatus, "uav3/mission_status", uav3.append, LATCHED_QOS
+    )
+    try:
+        three = _relay_plan(plan_id=5)
+        three.paths.append(three.paths[1])
+        bridge.publish_plan(three)
+        bridge.client.wait_for(
+            lambda: uav3 and uav3[-1].state == MissionStatus.STATE_READY, 10.0, "UAV 3 READY"
+        )
+        bridge.publish_plan(_relay_plan(plan_id=6))
+        bridge.client.wait_for(lambda: uav3[-1].plan_id == 6, 10.0, "UAV 3 status for plan 6")
+        assert uav3[-1].state == MissionStatus.STATE_IDLE and uav3[-1].item_count == 0
+        assert "not part of plan 6" in uav3[-1].message
+        request = ExportMissions.Request(directory=str(tmp_path / "two"))
+        exported = bridge.client.call(ExportMissions, "export_missions", request)
+        assert exported.error_code == ExportMissions.Response.SUCCESS, exported.error_msg
+        names = sorted(Path(f).name for f in exported.files)
+        assert not any(name.startswith("uav3") for name in names), names
+        assert "uav2.waypoints" in names
     finally:
         bridge.close()

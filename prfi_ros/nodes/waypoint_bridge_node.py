@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import threading
+import traceback
 from dataclasses import dataclass, field
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -184,27 +185,20 @@ class WaypointBridgeNode(Node):
 
     # ------------------------------------------------------------------ plans
     def _on_plan(self, plan: RelayPlan) -> None:
-        frame = str(self._param("frame_id"))
         try:
-            if plan.header.frame_id and plan.header.frame_id != frame:
-                raise ConfigError(
-                    "relay_plan.header.frame_id",
-                    f"plan is in frame '{plan.header.frame_id}', the bridge expects '{frame}'",
-                )
-            missions = build_missions(
-                plan_trajectories(plan),
-                parse_origin(str(self._param("origin"))),
-                str(self._param("autopilot")),
-                resample_s=float(self._param("resample_interval_s")),
-            )
-        except PrfiError as err:
+            missions = self._build(plan)
+        except Exception as exc:  # a plan, however odd, must not end the node
+            reason = str(exc) if isinstance(exc, PrfiError) else f"unexpected error: {exc!r}"
             with self._state_lock:
                 self._plan = None
                 for link in self._links:
                     link.mission = None
                     link.plan_id = plan.plan_id
-                    self._set(link, MissionStatus.STATE_FAILED, f"no mission built: {err}")
-            self.get_logger().error(f"plan {plan.plan_id}: no missions built: {err}")
+                    self._set(link, MissionStatus.STATE_FAILED, f"no mission built: {reason}")
+            log = f"plan {plan.plan_id}: no missions built: {reason}"
+            if not isinstance(exc, PrfiError):
+                log += "\n" + traceback.format_exc()
+            self.get_logger().error(log)
             return
         with self._state_lock:
             self._plan = plan
@@ -217,12 +211,42 @@ class WaypointBridgeNode(Node):
                     MissionStatus.STATE_READY,
                     f"mission of {mission.count} items built from plan {plan.plan_id}",
                 )
+            # UAVs of an earlier, larger plan are not part of this one: drop their missions,
+            # or export and start would use the old plan's mission for them.
+            for link in self._links[len(missions) :]:
+                link.mission = None
+                link.plan_id = plan.plan_id
+                self._set(
+                    link,
+                    MissionStatus.STATE_IDLE,
+                    f"not part of plan {plan.plan_id} ({len(missions)} UAVs)",
+                )
         self.get_logger().info(
             f"plan {plan.plan_id}: built {len(missions)} missions "
             f"({', '.join(str(m.count) for m in missions)} items)"
         )
         if bool(self._param("auto_upload")) and any(link.connection for link in self._links):
             threading.Thread(target=self._upload_all, name="auto_upload", daemon=True).start()
+
+    def _build(self, plan: RelayPlan) -> list[Mission]:
+        """The missions of ``plan``; PrfiError naming the field if it cannot be flown."""
+        frame = str(self._param("frame_id"))
+        frames = [("relay_plan.header.frame_id", plan.header.frame_id)]
+        for k, path in enumerate(plan.paths):
+            frames.append((f"relay_plan.paths[{k}].header.frame_id", path.header.frame_id))
+            frames += [
+                (f"relay_plan.paths[{k}].poses[{i}].header.frame_id", pose.header.frame_id)
+                for i, pose in enumerate(path.poses)
+            ]
+        for name, value in frames:
+            if value and value != frame:
+                raise ConfigError(name, f"'{value}' is not the bridge's frame '{frame}'")
+        return build_missions(
+            plan_trajectories(plan),
+            parse_origin(str(self._param("origin"))),
+            str(self._param("autopilot")),
+            resample_s=float(self._param("resample_interval_s")),
+        )
 
     # ------------------------------------------------------------------ upload
     def _uploader(self, link: UavLink) -> MissionUploader:
@@ -370,6 +394,11 @@ class WaypointBridgeNode(Node):
         except PrfiError as err:
             response.error_code = int(ErrorCode.INVALID_ARGUMENT)
             response.error_msg = f"directory: {err.message}"
+            return response
+        except Exception as exc:  # a node never dies on a request
+            response.error_code = int(ErrorCode.INVALID_ARGUMENT)
+            response.error_msg = f"directory: cannot write the mission files: {exc!r}"
+            self.get_logger().error(f"export_missions: {response.error_msg}")
             return response
         response.error_code = ExportMissions.Response.SUCCESS
         response.plan_id = plan.plan_id
