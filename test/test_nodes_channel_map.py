@@ -133,16 +133,21 @@ def test_loading_another_scene_changes_the_next_plan(node_set, client, tmp_path)
 def test_bad_scene_load_is_rejected_naming_the_key_and_keeps_the_map(node_set, client, tmp_path):
     broken = tmp_path / "broken.yaml"
     broken.write_text("region: {min: [0, 0, 0], max: [100, 100, 70]}\nfly_heights: {min: 10}\n")
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\x00\xff\xfe not text")
     cases = [
         (LoadScene.Request(scene_file="no_such_scene"), "scene_file"),
         (LoadScene.Request(scene_file=str(broken)), "fly_heights.max"),
+        (LoadScene.Request(scene_file=str(binary)), "scene_file"),
         (LoadScene.Request(radio_profile="no_such_radio"), "radio_profile"),
+        (LoadScene.Request(radio_profile=str(binary)), "radio_profile"),
         (LoadScene.Request(), "scene_file"),
     ]
     for request, key in cases:
         response = client.call(LoadScene, "load_scene", request)
         assert response.error_code == LoadScene.Response.INVALID_CONFIG, key
         assert key in response.error_msg, response.error_msg
+        assert response.error_msg.count("INVALID_CONFIG") == 1, response.error_msg
         assert response.revision == 1
     assert plan(client).map_revision == 1
     node_set.check_alive()
@@ -179,13 +184,18 @@ def test_bad_absorption_updates_are_rejected(node_set, client):
         assert field in response.error_msg and response.revision == 1
 
 
-def test_channel_map_parameters_update_live_or_are_rejected(node_set, client):
+def test_channel_map_parameters_update_live_or_are_rejected(node_set, client, tmp_path):
     def set_param(param: Parameter):
         req = SetParameters.Request(parameters=[param.to_parameter_msg()])
         return client.call(SetParameters, "/channel_map_node/set_parameters", req).results[0]
 
     bad = set_param(Parameter("scene_file", value="no_such_scene"))
     assert not bad.successful and "scene_file" in bad.reason
+    binary = tmp_path / "binary.yaml"  # not text: this once ended the node
+    binary.write_bytes(b"\x00\xff\xfe not text")
+    bad = set_param(Parameter("scene_file", value=str(binary)))
+    assert not bad.successful and "scene_file" in bad.reason, bad.reason
+    node_set.check_alive()
     bad = set_param(Parameter("capacity_source", value=[1.0, 2.0]))
     assert not bad.successful and "capacity_source" in bad.reason
     cloud = Latest(client, PointCloud2, "capacity_map")

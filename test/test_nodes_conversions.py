@@ -13,7 +13,7 @@ from prfi_interfaces.msg import ChannelMap
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.nodes.map_codec import channel_map_message, map_from_message
 from prfi_ros.nodes.map_model import ChannelMapModel, aligned_voxel_size, resolve_voxel_size
-from prfi_ros.nodes.parameters import ParamSpec, check_value
+from prfi_ros.nodes.parameters import ParamSpec, check_value, parameter_validator
 from prfi_ros.nodes.plan_messages import (
     RequestDefaults,
     fill_response,
@@ -95,6 +95,15 @@ def test_model_load_errors_name_the_parameter(tmp_path):
     with pytest.raises(ConfigError) as err:
         ChannelMapModel.load("paper_city", "no_such_radio")
     assert err.value.field == "radio_profile"
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\x00\xff\xfe not text")
+    for scene_file, radio, key in (
+        (binary, "paper", "scene_file"),
+        ("paper_city", binary, "radio_profile"),
+    ):
+        with pytest.raises(ConfigError) as err:  # was a UnicodeDecodeError
+            ChannelMapModel.load(str(scene_file), str(radio))
+        assert err.value.field == key and "cannot be loaded" in err.value.message
 
 
 def test_set_absorption_changes_voxels_and_the_planning_scene():
@@ -229,3 +238,16 @@ def test_planner_parameter_checks_give_reasons():
     assert "prfi" in _relays_check({"planner": "prfi", "relays": 3})
     assert _relays_check({"planner": "prm", "relays": 3}) is None
     assert check_value(ParamSpec("x", 1.0, "x", value_range=(0, 1)), math.inf) is not None
+
+
+def test_a_parameter_check_that_raises_rejects_the_update_instead_of_ending_the_node():
+    from rclpy.parameter import Parameter
+
+    def cross_check(values):
+        raise UnicodeDecodeError("utf-8", b"\xff", 0, 1, "invalid start byte")
+
+    specs = (ParamSpec("scene_file", "", "scene"),)
+    validate = parameter_validator(specs, lambda: {"scene_file": ""}, cross_check)
+    result = validate([Parameter("scene_file", value="x.yaml")])
+    assert not result.successful
+    assert "scene_file" in result.reason and "UnicodeDecodeError" in result.reason

@@ -82,6 +82,10 @@ PARAMETERS = (
 )
 
 
+class _Rejected(Exception):
+    """A load_scene request the parameter check rejected; the text is the reason."""
+
+
 class ChannelMapNode(Node):
     """Serve a scene's channel map, capacity cloud and markers; accept live updates."""
 
@@ -200,8 +204,12 @@ class ChannelMapNode(Node):
                 raise ConfigError("scene_file", "give a scene_file and/or a radio_profile")
             result = self.set_parameters_atomically(params)
             if not result.successful:
-                raise ConfigError(params[0].name, result.reason)
-        except ConfigError as err:
+                # The reason names the key already ("INVALID_CONFIG (scene_file): ...").
+                reason = result.reason
+                if not any(p.name in reason for p in params):
+                    reason = str(ConfigError(params[0].name, reason))
+                raise _Rejected(reason)
+        except (ConfigError, _Rejected) as err:
             response.error_code = LoadScene.Response.INVALID_CONFIG
             response.error_msg = str(err)
             self.get_logger().warning(f"load_scene rejected: {err}")

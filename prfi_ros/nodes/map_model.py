@@ -22,8 +22,9 @@ so the rasterisation is exact (the planner sees the same geometry as the YAML fi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -32,6 +33,8 @@ from prfi_ros.planning.radio import RadioProfile, load_radio_profile
 from prfi_ros.planning.scene import Scene
 from prfi_ros.planning.scene_loader import load_scene
 from prfi_ros.planning.voxels import VoxelField
+
+T = TypeVar("T")
 
 #: Resolution (m) of the automatic voxel size: box coordinates are rounded to it.
 ALIGNMENT_RESOLUTION_M = 0.01
@@ -104,6 +107,20 @@ def resolve_voxel_size(
     return tuple(float(s) for s in size)  # type: ignore[return-value]
 
 
+def _load_as(key: str, source: str | Path, loader: Callable[[str | Path], T]) -> T:
+    """``loader(source)``; any failure (a binary file too) is a ConfigError naming ``key``.
+
+    The message keeps the file's own key when the loader names one (``fly_heights.max``).
+    """
+    try:
+        return loader(source)
+    except ConfigError as err:
+        inner = f"{err.field}: " if err.field and err.field != str(source) else ""
+        raise ConfigError(key, f"{source}: {inner}{err.message}") from err
+    except Exception as exc:  # unreadable, not text, ...: still a bad value of this key
+        raise ConfigError(key, f"{source}: cannot be loaded: {exc}") from exc
+
+
 class ChannelMapModel:
     """A voxelised scene and its radio profile, with live absorption updates.
 
@@ -143,14 +160,8 @@ class ChannelMapModel:
             raise ConfigError("scene_file", "required: a scene YAML path or a bundled name")
         if not str(radio_profile):
             raise ConfigError("radio_profile", "required: a radio YAML path or a bundled name")
-        try:
-            scene = load_scene(scene_file)
-        except ConfigError as err:
-            raise ConfigError("scene_file", f"{scene_file}: {err}") from err
-        try:
-            radio = load_radio_profile(radio_profile)
-        except ConfigError as err:
-            raise ConfigError("radio_profile", f"{radio_profile}: {err}") from err
+        scene = _load_as("scene_file", scene_file, load_scene)
+        radio = _load_as("radio_profile", radio_profile, load_radio_profile)
         return cls(
             scene,
             radio,

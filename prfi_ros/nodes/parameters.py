@@ -167,6 +167,16 @@ def parameter_validator(
     by_name = {s.name: s for s in specs}
 
     def validate(params: list[Parameter]) -> SetParametersResult:
+        try:
+            reason = _reason(params)
+        except Exception as exc:  # an exception here would end the node: reject instead
+            names = ", ".join(p.name for p in params)
+            reason = f"{names}: the update could not be checked: {exc!r}"
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _reason(params: list[Parameter]) -> str | None:
         proposed = dict(current())
         for p in params:
             spec = by_name.get(p.name)
@@ -174,13 +184,9 @@ def parameter_validator(
                 continue
             reason = check_value(spec, p.value)
             if reason:
-                return SetParametersResult(successful=False, reason=reason)
+                return reason
             proposed[p.name] = p.value
-        if cross_check is not None:
-            reason = cross_check(proposed)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
+        return cross_check(proposed) if cross_check is not None else None
 
     return validate
 
