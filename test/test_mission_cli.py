@@ -143,6 +143,10 @@ def test_upload_bad_connection_and_unknown_uav(plan_file, capsys):
     common = ["mission", "upload", str(plan_file), "--origin", ORIGIN, "--autopilot", "px4"]
     assert main([*common, "--uav", "1=udp:nowhere"]) == 2
     assert "uav1.connection" in capsys.readouterr().err
+    # A serial port that does not exist (or pyserial missing): a clear LINK_FAILED, no traceback.
+    assert main([*common, "--uav", "1=serial:/dev/prfi-no-such-tty:57600"]) == 1
+    err = capsys.readouterr().err
+    assert "LINK_FAILED (uav1.connection): cannot open" in err, err
     assert main([*common, "--uav", "3=udpout:127.0.0.1:9"]) == 2
     assert "no UAV 3" in capsys.readouterr().err
 

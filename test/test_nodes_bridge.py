@@ -350,3 +350,25 @@ def test_a_smaller_plan_drops_the_missions_of_uavs_it_does_not_have(ros_env, tmp
         assert "uav2.waypoints" in names
     finally:
         bridge.close()
+
+
+def test_an_upload_that_cannot_open_its_link_fails_and_says_so(ros_env, tmp_path):
+    """A serial port that does not exist (pyserial may not even be installed): before, the
+    upload thread died with an ImportError and upload_missions answered success."""
+    bridge = BridgeHarness(
+        ros_env,
+        tmp_path,
+        {"origin": ORIGIN, "connections": "['', 'serial:/dev/prfi-no-such-tty:57600']"},
+    )
+    try:
+        bridge.publish_plan(_relay_plan(plan_id=4))
+        result = bridge.trigger("upload_missions")
+        assert not result.success, result.message
+        assert "UAV 2: LINK_FAILED (uav2.connection): cannot open" in result.message, result.message
+        assert "not connected (export only): UAV 1" in result.message
+        bridge.client.wait_for(
+            lambda: bridge.status[2].state == MissionStatus.STATE_FAILED, 10.0, "UAV 2 FAILED"
+        )
+        assert bridge.node.alive()
+    finally:
+        bridge.close()

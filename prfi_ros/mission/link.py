@@ -129,6 +129,12 @@ class MavLink:
                 self.conn = mavutil.mavlink_connection(device, **kwargs)
             except (OSError, ValueError) as exc:
                 raise LinkError(field, f"cannot open {connection!r}: {exc}") from exc
+            except ImportError as exc:  # pymavlink imports pyserial only for serial links
+                raise LinkError(
+                    field,
+                    f"cannot open {connection!r}: serial links need the pyserial package, "
+                    f"which is not installed ({exc}); install it or use a udp/tcp connection",
+                ) from exc
         else:  # an open pymavlink connection (the ROS node shares one)
             self.conn = connection
             self.name = getattr(connection, "address", repr(connection))

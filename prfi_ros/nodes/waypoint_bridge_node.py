@@ -272,7 +272,12 @@ class WaypointBridgeNode(Node):
             self._set(link, MissionStatus.STATE_UPLOADING, f"uploading {mission.count} items")
             try:
                 report = self._uploader(link).upload(mission)
-            except PrfiError as err:
+            except Exception as err:  # PrfiError, or anything else: never a silent success
+                if not isinstance(err, PrfiError):
+                    self.get_logger().error(
+                        f"UAV {link.uav} upload: {err!r}\n{traceback.format_exc()}"
+                    )
+                    err = f"upload failed unexpectedly: {err!r}"  # type: ignore[assignment]
                 kept = (
                     f"; the vehicle keeps plan {link.last_good_plan_id}'s mission"
                     if link.last_good_plan_id
@@ -308,6 +313,8 @@ class WaypointBridgeNode(Node):
             thread.start()
         for thread in threads:
             thread.join()
+        for link in wired:  # a thread that ended without a result did not upload
+            results.setdefault(link.uav, "the upload ended without a result")
         failed = {uav: why for uav, why in results.items() if why}
         unwired = [link.uav for link in links if not link.connection]
         parts = [f"UAV {uav}: {why}" for uav, why in sorted(failed.items())]
