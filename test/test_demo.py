@@ -85,6 +85,26 @@ def test_demo_writes_every_output_and_leaves_no_process(tmp_path, domain):
     assert _node_processes_on_domain(domain) == []
 
 
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--bs", "1,2"], "--bs must be X,Y,Z"),
+        (["--rate", "-5"], "--rate must be a positive"),
+        (["--relays", "0"], "--relays must be in 1..6"),
+        (["--timeout", "nan"], "--timeout must be a positive"),
+        (["--autopilot", "3=udpin:127.0.0.1:14540"], "--autopilot UAV 3 is not in 1..2"),
+    ],
+)
+def test_bad_demo_arguments_exit_2_before_any_node_starts(tmp_path, capsys, args, words):
+    from prfi_ros.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["demo", "--out", str(tmp_path / "out"), *args])
+    assert exit_info.value.code == 2
+    assert words in capsys.readouterr().err
+    assert not (tmp_path / "out" / "logs").exists()
+
+
 def test_demo_with_ue_inside_a_building_fails_clearly_and_cleans_up(tmp_path, domain):
     result = _run_demo(tmp_path, "--ue", "15,15,0", domain=domain)
     assert result.returncode == 1

@@ -204,10 +204,18 @@ def test_failed_upload_keeps_last_good_mission_and_node_alive(ros_env, tmp_path,
         bridge.close()
 
 
-def test_bad_origin_fails_at_start_naming_the_key(ros_env, tmp_path):
+@pytest.mark.parametrize(
+    ("parameters", "key"),
+    [
+        ({"origin": "north-pole"}, "origin"),
+        # ROS 2 cannot type an empty list: the value was None and the node died in a TypeError
+        ({"connections": "[]"}, "connections"),
+    ],
+)
+def test_bad_config_fails_at_start_naming_the_key(ros_env, tmp_path, parameters, key):
     node = NodeProcess(
         "waypoint_bridge_node",
-        node_command("prfi_ros.nodes.waypoint_bridge_node", {"origin": "north-pole"}),
+        node_command("prfi_ros.nodes.waypoint_bridge_node", parameters),
         env=ros_env,
         log_path=tmp_path / "bridge_bad.log",
     ).start()
@@ -215,8 +223,8 @@ def test_bad_origin_fails_at_start_naming_the_key(ros_env, tmp_path):
         code = node.process.wait(timeout=30)
     finally:
         node.stop()
-    assert code == 2
-    assert "origin" in node.output()
+    assert code == 2, node.output()
+    assert f"invalid parameter '{key}'" in node.output()
 
 
 def test_export_without_plan_says_no_plan(ros_env, tmp_path):

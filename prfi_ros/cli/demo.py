@@ -27,7 +27,7 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 #: The bundled case: across the paper city, corner to corner, at the paper's 100 Mbit/s.
 DEFAULT_BS = "5,5,0"
@@ -82,6 +82,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _usage(message: str) -> NoReturn:
+    """End the demo on a bad argument: the message and exit status 2 (no node started)."""
+    print(message, file=sys.stderr)
+    raise SystemExit(EXIT_USAGE)
+
+
 def _point(text: str, name: str) -> list[float]:
     parts = text.split(",")
     try:
@@ -89,7 +95,7 @@ def _point(text: str, name: str) -> list[float]:
     except ValueError:
         values = []
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise SystemExit(f"prfi demo: --{name} must be X,Y,Z in metres, got {text!r}")
+        _usage(f"prfi demo: --{name} must be X,Y,Z in metres, got {text!r}")
     return values
 
 
@@ -107,12 +113,12 @@ def _connections(specs: list[str], relays: int) -> list[str]:
         else:
             free = [i for i, c in enumerate(connections, start=1) if not c]
             if not free:
-                raise SystemExit(f"prfi demo: more --autopilot connections than {relays} relays")
+                _usage(f"prfi demo: more --autopilot connections than {relays} relays")
             k, connection = free[0], spec.strip()
         if not 1 <= k <= relays:
-            raise SystemExit(f"prfi demo: --autopilot UAV {k} is not in 1..{relays}")
+            _usage(f"prfi demo: --autopilot UAV {k} is not in 1..{relays}")
         if not connection:
-            raise SystemExit(f"prfi demo: --autopilot {spec!r} has no connection string")
+            _usage(f"prfi demo: --autopilot {spec!r} has no connection string")
         connections[k - 1] = connection
     return connections
 
@@ -225,7 +231,13 @@ def run(args: argparse.Namespace) -> int:
     """Run the demo mission; see the module docstring."""
     bs, ue = _point(args.bs, "bs"), _point(args.ue, "ue")
     if not (math.isfinite(args.rate) and args.rate > 0):
-        raise SystemExit(f"prfi demo: --rate must be a positive bit/s value, got {args.rate}")
+        _usage(f"prfi demo: --rate must be a positive bit/s value, got {args.rate}")
+    from prfi_ros.planning.plan_types import MAX_RELAYS
+
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        _usage(f"prfi demo: --timeout must be a positive number of seconds, got {args.timeout}")
+    if not 1 <= args.relays <= MAX_RELAYS:
+        _usage(f"prfi demo: --relays must be in 1..{MAX_RELAYS}, got {args.relays}")
     connections = _connections(args.autopilot, args.relays)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

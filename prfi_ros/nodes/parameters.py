@@ -146,6 +146,12 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
                 raise ConfigError(spec.name, str(exc2)) from exc2
         except InvalidParameterValueException as exc:
             raise ConfigError(spec.name, str(exc)) from exc
+        if param.value is None:  # e.g. ``-p name:=[]``: ROS 2 cannot type an empty list
+            raise ConfigError(
+                spec.name,
+                f"has no value (an empty list [] has no type in ROS 2); expected a value "
+                f"like {spec.default!r}",
+            )
         values[spec.name] = param.value
     for spec in specs:
         reason = check_value(spec, values[spec.name])
