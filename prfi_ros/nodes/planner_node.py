@@ -49,7 +49,7 @@ from prfi_ros.nodes.plan_messages import (
     result_paths,
     subnormal_field,
 )
-from prfi_ros.nodes.plan_runner import PlanAbandoned, PlanRunner
+from prfi_ros.nodes.plan_runner import PlanAbandoned, PlanRunner, RunnerClosed
 from prfi_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
 from prfi_ros.nodes.spin import run_node
 from prfi_ros.planning.channels import CHANNEL_NAMES
@@ -199,6 +199,7 @@ class PlannerNode(Node):
             raise ConfigError("relays", reason)
         self._map: MapEntry | None = None
         self._map_arrived = threading.Condition()
+        self._closing = False
         self._planner: tuple[tuple[Any, ...], Planner] | None = None
         self._planner_lock = threading.Lock()
         self._publish_lock = threading.Lock()
@@ -255,10 +256,17 @@ class PlannerNode(Node):
         with self._map_arrived:
             while self._map is None:
                 remaining = deadline - time.monotonic()
-                if remaining <= 0:
+                if remaining <= 0 or self._closing:
                     return None
                 self._map_arrived.wait(remaining)
             return self._map
+
+    def close(self) -> None:
+        """At shutdown: release every request waiting for a map or a plan at once."""
+        with self._map_arrived:
+            self._closing = True
+            self._map_arrived.notify_all()
+        self.runner.close()
 
     # ------------------------------------------------------------------ planner cache
     def _planner_for(self, entry: MapEntry, values: Mapping[str, Any]) -> Planner:
@@ -383,6 +391,11 @@ class PlannerNode(Node):
         started = time.perf_counter()
         try:
             result = self.runner.run(lambda: planner.plan(lib_request), budget + grace)
+        except RunnerClosed:
+            response.planning_time_s = time.perf_counter() - started
+            return self._fail(
+                response, ErrorCode.UNKNOWN, "", "planner_node is shutting down; plan abandoned"
+            )
         except PlanAbandoned as exc:
             response.planning_time_s = time.perf_counter() - started
             return self._fail(

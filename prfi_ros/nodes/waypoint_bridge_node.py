@@ -16,12 +16,14 @@ it never starts them. ``uav<k>/mission_status`` (MissionStatus, latched) reports
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import traceback
 from dataclasses import dataclass, field
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -162,6 +164,11 @@ class WaypointBridgeNode(Node):
         return self._links[uav - 1]
 
     def _publish_status(self, link: UavLink) -> None:
+        # An upload thread may finish after the node was destroyed (shutdown).
+        with contextlib.suppress(InvalidHandle):
+            self._publish_status_now(link)
+
+    def _publish_status_now(self, link: UavLink) -> None:
         pub = self._status_pubs.get(link.uav)
         if pub is None:
             pub = self.create_publisher(MissionStatus, f"uav{link.uav}/mission_status", LATCHED_QOS)
