@@ -178,7 +178,11 @@ def test_bad_absorption_updates_are_rejected(node_set, client):
     empty.region.max.x = 10.0  # zero extent along y and z
     negative = SetAbsorption.Request(absorption_db_per_m=-2.0)
     negative.region.max.x, negative.region.max.y, negative.region.max.z = 10.0, 10.0, 10.0
-    for request, field in ((empty, "region"), (negative, "absorption_db_per_m")):
+    python_int = SetAbsorption.Request(absorption_db_per_m=1.0)
+    python_int.region.max.x, python_int.region.max.y = 10.0, 10.0
+    python_int.region.max.z = 10  # an int in a float64 field: rclpy sends 5e-324
+    cases = ((empty, "region"), (negative, "absorption_db_per_m"), (python_int, "region.max.z"))
+    for request, field in cases:
         response = client.call(SetAbsorption, "set_absorption", request)
         assert response.error_code == SetAbsorption.Response.INVALID_ARGUMENT
         assert field in response.error_msg and response.revision == 1

@@ -43,7 +43,7 @@ from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.nodes.spin import run_node
 from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_markers
 from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
-from prfi_ros.planning.errors import ConfigError, PrfiError
+from prfi_ros.planning.errors import ConfigError, InvalidArgumentError, PrfiError
 
 #: Exit code when the start-up parameters are invalid.
 
@@ -80,6 +80,20 @@ PARAMETERS = (
         choices=CHANNEL_NAMES,
     ),
 )
+
+
+def _subnormal(request: SetAbsorption.Request) -> tuple[str, float] | None:
+    """The first float field of ``request`` holding a subnormal number (an int sent as float)."""
+    fields = [
+        (f"region.{corner}.{axis}", getattr(getattr(request.region, corner), axis))
+        for corner in ("min", "max")
+        for axis in "xyz"
+    ]
+    fields.append(("absorption_db_per_m", request.absorption_db_per_m))
+    for name, value in fields:
+        if value != 0.0 and abs(value) < sys.float_info.min:
+            return name, float(value)
+    return None
 
 
 class _Rejected(Exception):
@@ -227,6 +241,13 @@ class ChannelMapNode(Node):
         self, request: SetAbsorption.Request, response: SetAbsorption.Response
     ) -> SetAbsorption.Response:
         try:
+            bad = _subnormal(request)
+            if bad is not None:
+                raise InvalidArgumentError(
+                    bad[0],
+                    f"{bad[1]!r} is not a usable number: was a Python int put in this float64 "
+                    "field? rclpy serialises ints there wrongly; send a float (e.g. 10.0)",
+                )
             changed = self.model.set_absorption(
                 point_array(request.region.min),
                 point_array(request.region.max),
