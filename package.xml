@@ -24,6 +24,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pymavlink</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-pymap3d-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
