@@ -21,6 +21,7 @@ from prfi_ros.mission import (
     trajectory_from_arrays,
 )
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START
+from prfi_ros.mission.start import IN_PROGRESS_TIMEOUTS
 from prfi_ros.mission.testing import PeerScript, ScriptedPeer
 from prfi_ros.planning.errors import ErrorCode
 
@@ -109,6 +110,27 @@ def test_an_unanswered_start_names_who_is_flying(fleet):
     assert "Started and flying: UAV 1" in err.value.message
     assert len(_commands(peers[1], MAV_CMD_MISSION_START)) == 2  # first try and one retry
     assert not peers[1].armed  # the UAV that did not start was disarmed
+
+
+@pytest.mark.parametrize(
+    "fleet",
+    [(PeerScript(), PeerScript(arm_result=5, in_progress_every_s=0.05))],
+    indirect=True,
+)
+def test_an_arm_stuck_in_progress_is_waited_for_boundedly_and_starts_nothing(fleet):
+    """MAV_RESULT_IN_PROGRESS extends the wait, but a vehicle that never finishes does not
+    hang the start: after IN_PROGRESS_TIMEOUTS command timeouts it counts as unanswered."""
+    peers, uploaders = fleet
+    missions = _missions([0.0, 0.0])
+    for up, m in zip(uploaders, missions, strict=True):
+        up.upload(m)
+    t0 = time.monotonic()
+    with pytest.raises(StartError) as err:
+        start_missions(uploaders, missions, command_timeout_s=0.2, retries=1)
+    elapsed = time.monotonic() - t0
+    assert elapsed < 0.2 * IN_PROGRESS_TIMEOUTS + 2.0, elapsed
+    assert "UAV 2" in err.value.message
+    assert all(not _commands(p, MAV_CMD_MISSION_START) for p in peers)
 
 
 def test_a_mission_not_on_the_autopilot_blocks_everything(fleet):

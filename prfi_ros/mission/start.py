@@ -31,6 +31,9 @@ from prfi_ros.mission.uploader import MissionUploader
 
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
+#: An autopilot answering MAV_RESULT_IN_PROGRESS extends a command's wait, but only up to
+#: this many command timeouts in all: a vehicle stuck "in progress" does not hang the start.
+IN_PROGRESS_TIMEOUTS = 10
 
 
 @dataclass
@@ -78,6 +81,7 @@ def _command(
     retries: int,
 ) -> int | None:
     """Send ``COMMAND_LONG`` and wait for its final ACK: the ``MAV_RESULT``, or ``None``."""
+    limit = time.monotonic() + timeout_s * IN_PROGRESS_TIMEOUTS
     for attempt in range(retries + 1):
         _send(uploader, command, params, attempt)
         deadline = time.monotonic() + timeout_s
@@ -86,9 +90,13 @@ def _command(
             if msg is None:
                 break
             if msg.result == MAV_RESULT_IN_PROGRESS:
-                deadline = time.monotonic() + timeout_s
+                if time.monotonic() >= limit:
+                    return None
+                deadline = min(time.monotonic() + timeout_s, limit)
                 continue
             return int(msg.result)
+        if time.monotonic() >= limit:
+            break
     return None
 
 
@@ -223,6 +231,7 @@ def _start_all(
     due = {i: t0 + m.start_delay_s for i, (_, m) in enumerate(pairs)}
     tries: dict[int, int] = {}
     deadline: dict[int, float] = {}
+    limit: dict[int, float] = {}  # IN_PROGRESS extends a wait only up to this
     while due or deadline:
         now = time.monotonic()
         for i in [i for i, at in due.items() if at <= now]:
@@ -231,6 +240,7 @@ def _start_all(
             _send(up, MAV_CMD_MISSION_START, [0.0, 0.0], 0)
             report.sent_at_s[_uav(up, mission)] = time.monotonic() - t0
             tries[i], deadline[i] = 1, time.monotonic() + timeout_s
+            limit[i] = time.monotonic() + timeout_s * IN_PROGRESS_TIMEOUTS
         links = {id(pairs[i][0].link): pairs[i][0].link for i in deadline}
         for link in links.values():
             waiting = {pairs[i][0].target_system: i for i in deadline if pairs[i][0].link is link}
@@ -248,7 +258,7 @@ def _start_all(
             i = waiting[msg.get_srcSystem()]
             up, mission = pairs[i]
             if msg.result == MAV_RESULT_IN_PROGRESS:
-                deadline[i] = time.monotonic() + timeout_s
+                deadline[i] = min(time.monotonic() + timeout_s, limit[i])
             elif msg.result == MAV_RESULT_ACCEPTED:
                 del deadline[i]
                 uav = _uav(up, mission)

@@ -192,6 +192,8 @@ class PeerScript:
       centimetres, relative-altitude frames come back as ``MAV_FRAME_GLOBAL_RELATIVE_ALT``.
     - ``arm_result`` / ``start_result``: ``MAV_RESULT`` for arming / ``MISSION_START``
       (``None``: no answer).
+    - ``in_progress_every_s``: after answering a command with ``MAV_RESULT_IN_PROGRESS``
+      (5), keep repeating that answer this often and never finish (``None``: answer once).
     """
 
     autopilot: int = 0
@@ -209,6 +211,7 @@ class PeerScript:
     ardupilot_storage: bool = False
     arm_result: int | None = 0
     start_result: int | None = 0
+    in_progress_every_s: float | None = None
 
 
 class ScriptedPeer:
@@ -248,6 +251,7 @@ class ScriptedPeer:
         self._last_request = 0.0
         self._repeats = dict(self.script.repeat_requests)
         self._abandoned = False
+        self._in_progress: tuple[int, float] | None = None  # (command, last answer time)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
@@ -267,6 +271,12 @@ class ScriptedPeer:
                 return
             if msg is not None:
                 self._handle(msg)
+            every = self.script.in_progress_every_s
+            if self._in_progress is not None and every is not None:
+                command, last = self._in_progress
+                if time.monotonic() - last >= every:
+                    self.conn.mav.command_ack_send(command, 5, 0, 0, 255, 190)
+                    self._in_progress = (command, time.monotonic())
             if (
                 self._expect is not None
                 and time.monotonic() - self._last_request > self.script.rerequest_s
@@ -386,6 +396,8 @@ class ScriptedPeer:
             result = 3  # MAV_RESULT_UNSUPPORTED
         if result is not None:
             self.conn.mav.command_ack_send(msg.command, result, 0, 0, 255, 190)
+            if result == 5:  # MAV_RESULT_IN_PROGRESS
+                self._in_progress = (msg.command, time.monotonic())
 
     def close(self) -> None:
         """Stop the peer thread and close its socket."""
