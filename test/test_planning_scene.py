@@ -97,6 +97,20 @@ def test_bad_scene_yaml_names_the_dotted_key(tmp_path, change, key):
     assert info.value.code.name == "INVALID_CONFIG"
 
 
+@pytest.mark.parametrize(
+    ("content", "reason"),
+    [(b"\x89PNG\r\n\x1a\n\xff\xfe", "not a text"), (b"region: [unclosed", "not valid YAML")],
+)
+def test_unreadable_scene_and_radio_files_are_config_errors(tmp_path, content, reason):
+    """A binary or broken file is a ConfigError naming it, never a UnicodeDecodeError."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(content)
+    for load in (load_scene, load_radio_profile):
+        with pytest.raises(ConfigError) as info:
+            load(bad)
+        assert info.value.field == str(bad) and reason in info.value.message
+
+
 def test_missing_scene_file_is_a_config_error():
     with pytest.raises(ConfigError):
         load_scene("no_such_scene")

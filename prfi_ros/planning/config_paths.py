@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from prfi_ros.planning.errors import ConfigError
 
@@ -38,6 +39,26 @@ def resolve_config_file(name_or_path: str | Path, kind: str) -> Path:
             if candidate.is_file():
                 return candidate
     raise ConfigError(str(name_or_path), f"no such file, and no bundled {kind} entry of that name")
+
+
+def read_config_yaml(name_or_path: str | Path, kind: str) -> tuple[Any, Path]:
+    """Parse the YAML file ``name_or_path`` names (see :func:`resolve_config_file`).
+
+    Returns the parsed data (``{}`` for an empty file) and the file. A file that cannot be
+    read, is not text or is not YAML raises :class:`ConfigError` naming it.
+    """
+    import yaml
+
+    file = resolve_config_file(name_or_path, kind)
+    try:
+        data = yaml.safe_load(file.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(name_or_path), f"not a text (UTF-8) file: {exc.reason}") from exc
+    except OSError as exc:
+        raise ConfigError(str(name_or_path), f"cannot read {file}: {exc.strerror or exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(str(name_or_path), f"not valid YAML: {exc}") from exc
+    return (data if data is not None else {}), file
 
 
 def bundled_names(kind: str) -> list[str]:

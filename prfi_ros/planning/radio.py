@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.planning.config_paths import resolve_config_file
+from prfi_ros.planning.config_paths import read_config_yaml
 from prfi_ros.planning.errors import ConfigError
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
@@ -134,11 +134,5 @@ def radio_from_mapping(data: Mapping[str, Any], name: str = "custom") -> RadioPr
 
 def load_radio_profile(name_or_path: str | Path) -> RadioProfile:
     """Load a radio profile from a YAML file, or a bundled one by name (e.g. ``"paper"``)."""
-    import yaml
-
-    file = resolve_config_file(name_or_path, "radio")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(str(name_or_path), f"not valid YAML: {exc}") from exc
-    return radio_from_mapping(data if data is not None else {}, name=file.stem)
+    data, file = read_config_yaml(name_or_path, "radio")
+    return radio_from_mapping(data, name=file.stem)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.planning.config_paths import resolve_config_file
+from prfi_ros.planning.config_paths import read_config_yaml
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.scene import GridSpec, Scene
@@ -172,11 +172,5 @@ def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Sc
 
 def load_scene(path: str | Path) -> Scene:
     """Load a scene from a YAML file, or a bundled scene by name (e.g. ``"paper_city"``)."""
-    import yaml
-
-    file = resolve_config_file(path, "scenes")
-    try:
-        data = yaml.safe_load(file.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(str(path), f"not valid YAML: {exc}") from exc
-    return scene_from_mapping(data if data is not None else {}, source=str(file))
+    data, file = read_config_yaml(path, "scenes")
+    return scene_from_mapping(data, source=str(file))
