@@ -63,6 +63,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", default="prfi", help="prfi | prm | benchmark1..3")
     p.add_argument("--relays", type=int, default=2, help="number of relay UAVs (2)")
     p.add_argument("--seed", type=int, default=1, help="planner seed (1)")
+    p.add_argument(
+        "--r-cc", type=float, default=1e3, help="command-and-control rate per UAV, bit/s (1e3)"
+    )
+    p.add_argument("--v-max", type=float, default=2.5, help="maximum UAV speed, m/s (2.5)")
     p.add_argument("--out", default="demo-output", help="output folder (demo-output)")
     p.add_argument("--origin", default=DEFAULT_ORIGIN, help="map origin LAT,LON,ALT (WGS-84)")
     p.add_argument("--autopilot-profile", default="px4", choices=("px4", "ardupilot"), help="(px4)")
@@ -192,8 +196,8 @@ def _pictures(args: argparse.Namespace, plan: dict[str, Any], out: Path) -> list
         bs,
         ue,
         rate_bps=args.rate,
-        r_cc_bps=1e3,
-        v_max_mps=2.5,
+        r_cc_bps=args.r_cc,
+        v_max_mps=args.v_max,
         scene=scene,
     )
     rate = args.rate / 1e6
@@ -318,6 +322,8 @@ def _mission(
         request.num_relays = int(args.relays)
         request.planner = args.planner
         request.seed = int(args.seed)
+        request.cc_rate_bps = float(args.r_cc)
+        request.max_speed_mps = float(args.v_max)
         print(
             f"prfi demo: plan_relays BS {tuple(bs)} -> UE {tuple(ue)} at "
             f"{args.rate / 1e6:g} Mbit/s ({args.planner}, {args.relays} relays) ..."
