@@ -103,7 +103,7 @@ def test_model_load_errors_name_the_parameter(tmp_path):
     ):
         with pytest.raises(ConfigError) as err:  # was a UnicodeDecodeError
             ChannelMapModel.load(str(scene_file), str(radio))
-        assert err.value.field == key and "cannot be loaded" in err.value.message
+        assert err.value.field == key and "not a text (UTF-8) file" in err.value.message
 
 
 def test_set_absorption_changes_voxels_and_the_planning_scene():
