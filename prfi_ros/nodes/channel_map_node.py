@@ -39,6 +39,7 @@ from prfi_ros.nodes.parameters import (
     declare,
     parameter_validator,
 )
+from prfi_ros.nodes.plan_messages import subnormal_field
 from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.nodes.spin import run_node
 from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_markers
@@ -82,18 +83,11 @@ PARAMETERS = (
 )
 
 
-def _subnormal(request: SetAbsorption.Request) -> tuple[str, float] | None:
-    """The first float field of ``request`` holding a subnormal number (an int sent as float)."""
-    fields = [
-        (f"region.{corner}.{axis}", getattr(getattr(request.region, corner), axis))
-        for corner in ("min", "max")
-        for axis in "xyz"
-    ]
-    fields.append(("absorption_db_per_m", request.absorption_db_per_m))
-    for name, value in fields:
-        if value != 0.0 and abs(value) < sys.float_info.min:
-            return name, float(value)
-    return None
+#: Float fields of a SetAbsorption request, by name.
+SET_ABSORPTION_FLOAT_FIELDS = (
+    *(f"region.{corner}.{axis}" for corner in ("min", "max") for axis in "xyz"),
+    "absorption_db_per_m",
+)
 
 
 class _Rejected(Exception):
@@ -241,7 +235,7 @@ class ChannelMapNode(Node):
         self, request: SetAbsorption.Request, response: SetAbsorption.Response
     ) -> SetAbsorption.Response:
         try:
-            bad = _subnormal(request)
+            bad = subnormal_field(request, SET_ABSORPTION_FLOAT_FIELDS)
             if bad is not None:
                 raise InvalidArgumentError(
                     bad[0],

@@ -80,8 +80,12 @@ FLOAT_FIELDS = (
 )
 
 
-def subnormal_field(request: PlanRelays.Request) -> tuple[str, float] | None:
-    """The first float field holding a subnormal number (0 < |v| < 2.2e-308), if any.
+def subnormal_field(
+    request: object, fields: tuple[str, ...] = FLOAT_FIELDS
+) -> tuple[str, float] | None:
+    """The first of ``fields`` holding a subnormal number (0 < |v| < 2.2e-308), if any.
+
+    ``fields`` are dotted attribute names; by default a PlanRelays request's float fields.
 
     rclpy in Jazzy accepts a Python int in a float64 field and serialises it as garbage
     (5e-324 for any small positive int, NaN for a negative one); no real request holds a
@@ -92,7 +96,7 @@ def subnormal_field(request: PlanRelays.Request) -> tuple[str, float] | None:
     >>> subnormal_field(req)
     ('ue.y', 5e-324)
     """
-    for name in FLOAT_FIELDS:
+    for name in fields:
         obj: object = request
         for part in name.split("."):
             obj = getattr(obj, part)
