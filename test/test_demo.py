@@ -34,23 +34,26 @@ def _node_processes_on_domain(domain: int) -> list[int]:
     return found
 
 
+def _demo_command(tmp_path: Path, domain: int, *extra: str) -> list[str]:
+    """``prfi demo`` writing to ``tmp_path/out`` on ROS domain ``domain``."""
+    return [
+        sys.executable,
+        "-m",
+        "prfi_ros.cli",
+        "demo",
+        "--out",
+        str(tmp_path / "out"),
+        "--domain-id",
+        str(domain),
+        "--timeout",
+        "60",
+        *extra,
+    ]
+
+
 def _run_demo(tmp_path: Path, *extra: str, domain: int) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
     return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "prfi_ros.cli",
-            "demo",
-            "--out",
-            str(tmp_path / "out"),
-            "--domain-id",
-            str(domain),
-            "--timeout",
-            "60",
-            *extra,
-        ],
-        env=env,
+        _demo_command(tmp_path, domain, *extra),
         capture_output=True,
         text=True,
         timeout=240,
@@ -152,18 +155,7 @@ def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
 def _start_demo(tmp_path: Path, domain: int) -> subprocess.Popen:
     """The demo as a terminal starts it: SIGINT at its default (a test runner may ignore it)."""
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "prfi_ros.cli",
-            "demo",
-            "--out",
-            str(tmp_path / "out"),
-            "--domain-id",
-            str(domain),
-            "--timeout",
-            "60",
-        ],
+        _demo_command(tmp_path, domain),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
