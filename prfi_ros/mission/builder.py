@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -220,9 +220,14 @@ def _stops(times: np.ndarray, points: np.ndarray, tol: float) -> list[_Stop]:
     ]
 
 
-def _check_speeds(stops: list[_Stop], uav: int, max_speed: float) -> None:
+def _legs(stops: list[_Stop]) -> Iterator[tuple[_Stop, _Stop, float]]:
+    """Each leg of the plan: the stop it leaves, the stop it reaches and its speed (m/s)."""
     for a, b in itertools.pairwise(stops):
-        speed = float(np.linalg.norm(b.xyz - a.xyz)) / (b.arrive - a.depart)
+        yield a, b, float(np.linalg.norm(b.xyz - a.xyz)) / (b.arrive - a.depart)
+
+
+def _check_speeds(stops: list[_Stop], uav: int, max_speed: float) -> None:
+    for a, b, speed in _legs(stops):
         if speed > max_speed:
             raise PlanFileError(
                 f"trajectories[{uav - 1}]",
@@ -260,11 +265,7 @@ def _takeoff(stops: list[_Stop], options: MissionOptions) -> tuple[_Stop, list[_
 
 def _fastest_leg(stops: list[_Stop]) -> float:
     """Highest speed (m/s) of the plan's legs (0 if it never moves)."""
-    speeds = [
-        float(np.linalg.norm(b.xyz - a.xyz)) / (b.arrive - a.depart)
-        for a, b in itertools.pairwise(stops)
-    ]
-    return max(speeds, default=0.0)
+    return max((speed for _, _, speed in _legs(stops)), default=0.0)
 
 
 class _ItemWriter:
