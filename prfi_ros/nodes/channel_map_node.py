@@ -46,8 +46,6 @@ from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_
 from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
 from prfi_ros.planning.errors import ConfigError, InvalidArgumentError, PrfiError
 
-#: Exit code when the start-up parameters are invalid.
-
 #: Parameters that define the map: changing one reloads the scene.
 MAP_KEYS = ("scene_file", "radio_profile", "voxel_size_m", "max_voxels")
 

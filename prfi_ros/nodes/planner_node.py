@@ -68,8 +68,6 @@ from prfi_ros.planning.scene import Scene
 # Re-exported for clients that imported it from here.
 __all__ = ["LATCHED_QOS", "PARAMETERS", "PlannerNode", "main"]
 
-#: Exit code when the start-up parameters are invalid.
-
 _MAX_RATE_BPS = 1e12
 
 
