@@ -60,29 +60,29 @@ class NodeSpec:
         return args
 
 
+def _params_file(name: str) -> Path | None:
+    """The bundled parameter file ``name``, if it is there."""
+    path = config_dir() / name
+    return path if path.is_file() else None
+
+
 def default_nodes(
     channel_map_parameters: Mapping[str, object] | None = None,
     planner_parameters: Mapping[str, object] | None = None,
 ) -> list[NodeSpec]:
     """channel_map_node and planner_node with the bundled parameter files."""
-    cfg = config_dir()
-
-    def params_file(name: str) -> Path | None:
-        path = cfg / name
-        return path if path.is_file() else None
-
     return [
         NodeSpec(
             "channel_map_node",
             "prfi_ros.nodes.channel_map_node",
-            params_file("channel_map.yaml"),
+            _params_file("channel_map.yaml"),
             dict(channel_map_parameters or {}),
             CHANNEL_MAP_READY,
         ),
         NodeSpec(
             "planner_node",
             "prfi_ros.nodes.planner_node",
-            params_file("planner.yaml"),
+            _params_file("planner.yaml"),
             dict(planner_parameters or {}),
             PLANNER_READY,
         ),
@@ -91,11 +91,10 @@ def default_nodes(
 
 def bridge_node(parameters: Mapping[str, object] | None = None) -> NodeSpec:
     """waypoint_bridge_node with the bundled ``waypoint_bridge.yaml``."""
-    path = config_dir() / "waypoint_bridge.yaml"
     return NodeSpec(
         "waypoint_bridge_node",
         "prfi_ros.nodes.waypoint_bridge_node",
-        path if path.is_file() else None,
+        _params_file("waypoint_bridge.yaml"),
         dict(parameters or {}),
         BRIDGE_READY,
     )
