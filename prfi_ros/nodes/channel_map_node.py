@@ -167,12 +167,15 @@ class ChannelMapNode(Node):
             )
 
     # ------------------------------------------------------------------ parameters
+    def _map_key(self) -> tuple[Any, ...]:
+        """The present values of the MAP_KEYS parameters."""
+        return tuple(self.get_parameter(k).value for k in MAP_KEYS)
+
     def _check_update(self, proposed: dict[str, Any]) -> str | None:
         """Cross check of a parameter update: a new map must load (reason if not)."""
         self._pending = None
         key = tuple(proposed[k] for k in MAP_KEYS)
-        present = tuple(self.get_parameter(k).value for k in MAP_KEYS)
-        if key == present:
+        if key == self._map_key():
             return None
         try:
             model = ChannelMapModel.load(*key)
@@ -186,7 +189,7 @@ class ChannelMapNode(Node):
         if self._pending is not None:
             key, model = self._pending
             self._pending = None
-            if key == tuple(self.get_parameter(k).value for k in MAP_KEYS):
+            if key == self._map_key():
                 self.model = model
                 self._log_model()
                 self.publish_all()
