@@ -66,6 +66,11 @@ def ros_environment(
 #: prctl(2) option: the signal a process gets when its parent thread ends.
 PR_SET_PDEATHSIG = 1
 
+#: Environment variable naming the launcher's pid; a node whose parent is no longer that
+#: process stops itself (see :mod:`prfi_ros.nodes.spin`), even if the parent-death signal
+#: was lost or did not end it.
+SUPERVISOR_PID_ENV = "PRFI_SUPERVISOR_PID"
+
 
 def _load_prctl() -> object | None:
     """libc's prctl on Linux (looked up before any fork), else None."""
@@ -112,7 +117,8 @@ class NodeProcess:
     """One node (or any command) running as a process group, with its output in a file.
 
     ``stop_with_parent`` (Linux): the process gets SIGTERM when the thread that started it
-    ends, so a launcher that is killed outright leaves no node behind.
+    ends, and is told the launcher's pid (``PRFI_SUPERVISOR_PID``) so that a node of ours
+    also stops by itself once orphaned: a launcher killed outright leaves no node behind.
     """
 
     name: str
@@ -128,10 +134,15 @@ class NodeProcess:
             handle, path = tempfile.mkstemp(prefix=f"{self.name}-", suffix=".log")
             os.close(handle)
             self.log_path = Path(path)
+        env = dict(self.env) if self.env is not None else dict(os.environ)
+        if self.stop_with_parent:
+            env[SUPERVISOR_PID_ENV] = str(os.getpid())
+        else:
+            env.pop(SUPERVISOR_PID_ENV, None)
         with open(self.log_path, "wb") as log:
             self.process = subprocess.Popen(
                 list(self.argv),
-                env=dict(self.env) if self.env is not None else None,
+                env=env,
                 stdin=subprocess.DEVNULL,
                 stdout=log,
                 stderr=subprocess.STDOUT,

@@ -3,10 +3,20 @@
 A bad start-up parameter raises :class:`~prfi_ros.planning.errors.PrfiError` in the node's
 constructor; it is logged naming the key and the process exits with
 :data:`EXIT_INVALID_CONFIG`. Ctrl-C / SIGINT and an external shutdown end the spin cleanly.
+
+A node started by our launcher (``PRFI_SUPERVISOR_PID`` set, see
+:class:`~prfi_ros.nodes.processes.NodeProcess`) watches its parent: once the launcher is
+gone it interrupts itself like Ctrl-C, and exits outright if that has not ended it within
+:data:`ORPHAN_GRACE_S`. The parent-death signal alone was seen to leave a node running when
+the machine was loaded.
 """
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
+import time
 from collections.abc import Callable
 
 import rclpy
@@ -17,6 +27,26 @@ from prfi_ros.planning.errors import PrfiError
 
 #: Exit status when the start-up parameters are invalid.
 EXIT_INVALID_CONFIG = 2
+#: Seconds an orphaned node has for a clean shutdown before it exits outright.
+ORPHAN_GRACE_S = 3.0
+#: Exit status of a node that ended because its launcher was gone.
+EXIT_ORPHANED = 3
+
+
+def _watch_supervisor(name: str, supervisor_pid: int, poll_s: float = 0.25) -> None:
+    """Stop this process once its parent is no longer ``supervisor_pid`` (daemon thread)."""
+
+    def watch() -> None:
+        while os.getppid() == supervisor_pid:
+            time.sleep(poll_s)
+        rclpy.logging.get_logger(name).warning(
+            f"launcher (pid {supervisor_pid}) is gone: shutting down"
+        )
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(ORPHAN_GRACE_S)
+        os._exit(EXIT_ORPHANED)
+
+    threading.Thread(target=watch, name="supervisor-watch", daemon=True).start()
 
 
 def run_node(
@@ -27,6 +57,9 @@ def run_node(
 ) -> int:
     """Create the node, spin it until shut down, tear down; return the exit status."""
     rclpy.init(args=args)
+    supervisor = os.environ.get("PRFI_SUPERVISOR_PID", "")
+    if supervisor.isdigit():
+        _watch_supervisor(name, int(supervisor))
     node: Node | None = None
     executor: Executor | None = None
     code = 0
