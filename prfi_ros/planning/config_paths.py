@@ -61,6 +61,24 @@ def read_config_yaml(name_or_path: str | Path, kind: str) -> tuple[Any, Path]:
     return (data if data is not None else {}), file
 
 
+def yaml_number(value: Any, key: str) -> float:
+    """A number from YAML; ConfigError naming ``key`` otherwise.
+
+    Also accepts strings like ``"6.0e9"`` (YAML 1.1 reads an exponent without a sign as text).
+
+    >>> yaml_number("1e3", "r_cc"), yaml_number(5, "x")
+    (1000.0, 5.0)
+    """
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            raise ConfigError(key, f"expected a number, got {value!r}") from None
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(key, f"expected a number, got {value!r}")
+    return float(value)
+
+
 def bundled_names(kind: str) -> list[str]:
     """Names of the bundled files of ``kind`` (``"scenes"`` or ``"radio"``)."""
     names: set[str] = set()

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.planning.config_paths import read_config_yaml
+from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
 from prfi_ros.planning.errors import ConfigError
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
@@ -105,18 +105,6 @@ _RADIO_KEYS = (
 )
 
 
-def _yaml_number(value: Any, key: str) -> float:
-    """A number from YAML; also accepts strings like "6.0e9" (YAML 1.1 reads them as text)."""
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            raise ConfigError(key, f"expected a number, got {value!r}") from None
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(key, f"expected a number, got {value!r}")
-    return float(value)
-
-
 def radio_from_mapping(data: Mapping[str, Any], name: str = "custom") -> RadioProfile:
     """Build a profile from a mapping of the YAML keys; ConfigError names a bad key."""
     if not isinstance(data, Mapping):
@@ -128,7 +116,7 @@ def radio_from_mapping(data: Mapping[str, Any], name: str = "custom") -> RadioPr
     for key in _RADIO_KEYS:
         if key not in data:
             raise ConfigError(key, "required key is missing")
-        values[key] = _yaml_number(data[key], key)
+        values[key] = yaml_number(data[key], key)
     return RadioProfile(**values, name=str(data.get("name", name)))
 
 

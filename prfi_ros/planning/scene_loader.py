@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.planning.config_paths import read_config_yaml
+from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.scene import GridSpec, Scene
@@ -43,16 +43,11 @@ _TOP_KEYS = {
 
 
 def _number(value: Any, key: str) -> float:
-    if isinstance(value, str):  # YAML 1.1 reads "1e3" (no sign in the exponent) as text
-        try:
-            value = float(value)
-        except ValueError:
-            raise ConfigError(key, f"expected a number, got {value!r}") from None
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(key, f"expected a number, got {value!r}")
-    if not np.isfinite(value):
+    """A finite number from YAML (see :func:`yaml_number`)."""
+    number = yaml_number(value, key)
+    if not np.isfinite(number):
         raise ConfigError(key, f"expected a finite number, got {value!r}")
-    return float(value)
+    return number
 
 
 def _vector(value: Any, key: str, n: int = 3) -> tuple[float, ...]:
