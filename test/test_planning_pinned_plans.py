@@ -1,0 +1,55 @@
+"""The same plans as before the lazy preparation: same seeds, same trajectories, same T_c.
+
+``test/data/paper_city_plans.json`` was written by ``tools/pin_paper_city_plans.py`` on main
+at 9c97b5f, whose preparation still built the all-pairs grid capacity matrix. Each case is
+planned again here and every pinned field must be equal: status, code, message, T_c, costs,
+the UE rate, the deterministic diagnostics, and every trajectory's times and positions
+bit for bit (the random draws must happen in the same order over the same candidate sets).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = json.loads((ROOT / "test/data/paper_city_plans.json").read_text())
+
+
+def _pin_module():
+    spec = importlib.util.spec_from_file_location(
+        "pin_plans", ROOT / "tools/pin_paper_city_plans.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+PIN = _pin_module()
+
+
+def test_fixture_covers_successes_failures_lifts_and_every_planner():
+    cases = FIXTURE["cases"]
+    assert len(cases) >= 20
+    statuses = {c["expected"]["error_name"] for c in cases}
+    assert {"SUCCESS", "UNREACHABLE_RATE", "NO_VALID_TRAJECTORY"} <= statuses
+    assert {c["planner"] for c in cases} == {"prfi", "prm"}
+    assert {c["relays"] for c in cases} == {1, 2, 3}
+    assert any(c["expected"]["diagnostics"].get("lifts", 0) > 0 for c in cases)
+
+
+@pytest.mark.parametrize("case", FIXTURE["cases"], ids=[c["name"] for c in FIXTURE["cases"]])
+def test_plan_is_the_pinned_one(case):
+    got = PIN.plan_case(case)
+    want = case["expected"]
+    for key in ("status", "error_name", "message", "diagnostics"):
+        assert got[key] == want[key], key
+    for key in ("connection_time_s", "planned_cost_s", "initial_cost_s", "ue_rate_bps"):
+        assert got[key] == want[key], key
+    assert len(got["trajectories"]) == len(want["trajectories"])
+    for g, w in zip(got["trajectories"], want["trajectories"], strict=True):
+        assert g["times"] == w["times"]
+        assert g["positions"] == w["positions"]
