@@ -3,7 +3,8 @@
 ``pip freeze`` is not a usable lock for the ROS 2 wheels: it lists names bundled inside them
 that cannot be installed on their own. pip's ``--dry-run --report`` lists exactly the
 distributions the resolver picked, so pinning those reproduces the same venv with
-``pip install --no-deps -r requirements/lock.txt``.
+``pip install --no-deps -r requirements/lock.txt``. Several reports (the main resolution and
+the ``--no-deps`` one of requirements/data.in) are merged; a name resolved twice must agree.
 """
 
 from __future__ import annotations
@@ -20,14 +21,17 @@ HEADER = """\
 """
 
 
-def main(report_path: str, lock_path: str) -> int:
-    """Read pip's JSON report at ``report_path`` and write the sorted pins to ``lock_path``."""
-    report = json.loads(Path(report_path).read_text())
-    pins = sorted(
-        (item["metadata"]["name"].lower(), item["metadata"]["version"])
-        for item in report["install"]
-    )
-    lines = [f"{name}=={version}" for name, version in pins]
+def main(lock_path: str, *report_paths: str) -> int:
+    """Read pip's JSON reports at ``report_paths`` and write the sorted pins to ``lock_path``."""
+    pins: dict[str, str] = {}
+    for report_path in report_paths:
+        report = json.loads(Path(report_path).read_text())
+        for item in report["install"]:
+            name, version = item["metadata"]["name"].lower(), item["metadata"]["version"]
+            if pins.setdefault(name, version) != version:
+                print(f"{name} resolved to both {pins[name]} and {version}", file=sys.stderr)
+                return 1
+    lines = [f"{name}=={version}" for name, version in sorted(pins.items())]
     Path(lock_path).write_text(HEADER + "\n".join(lines) + "\n")
     print(f"wrote {len(lines)} pins to {lock_path}")
     return 0
