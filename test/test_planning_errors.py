@@ -94,8 +94,9 @@ def _brute_force_best_chain(planner, bs, ue, relays, r_cc=1e3):
         margins = np.stack([c_bs - r_cc, c_ue], axis=-1)  # (G, 2)
         names = ["BS→UAV-1", "UAV-1→UE"]
     else:
-        cap = planner.prepared.capacity
         g = grid.n_points
+        ii, jj = np.meshgrid(np.arange(g), np.arange(g), indexing="ij")
+        cap = ch.capacity(grid.points[ii.ravel()], grid.points[jj.ravel()]).reshape(g, g)
         margins = np.stack(
             [
                 np.broadcast_to((c_bs - 2 * r_cc)[:, None], (g, g)),

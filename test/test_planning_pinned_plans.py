@@ -4,7 +4,8 @@
 at 9c97b5f, whose preparation still built the all-pairs grid capacity matrix. Each case is
 planned again here and every pinned field must be equal: status, code, message, T_c, costs,
 the UE rate, the deterministic diagnostics, and every trajectory's times and positions
-bit for bit (the random draws must happen in the same order over the same candidate sets).
+bit for bit (the random draws must happen in the same order over the same candidate sets),
+with the capacities computed in full, lazily with the row cache, or lazily without one.
 """
 
 from __future__ import annotations
@@ -41,9 +42,19 @@ def test_fixture_covers_successes_failures_lifts_and_every_planner():
     assert any(c["expected"]["diagnostics"].get("lifts", 0) > 0 for c in cases)
 
 
+#: Capacity modes: the default (small grids computed in full at preparation), lazy with the
+#: row cache, and lazy with no cache at all (every pair computed when used).
+MODES = {
+    "default": {},
+    "lazy": {"dense_capacity_max_points": 0},
+    "lazy_no_cache": {"dense_capacity_max_points": 0, "capacity_cache_mb": 0.0},
+}
+
+
+@pytest.mark.parametrize("mode", list(MODES))
 @pytest.mark.parametrize("case", FIXTURE["cases"], ids=[c["name"] for c in FIXTURE["cases"]])
-def test_plan_is_the_pinned_one(case):
-    got = PIN.plan_case(case)
+def test_plan_is_the_pinned_one(case, mode):
+    got = PIN.plan_case({**case, "settings": {**case["settings"], **MODES[mode]}})
     want = case["expected"]
     for key in ("status", "error_name", "message", "diagnostics"):
         assert got[key] == want[key], key

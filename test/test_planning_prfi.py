@@ -353,9 +353,10 @@ def test_sampling_counts_and_sets_around_t_w_v(city):
     assert samples.shape == (n_tilde * (500 // n_tilde), 2)
     rcc = ctx.r_cc_bps
     r_bs = ctx.c_bs >= 2 * rcc
-    n2 = np.any(ctx.capacity[r_bs] >= rcc, axis=0)
+    pts, los = city.grid.points, city.planning_channel
+    n2 = np.array([np.any(los.capacity(pts[r_bs], q) >= rcc) for q in pts])
     assert np.all(r_bs[samples[:, 0]]) and np.all(n2[samples[:, 1]])
-    assert np.all(ctx.capacity[samples[:, 0], samples[:, 1]] >= rcc)
+    assert np.all(los.capacity(pts[samples[:, 0]], pts[samples[:, 1]]) >= rcc)
     assert len({tuple(s) for s in samples.tolist()}) > 0.5 * samples.shape[0]
 
 
@@ -378,9 +379,10 @@ def test_uav1_path_through_the_extended_graph_lets_uav2_wait(city, radio):
     assert np.all(step <= 1)
     # N₁[n] = R(q_BS, 2r_CC) ∩ R(q₂[n], r_CC) throughout, D₁ when UAV-2 arrives
     rcc = valid.r_cc_bps
-    assert np.all(ctx.c_bs[q1] >= 2 * rcc) and np.all(ctx.capacity[q1, q2] >= rcc)
+    pts, los = city.grid.points, city.planning_channel
+    assert np.all(ctx.c_bs[q1] >= 2 * rcc) and np.all(los.capacity(pts[q1], pts[q2]) >= rcc)
     assert ctx.c_bs[q1[-1]] >= 2 * rcc + rate
-    assert ctx.capacity[q1[-1], q2[-1]] >= rcc + rate
+    assert los.capacity(pts[q1[-1]], pts[q2[-1]])[0] >= rcc + rate
     assert ctx.c_ue[q2[-1]] >= rate
     # and T_W^V is a valid trajectory in continuous time on the LOS model
     trajs = trajectories_from_configs(init.configs, valid.v_max_mps)

@@ -178,7 +178,7 @@ def test_plans_on_the_voxelised_city_equal_plans_on_the_box_city(paper_city):
     back = Scene.from_voxels(paper_city.to_voxels(5.0), 10, 70, grid=paper_city.grid)
     a, b = Planner(paper_city, radio), Planner(back, radio)
     assert a.grid.n_points == b.grid.n_points
-    assert np.array_equal(a.prepared.capacity, b.prepared.capacity)
+    assert np.array_equal(a.prepared.capacities.dense, b.prepared.capacities.dense)
     for bs, ue in [((5, 5, 0), (95, 95, 0)), ((30, 95, 0), (60, 5, 0))]:
         req = PlanRequest(bs=bs, ue=ue, rate_bps=100e6, seed=7)
         ra, rb = a.plan(req), b.plan(req)

@@ -78,16 +78,26 @@ def _uav1_path(
     deadline: Deadline,
     max_iterations: int,
 ) -> list[tuple[int, int]] | None:
-    """UAV-1's path through the extended graph: a list of (layer n, grid index)."""
+    """UAV-1's path through the extended graph: a list of (layer n, grid index).
+
+    UAV-1 is always in R(q_BS, 2r_CC) (``a``), so the graph is built over those points
+    only, numbered in grid order (the same graph and search as over the whole grid).
+    """
     grid = ctx.grid
-    g = grid.n_points
+    cols = np.nonzero(a)[0]  # local index -> grid index
+    g = cols.size
+    local = np.full(grid.n_points, -1, dtype=np.int64)
+    local[cols] = np.arange(g)
     n_layers = q2.size
     rcc, rate = ctx.r_cc_bps, ctx.rate_bps
-    member = a[None, :] & (ctx.capacity[q2] >= rcc)  # N1[n], (N, G)
-    d1 = a_dest & (ctx.capacity[q2[-1]] >= rcc + rate) & member[-1]
-    if not member[0, s] or not np.any(d1):
+    served = ctx.capacities.block(q2, cols)  # c(q2[n], q1) for q1 in R(q_BS, 2 r_CC)
+    member = served >= rcc  # N1[n], (N, g)
+    d1 = a_dest[cols] & (served[-1] >= rcc + rate) & member[-1]
+    if local[s] < 0 or not member[0, local[s]] or not np.any(d1):
         return None
-    src, dst, length = grid.adj_src, grid.adj_dst, grid.adj_len
+    keep = a[grid.adj_src] & a[grid.adj_dst]
+    src, dst, length = local[grid.adj_src[keep]], local[grid.adj_dst[keep]], grid.adj_len[keep]
+    pts1 = grid.points[cols]
     pts2 = grid.points[q2]
     d2 = np.linalg.norm(np.diff(pts2, axis=0), axis=1)  # UAV-2's step n -> n+1
     # within layer n: UAV-1 moves, UAV-2 waits
@@ -111,16 +121,16 @@ def _uav1_path(
     targets[(n_layers - 1) * g + np.nonzero(d1)[0]] = True
 
     def check(eu: np.ndarray, ev: np.ndarray) -> np.ndarray:
-        qa = np.stack([grid.points[eu % g], pts2[eu // g]], axis=1)
-        qb = np.stack([grid.points[ev % g], pts2[ev // g]], axis=1)
+        qa = np.stack([pts1[eu % g], pts2[eu // g]], axis=1)
+        qb = np.stack([pts1[ev % g], pts2[ev // g]], axis=1)
         return ctx.edges_feasible(qa, qb)
 
     path, _ = lazy_shortest_path(
-        graph, s, targets, check, deadline, max_iterations, "UAV-1 path search"
+        graph, int(local[s]), targets, check, deadline, max_iterations, "UAV-1 path search"
     )
     if path is None:
         return None
-    return [(node // g, node % g) for node in path]
+    return [(node // g, int(cols[node % g])) for node in path]
 
 
 def _lift_path(ctx: RequestContext, path: np.ndarray) -> np.ndarray:
@@ -145,19 +155,14 @@ def feasible_initialization(
     """Build T_W^V for ``ctx.relays`` in {1, 2}; raises if the rate is out of reach."""
     k = ctx.relays
     rcc, rate = ctx.r_cc_bps, ctx.rate_bps
-    cap = ctx.capacity
     grid = ctx.grid
-    a = ctx.c_bs >= k * rcc  # R(q_BS, K r_CC)
-    a_dest = ctx.c_bs >= k * rcc + rate
+    a = ctx.r_bs(k * rcc)  # R(q_BS, K r_CC)
+    a_dest = ctx.r_bs(k * rcc + rate)
     if k == 1:
         n_set, d_set = a, a_dest & (ctx.c_ue >= rate)
     else:
-        n_set = np.any(cap[a] >= rcc, axis=0) if np.any(a) else np.zeros_like(a)
-        d_set = (
-            (np.any(cap[a_dest] >= rcc + rate, axis=0) if np.any(a_dest) else np.zeros_like(a))
-            & (ctx.c_ue >= rate)
-            & n_set
-        )
+        n_set = ctx.n2
+        d_set = ctx.r_bs_two_hops(k * rcc + rate, rcc + rate, (ctx.c_ue >= rate) & n_set)
     if not np.any(d_set):
         reachable, message = limiting_hop_message(ctx)
         if not reachable:

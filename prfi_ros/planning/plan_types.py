@@ -53,6 +53,9 @@ class PlannerSettings:
     benchmark_height_m: float | None = None  # default: 1 m above the tallest obstacle
     max_lazy_iterations: int = 1000  # shortest-path rounds of lazy edge checking
     max_sampling_rounds: int = 200  # rejection-sampling rounds per plan
+    capacity_cache_mb: float = 256.0  # bound of the per-scene cache of grid capacity rows
+    dense_capacity_max_points: int = 2000  # grids up to this size compute all pairs at once
+    memory_limit_mb: float | None = None  # refuse larger preparations; default: half the RAM
 
     def __post_init__(self) -> None:
         """Reject a bad setting at construction, naming it (:class:`ConfigError`)."""
@@ -63,6 +66,10 @@ class PlannerSettings:
         _check_int(self.max_lazy_iterations, "max_lazy_iterations", minimum=1)
         _check_int(self.max_sampling_rounds, "max_sampling_rounds", minimum=1)
         _check_number(self.eval_dt_s, "eval_dt_s", positive=True)
+        _check_number(self.capacity_cache_mb, "capacity_cache_mb", minimum=0.0)
+        _check_int(self.dense_capacity_max_points, "dense_capacity_max_points", minimum=0)
+        if self.memory_limit_mb is not None:
+            _check_number(self.memory_limit_mb, "memory_limit_mb", positive=True)
         if self.edge_check_spacing_m is not None:
             _check_number(self.edge_check_spacing_m, "edge_check_spacing_m", positive=True)
         if self.benchmark_height_m is not None:

@@ -67,14 +67,19 @@ class Planner:
 
     # ------------------------------------------------------------------ preparation
     def prepare(self) -> float:
-        """Build the flight grid and capacity matrix once; returns the time it took (s)."""
+        """Build the flight grid and its capacity cache once; returns the time it took (s)."""
         with self._lock:
             if self._prepared is None:
                 t0 = time.perf_counter()
                 s = self.settings
                 grid = FlightGrid(self.scene, counts=s.grid_counts, spacing=s.grid_spacing)
                 self._prepared = PreparedScene(
-                    self.scene, self.planning_channel, grid, s.edge_check_spacing_m
+                    self.scene,
+                    self.planning_channel,
+                    grid,
+                    s.edge_check_spacing_m,
+                    s.capacity_cache_mb,
+                    s.dense_capacity_max_points,
                 )
                 self.preparation_time_s = time.perf_counter() - t0
         return self.preparation_time_s

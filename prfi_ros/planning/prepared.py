@@ -1,9 +1,11 @@
 """Per-scene preparation and per-request context shared by the grid-based planners.
 
 :class:`PreparedScene` holds what depends only on the scene, radio and grid: the flight
-grid and the grid-to-grid capacity matrix (all pairs, vectorised slab tests), so that the
-sets R(q, r) of the paper become boolean lookups. :class:`RequestContext` adds the BS and
-UE capacity vectors of one request and checks straight Q-space edges.
+grid and its grid-to-grid capacities (:class:`~prfi_ros.planning.capacity_cache.GridCapacities`:
+computed lazily for the pairs a plan touches, rows kept in a bounded cache; no N × N
+structure beyond a small grid's). :class:`RequestContext` adds the BS and UE capacity
+vectors of one request, the paper's sets R(q, r) and R(q, r, r′) it needs (radius queries
+filtered by capacity) and checks straight Q-space edges.
 """
 
 from __future__ import annotations
@@ -14,6 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prfi_ros.planning.capacity_cache import (
+    DEFAULT_CACHE_MB,
+    DEFAULT_DENSE_MAX_POINTS,
+    GridCapacities,
+)
 from prfi_ros.planning.channels import Channel, FreeSpaceLosChannel
 from prfi_ros.planning.geometry import segments_blocked
 from prfi_ros.planning.grid import FlightGrid
@@ -21,12 +28,9 @@ from prfi_ros.planning.rates import hop_thresholds
 from prfi_ros.planning.scene import Scene
 from prfi_ros.planning.swept import swept_links_clear
 
-#: Pairs per chunk when filling the capacity matrix.
-_PAIR_CHUNK = 200_000
-
 
 class PreparedScene:
-    """Flight grid and grid capacity matrix (bit/s) of one scene under one channel."""
+    """Flight grid and lazily computed grid capacities (bit/s) of one scene and channel."""
 
     def __init__(
         self,
@@ -34,28 +38,33 @@ class PreparedScene:
         channel: Channel,
         grid: FlightGrid,
         edge_check_spacing_m: float | None = None,
+        cache_mb: float = DEFAULT_CACHE_MB,
+        dense_max_points: int = DEFAULT_DENSE_MAX_POINTS,
     ) -> None:
         t0 = time.perf_counter()
         self.scene = scene
         self.channel = channel
         self.grid = grid
-        n = grid.n_points
-        iu, ju = np.triu_indices(n, k=1)
-        cap = np.empty(iu.size)
-        pts = grid.points
-        for s in range(0, iu.size, _PAIR_CHUNK):
-            e = min(iu.size, s + _PAIR_CHUNK)
-            cap[s:e] = channel.capacity(pts[iu[s:e]], pts[ju[s:e]])
-        matrix = np.full((n, n), np.inf)
-        matrix[iu, ju] = cap
-        matrix[ju, iu] = cap
-        #: (n, n) capacity between enabled grid points (inf on the diagonal)
-        self.capacity = matrix
+        #: capacities between enabled grid points (inf from a point to itself)
+        self.capacities = GridCapacities(
+            channel, grid.points, grid.kdtree, cache_mb * 1e6, dense_max_points
+        )
         if edge_check_spacing_m is None:
             edge_check_spacing_m = 0.5 * min(min(grid.spacing), scene.smallest_feature_m)
         #: largest displacement (m) of any UAV between two checked intermediate CPs
         self.edge_check_spacing_m = float(edge_check_spacing_m)
         self.preparation_time_s = time.perf_counter() - t0
+
+    def radius_m(self, rate_bps: float) -> float:
+        """Largest distance (m) of a link with capacity >= ``rate_bps`` (inf if unknown).
+
+        Both channels of the library are at most free-space capacity, which decreases with
+        distance: c⁻¹(r) of the radio profile bounds every set R(q, r).
+        """
+        radio = getattr(self.channel, "radio", None)
+        if radio is None:
+            return math.inf
+        return float(radio.max_distance_m(rate_bps))
 
 
 @dataclass
@@ -83,6 +92,7 @@ class RequestContext:
         self.thr_feasible = hop_thresholds(self.relays, self.r_cc_bps)
         self.thr_connect = hop_thresholds(self.relays, self.r_cc_bps, self.rate_bps)
         self.edges_checked = 0
+        self._sets: dict[tuple, np.ndarray] = {}
 
     @property
     def grid(self) -> FlightGrid:
@@ -90,9 +100,36 @@ class RequestContext:
         return self.prepared.grid
 
     @property
-    def capacity(self) -> np.ndarray:
-        """Grid-to-grid capacity matrix (bit/s)."""
-        return self.prepared.capacity
+    def capacities(self) -> GridCapacities:
+        """Grid-to-grid capacities (bit/s), computed on demand."""
+        return self.prepared.capacities
+
+    # ------------------------------------------------------------- the sets R(·)
+    def r_bs(self, rate_bps: float) -> np.ndarray:
+        """R(q_BS, r): mask of the grid points with c(q_BS, q) >= ``rate_bps``."""
+        return self.c_bs >= rate_bps
+
+    def r_bs_two_hops(
+        self, first_bps: float, second_bps: float, targets: np.ndarray | None = None
+    ) -> np.ndarray:
+        """R(q_BS, r, r′) (among ``targets``): points served at r′ from some point of R(q_BS, r)."""
+        key = (first_bps, second_bps, None if targets is None else targets.tobytes())
+        got = self._sets.get(key)
+        if got is None:
+            got = self.capacities.reach(
+                self.r_bs(first_bps), second_bps, self.prepared.radius_m(second_bps), targets
+            )
+            self._sets[key] = got
+        return got
+
+    @property
+    def n2(self) -> np.ndarray:
+        """N₂ = R(q_BS, 2r_CC, r_CC) (K = 2): where UAV-2 may be while UAV-1 serves it."""
+        return self.r_bs_two_hops(2 * self.r_cc_bps, self.r_cc_bps)
+
+    def pair_capacities(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """c(q_i, q_j) (bit/s) for equal-length grid index arrays."""
+        return self.capacities.pairs(i, j)
 
     # ------------------------------------------------------------- node lookups
     def positions(self, nodes: np.ndarray) -> np.ndarray:
@@ -112,9 +149,12 @@ class RequestContext:
         for j in range(1, k):
             a, b = idx[:, j - 1], idx[:, j]
             both = (a >= 0) & (b >= 0)
+            grid_cap = np.full(m, np.inf)
+            if np.any(both):
+                grid_cap[both] = self.pair_capacities(a[both], b[both])
             c = np.where(
                 both,
-                self.capacity[np.clip(a, 0, None), np.clip(b, 0, None)],
+                grid_cap,
                 np.where(
                     (a < 0) & (b < 0),
                     np.inf,
@@ -221,36 +261,128 @@ def hop_name(hop: int, k: int) -> str:
     return f"UAV-{hop}→UAV-{hop + 1}"
 
 
-def best_chain(ctx: RequestContext) -> tuple[list[int], np.ndarray]:
+#: Grid pairs the unreachable-rate diagnosis may evaluate per threshold level.
+CHAIN_PAIR_BUDGET = 20_000_000
+
+
+#: Source points per batch of the chain search (times the grid size in pairs at most).
+PAIR_CHUNK_SOURCES = 2_000_000
+
+
+class _ChainBudgetExceeded(Exception):
+    """The chain search at some level would evaluate more than its pair budget."""
+
+
+def _chain_at_least(
+    ctx: RequestContext, level: float, budget: int
+) -> tuple[list[int], np.ndarray] | None:
+    """The best chain if its r_UE bound is >= ``level`` (exact then), else None.
+
+    The max-min dynamic programme restricted to what can reach ``level``: UAV-1 among the
+    points with c(q_BS, q) − K·r_CC >= level, each next UAV within c⁻¹(level + …) of a
+    previous candidate. Every chain of value >= level survives the restriction and ties
+    are broken towards the lowest grid index, as the full programme does.
+    """
+    k = ctx.relays
+    rcc = ctx.r_cc_bps
+    caps = ctx.capacities
+    n = caps.n
+    idx = np.nonzero(ctx.c_bs - k * rcc >= level)[0]
+    best = ctx.c_bs[idx] - k * rcc
+    backs: list[np.ndarray] = []
+    used = 0
+    for hop in range(1, k):
+        if idx.size == 0:
+            return None
+        sub = (k - hop) * rcc
+        radius = ctx.prepared.radius_m(level + sub)
+        limited = bool(np.isfinite(radius) and radius < caps.diameter_m)
+        val = np.full(n, -np.inf)
+        arg = np.full(n, -1, dtype=np.int64)
+        best_of = np.full(n, -np.inf)
+        best_of[idx] = best
+        step = max(1, PAIR_CHUNK_SOURCES // max(n, 1))
+        for s in range(0, idx.size, step):
+            src = idx[s : s + step]
+            if limited:
+                near = caps.kdtree.query_ball_point(caps.points[src], radius * (1 + 1e-9) + 1e-9)
+                counts = np.array([len(x) for x in near], dtype=np.int64)
+                ii = np.repeat(src, counts)
+                jj = np.concatenate([np.asarray(x, dtype=np.int64) for x in near])
+            else:
+                ii = np.repeat(src, n)
+                jj = np.tile(np.arange(n), src.size)
+            used += ii.size
+            if used > budget:
+                raise _ChainBudgetExceeded
+            v = np.minimum(best_of[ii], caps.pairs(ii, jj) - sub)
+            keep = v >= level
+            ii, jj, v = ii[keep], jj[keep], v[keep]
+            if ii.size == 0:
+                continue
+            order = np.lexsort((ii, -v, jj))
+            ii, jj, v = ii[order], jj[order], v[order]
+            first = np.ones(jj.size, dtype=bool)
+            first[1:] = jj[1:] != jj[:-1]
+            ii, jj, v = ii[first], jj[first], v[first]
+            better = (v > val[jj]) | ((v == val[jj]) & (ii < arg[jj]))
+            val[jj[better]] = v[better]
+            arg[jj[better]] = ii[better]
+        idx = np.nonzero(val >= level)[0]
+        best = val[idx]
+        backs.append(arg)
+    final = np.minimum(best, ctx.c_ue[idx])
+    ok = final >= level
+    if not np.any(ok):
+        return None
+    chain = [int(idx[ok][np.argmax(final[ok])])]
+    for back in reversed(backs):
+        chain.append(int(back[chain[-1]]))
+    chain.reverse()
+    margins = np.empty(k + 1)
+    margins[0] = ctx.c_bs[chain[0]] - k * rcc
+    for hop in range(1, k):
+        pair = caps.pairs(np.array([chain[hop - 1]]), np.array([chain[hop]]))
+        margins[hop] = float(pair[0]) - (k - hop) * rcc
+    margins[k] = ctx.c_ue[chain[-1]]
+    return chain, margins
+
+
+def _levels(ctx: RequestContext, start: float) -> list[float]:
+    """Descending thresholds for the chain search: ``start``, c(d) for d = 1, 2, 4, … m, −inf."""
+    levels = [start] if np.isfinite(start) else []
+    radio = getattr(ctx.prepared.channel, "radio", None)
+    if ctx.relays > 1 and radio is not None:
+        d = 1.0
+        while d < 2 * ctx.capacities.diameter_m:
+            c = float(radio.capacity_bps(d))
+            if not levels or c < levels[-1]:
+                levels.append(c)
+            d *= 2.0
+    return [*levels, -np.inf]
+
+
+def best_chain(
+    ctx: RequestContext, below_bps: float = np.inf, budget: int = CHAIN_PAIR_BUDGET
+) -> tuple[list[int], np.ndarray] | None:
     """The grid chain q_1 … q_K that maximises r_UE, and its K + 1 hop margins (bit/s).
 
     Max-min dynamic programme over chains BS → q_1 → … → q_K → UE of grid points, with
     back-pointers: r_UE = min_j m_j where the margin of hop j is m_j = c_j − (K − j)·r_CC
     (what hop j leaves for the UE once the relays behind it took their r_CC). The hop with
-    the smallest margin is the one that limits the chain.
+    the smallest margin is the one that limits the chain. Searched at decreasing levels
+    (:func:`_chain_at_least`), starting at ``below_bps`` when the caller knows no chain
+    reaches it; None if a level needs more than ``budget`` grid pairs.
     """
-    k = ctx.relays
-    rcc = ctx.r_cc_bps
-    cap = ctx.capacity
-    best = ctx.c_bs - k * rcc  # best r_UE bound with UAV-1 at each grid point
-    back = []
-    cols = np.arange(best.size)
-    for hop in range(1, k):
-        cand = np.minimum(best[:, None], cap - (k - hop) * rcc)  # (UAV-hop, UAV-hop+1)
-        arg = np.argmax(cand, axis=0)
-        back.append(arg)
-        best = cand[arg, cols]
-    final = np.minimum(best, ctx.c_ue)
-    chain = [int(np.argmax(final))]
-    for arg in reversed(back):
-        chain.append(int(arg[chain[-1]]))
-    chain.reverse()
-    margins = np.empty(k + 1)
-    margins[0] = ctx.c_bs[chain[0]] - k * rcc
-    for hop in range(1, k):
-        margins[hop] = cap[chain[hop - 1], chain[hop]] - (k - hop) * rcc
-    margins[k] = ctx.c_ue[chain[-1]]
-    return chain, margins
+    upper = min(float(np.max(ctx.c_bs)) - ctx.relays * ctx.r_cc_bps, float(np.max(ctx.c_ue)))
+    for level in _levels(ctx, min(upper, below_bps)):
+        try:
+            found = _chain_at_least(ctx, level, budget)
+        except _ChainBudgetExceeded:
+            return None
+        if found is not None:
+            return found
+    return None
 
 
 def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
@@ -262,12 +394,14 @@ def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
     """
     k = ctx.relays
     rate = ctx.rate_bps
-    chain, margins = best_chain(ctx)
-    top = float(max(margins.min(), 0.0))
-    if top >= rate:
-        return True, ""
     hop0 = float(ctx.c_bs.max()) - k * ctx.r_cc_bps
     hop_ue = float(ctx.c_ue.max())
+    if hop0 >= rate and hop_ue >= rate:
+        try:
+            if _chain_at_least(ctx, rate, CHAIN_PAIR_BUDGET) is not None:
+                return True, ""
+        except _ChainBudgetExceeded:
+            return True, ""  # cannot tell cheaply: let the planner search
     limits = []
     if hop0 < rate:
         limits.append(
@@ -276,15 +410,24 @@ def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
     if hop_ue < rate:
         limits.append(f"the UAV-{k}→UE hop (the best grid point gets {hop_ue:.4g} bit/s)")
     if not limits:
-        weakest = int(np.argmin(margins))
-        where = ", ".join(
-            f"UAV-{j + 1} at ({x:.1f}, {y:.1f}, {z:.1f}) m"
-            for j, (x, y, z) in enumerate(ctx.grid.points[chain])
-        )
-        limits.append(
-            f"the {hop_name(weakest, k)} hop of the best chain ({where}), which reaches "
-            f"{top:.4g} bit/s"
-        )
+        found = best_chain(ctx, below_bps=rate)
+        if found is None:
+            limits.append(
+                f"the best chain of grid points, which is too large to search "
+                f"(more than {CHAIN_PAIR_BUDGET:,} grid pairs)"
+            )
+        else:
+            chain, margins = found
+            top = float(max(margins.min(), 0.0))
+            weakest = int(np.argmin(margins))
+            where = ", ".join(
+                f"UAV-{j + 1} at ({x:.1f}, {y:.1f}, {z:.1f}) m"
+                for j, (x, y, z) in enumerate(ctx.grid.points[chain])
+            )
+            limits.append(
+                f"the {hop_name(weakest, k)} hop of the best chain ({where}), which reaches "
+                f"{top:.4g} bit/s"
+            )
     return False, (
         f"no configuration of {k} relay(s) on the flight grid reaches {rate:.4g} bit/s; "
         f"limited by {' and '.join(limits)}"

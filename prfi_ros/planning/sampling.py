@@ -42,11 +42,10 @@ def _weighted_draws(rng: np.random.Generator, weights: np.ndarray, rows: np.ndar
 
 def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
     """Grid indices each UAV samples from: R(q_BS, K r_CC) and, for K = 2, N₂."""
-    a = ctx.c_bs >= ctx.relays * ctx.r_cc_bps
+    a = ctx.r_bs(ctx.relays * ctx.r_cc_bps)
     if ctx.relays == 1:
         return [np.nonzero(a)[0]]
-    n2 = np.any(ctx.capacity[a] >= ctx.r_cc_bps, axis=0) if np.any(a) else np.zeros_like(a)
-    return [np.nonzero(a)[0], np.nonzero(n2)[0]]
+    return [np.nonzero(a)[0], np.nonzero(ctx.n2)[0]]
 
 
 def sample_around_path(
@@ -95,7 +94,7 @@ def sample_around_path(
         stats.draws += rows.size
         ok = np.ones(rows.size, dtype=bool)
         if k == 2:
-            ok = ctx.capacity[cand[:, 0], cand[:, 1]] >= ctx.r_cc_bps
+            ok = ctx.pair_capacities(cand[:, 0], cand[:, 1]) >= ctx.r_cc_bps
         acc_rows, acc = rows[ok], cand[ok]
         # keep at most need[i] accepted samples per CP i (first ones in draw order)
         order = np.argsort(acc_rows, kind="stable")
