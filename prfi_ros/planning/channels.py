@@ -31,7 +31,6 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from prfi_ros.planning.errors import InvalidArgumentError
-from prfi_ros.planning.geometry import segment_line_integral, segments_blocked
 from prfi_ros.planning.radio import RadioProfile
 from prfi_ros.planning.scene import Scene
 
@@ -70,8 +69,7 @@ class FreeSpaceLosChannel:
     def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Whether each segment p[i]–q[i] avoids every obstacle and absorber interior."""
         p, q = _pairs(p, q)
-        lo, hi = self.scene.los_block_arrays
-        return ~segments_blocked(p, q, lo, hi)
+        return self.scene.line_of_sight(p, q)
 
     def capacity(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Capacity (bit/s): free space with line of sight, 0 without."""
@@ -90,11 +88,9 @@ class TomographicChannel:
         self.radio = radio
 
     def absorption_db(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Total absorption (dB) along each segment: Σ_boxes dB/m × chord length (m)."""
+        """Total absorption (dB) along each segment: Σ_solids dB/m × chord length (m)."""
         p, q = _pairs(p, q)
-        lo, hi, alpha, _ = self.scene.solid_boxes
-        keep = alpha > 0
-        return segment_line_integral(p, q, lo[keep], hi[keep], alpha[keep])
+        return self.scene.absorption_db(p, q)
 
     def capacity(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Capacity (bit/s) with free-space loss and absorption."""

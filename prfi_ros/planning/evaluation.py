@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from prfi_ros.planning.channels import Channel
-from prfi_ros.planning.geometry import segments_blocked
 from prfi_ros.planning.rates import hop_capacities, rates_from_capacities
 from prfi_ros.planning.scene import Scene
 from prfi_ros.planning.trajectory import Trajectory
@@ -100,7 +99,6 @@ def evaluate(
         problems.append(f"speed {max_speed:.4g} m/s exceeds v_max {v_max_mps} m/s")
 
     positions_ok = True
-    lo, hi = scene.flight_block_arrays
     for k, tr in enumerate(trajectories):
         in_fbar = scene.in_flight_region(pos[:, k, :])
         entered = np.maximum.accumulate(in_fbar)
@@ -111,7 +109,7 @@ def evaluate(
             bad = int(np.argmin(ok))
             problems.append(f"UAV-{k + 1} leaves the flight region at t = {times[bad]:.2f} s")
         if tr.positions.shape[0] > 1:
-            hit = segments_blocked(tr.positions[:-1], tr.positions[1:], lo, hi)
+            hit = scene.segments_blocked_flight(tr.positions[:-1], tr.positions[1:])
             if np.any(hit):
                 positions_ok = False
                 problems.append(f"UAV-{k + 1} leg {int(np.argmax(hit))} crosses an obstacle")

@@ -20,7 +20,6 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from prfi_ros.planning.errors import ConfigError
-from prfi_ros.planning.geometry import segments_blocked
 from prfi_ros.planning.scene import Scene
 
 
@@ -89,8 +88,7 @@ class FlightGrid:
             dst.append(j[good])
         s = np.concatenate(src)
         d = np.concatenate(dst)
-        lo, hi = self.scene.flight_block_arrays
-        free = ~segments_blocked(self.points[s], self.points[d], lo, hi)
+        free = ~self.scene.segments_blocked_flight(self.points[s], self.points[d])
         s, d = s[free], d[free]
         length = np.linalg.norm(self.points[s] - self.points[d], axis=1)
         #: directed adjacency (both directions) with edge lengths in metres

@@ -22,11 +22,9 @@ from prfi_ros.planning.capacity_cache import (
     GridCapacities,
 )
 from prfi_ros.planning.channels import Channel, FreeSpaceLosChannel
-from prfi_ros.planning.geometry import segments_blocked
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.rates import hop_thresholds
 from prfi_ros.planning.scene import Scene
-from prfi_ros.planning.swept import swept_links_clear
 
 
 class PreparedScene:
@@ -192,11 +190,11 @@ class RequestContext:
             return np.zeros(0, dtype=bool)
         self.edges_checked += e
         ok = np.ones(e, dtype=bool)
-        lo, hi = self.prepared.scene.flight_block_arrays
+        scene = self.prepared.scene
         moving = np.any(a != b, axis=2)  # (E, K)
-        if lo.shape[0] and np.any(moving):
+        if not scene.flight_solids.empty and np.any(moving):
             ei, ki = np.nonzero(moving)
-            hit = segments_blocked(a[ei, ki], b[ei, ki], lo, hi)
+            hit = scene.segments_blocked_flight(a[ei, ki], b[ei, ki])
             ok[ei[hit]] = False
         if isinstance(self.prepared.channel, FreeSpaceLosChannel):
             return self._los_edges(a, b, ok)
@@ -237,7 +235,7 @@ class RequestContext:
         end CP, which is feasible. What remains is line of sight throughout, checked on
         the swept link surfaces (:mod:`prfi_ros.planning.swept`).
         """
-        lo, hi = self.prepared.scene.los_block_arrays
+        scene = self.prepared.scene
         k = a.shape[1]
         for hop in range(k):
             live = np.nonzero(ok)[0]
@@ -247,7 +245,7 @@ class RequestContext:
                 p0 = p1 = np.broadcast_to(self.bs, (live.size, 3))
             else:
                 p0, p1 = a[live, hop - 1], b[live, hop - 1]
-            clear = swept_links_clear(p0, p1, a[live, hop], b[live, hop], lo, hi)
+            clear = scene.swept_line_of_sight(p0, p1, a[live, hop], b[live, hop])
             ok[live[~clear]] = False
         return ok
 

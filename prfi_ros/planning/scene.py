@@ -3,9 +3,17 @@
 Conventions (all lengths in metres, in the scene's local ENU frame, z up from the ground at
 ``region_lo[2]``):
 
-* ``obstacles`` (buildings) are boxes that block line of sight and flight and absorb
-  ``absorption_db_per_m`` inside (the tomographic model); ``absorbers`` are boxes that only
-  absorb (e.g. foliage); ``no_fly_zones`` block flight only.
+* ``obstacles`` (buildings) are solids that block line of sight and flight and absorb
+  ``absorption_db_per_m`` inside (the tomographic model); ``absorbers`` are solids that only
+  absorb (e.g. foliage); ``no_fly_zones`` block flight only. A solid is an axis-aligned
+  :class:`Box` or a vertical :class:`~prfi_ros.planning.prisms.Prism` with a polygon
+  footprint. A scene made of boxes only keeps the box routines (same numbers as ever); as
+  soon as a kind of question involves a prism, every solid it involves is cut into convex
+  pieces (:mod:`prfi_ros.planning.convex_pieces`), after overlapping and touching solids
+  have been made disjoint (:func:`~prfi_ros.planning.prisms.disjoint_prisms`).
+* Ask the scene, not its arrays: :meth:`Scene.absorption_db`, :meth:`Scene.line_of_sight`,
+  :meth:`Scene.segments_blocked_flight`, :meth:`Scene.swept_line_of_sight` and the point
+  queries below answer for boxes and prisms alike.
 * F is the region minus the obstacles' interiors; F̄ (where UAVs may fly) is F between
   ``min_fly_height`` and ``max_fly_height`` minus the no-fly zones. Grid points on an
   obstacle's or no-fly zone's boundary are disabled (closed boxes); trajectories are checked
@@ -28,9 +36,21 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
+import shapely
 
+from prfi_ros.planning.convex_pieces import ConvexPieces
 from prfi_ros.planning.errors import ConfigError, InvalidMapError
 from prfi_ros.planning.geometry import Box, boxes_to_arrays, points_in_boxes
+from prfi_ros.planning.prisms import (
+    DisjointPrism,
+    Prism,
+    Solid,
+    disjoint_prisms,
+    footprint_width_m,
+    solid_polygon,
+)
+from prfi_ros.planning.solid_set import SolidSet, box_set
+from prfi_ros.planning.swept import swept_clear
 from prfi_ros.planning.voxels import VoxelField, label_values, merge_cells
 
 #: How far below the ground an obstacle standing on the ground is extended (m).
@@ -57,9 +77,9 @@ class Scene:
     region_hi: tuple[float, float, float]
     min_fly_height: float
     max_fly_height: float
-    obstacles: tuple[Box, ...] = ()
-    absorbers: tuple[Box, ...] = ()
-    no_fly_zones: tuple[Box, ...] = ()
+    obstacles: tuple[Solid, ...] = ()
+    absorbers: tuple[Solid, ...] = ()
+    no_fly_zones: tuple[Solid, ...] = ()
     grid: GridSpec = field(default_factory=lambda: GridSpec(counts=(12, 12, 8)))
     name: str = "scene"
     frame: str = "map"
@@ -175,11 +195,12 @@ class Scene:
         origin: Sequence[float] | None = None,
         dims: Sequence[int] | None = None,
     ) -> VoxelField:
-        """Rasterise the scene: a voxel takes the value of the box containing its centre.
+        """Rasterise the scene: a voxel takes the value of the solid containing its centre.
 
         Exact (the round trip through :meth:`from_voxels` gives the same geometry) when
-        every box edge lies on a voxel boundary. Defaults: origin at the region's minimum
-        corner, dims covering the region.
+        every box edge lies on a voxel boundary; a polygon prism is approximated by the
+        voxels whose centres lie in its open interior. Defaults: origin at the region's
+        minimum corner, dims covering the region.
         """
         size = np.broadcast_to(np.asarray(voxel_size, dtype=float), (3,)).copy()
         if not np.all(np.isfinite(size)) or np.any(size <= 0):
@@ -209,17 +230,99 @@ class Scene:
             absorption[sl] = alpha
             obstacle[sl] = bool(obst)
         for box in self.no_fly_zones:
-            no_fly[cell_range(box)] = True
+            if isinstance(box, Box):
+                no_fly[cell_range(box)] = True
+        radio, nfz = self._radio_pieces, self._no_fly_pieces
+        if (radio is not None and radio.n_pieces) or (nfz is not None and nfz.n_pieces):
+            axes = [o[a] + size[a] * (np.arange(n[a]) + 0.5) for a in range(3)]
+            centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+            if radio is not None and radio.n_pieces:
+                idx = radio.containing(centres).reshape(tuple(n))
+                inside = idx >= 0
+                absorption[inside] = radio.alpha[idx[inside]]
+                obstacle[inside] = radio.obstacle[idx[inside]]
+            if nfz is not None and nfz.n_pieces:
+                no_fly |= (nfz.containing(centres) >= 0).reshape(tuple(n))
         return VoxelField(tuple(o), tuple(size), absorption, obstacle, no_fly)
 
     # ----------------------------------------------------------------- derived geometry
+    @cached_property
+    def _radio_pieces(self) -> ConvexPieces | None:
+        """Obstacles and absorbers as disjoint convex pieces, if any of them is a prism."""
+        solids = list(self.obstacles) + list(self.absorbers)
+        if not any(isinstance(s, Prism) for s in solids):
+            return None
+        flags = [True] * len(self.obstacles) + [False] * len(self.absorbers)
+        return self._pieces(solids, flags, ground_extended=flags)
+
+    @cached_property
+    def _flight_pieces(self) -> ConvexPieces | None:
+        """Obstacles (ground-extended) and no-fly zones as convex pieces, if any is a prism."""
+        solids = list(self.obstacles) + list(self.no_fly_zones)
+        if not any(isinstance(s, Prism) for s in solids):
+            return None
+        ext = [True] * len(self.obstacles) + [False] * len(self.no_fly_zones)
+        return self._pieces(solids, [True] * len(solids), ground_extended=ext)
+
+    @cached_property
+    def _no_fly_pieces(self) -> ConvexPieces | None:
+        """No-fly zones as convex pieces, if any of them is a prism (for voxels)."""
+        if not any(isinstance(s, Prism) for s in self.no_fly_zones):
+            return None
+        flags = [True] * len(self.no_fly_zones)
+        return self._pieces(list(self.no_fly_zones), flags, [False] * len(flags))
+
+    @cached_property
+    def _obstacle_pieces(self) -> ConvexPieces | None:
+        """Each obstacle on its own (not merged; ``source`` is its index), if any is a prism."""
+        if not any(isinstance(s, Prism) for s in self.obstacles):
+            return None
+        z0, z1 = self._z_range(self.obstacles, [True] * len(self.obstacles))
+        return ConvexPieces.from_prisms(
+            [solid_polygon(s) for s in self.obstacles],
+            z0,
+            z1,
+            [s.absorption_db_per_m for s in self.obstacles],
+            [True] * len(self.obstacles),
+        )
+
+    def _z_range(self, solids: Sequence[Solid], ground_extended: Sequence[bool]):
+        ground = self.region_lo[2]
+        z0 = [s.lo[2] for s in solids]
+        z0 = [
+            ground - _BELOW_GROUND_M if ext and z <= ground + 1e-9 else z
+            for z, ext in zip(z0, ground_extended, strict=True)
+        ]
+        return z0, [s.hi[2] for s in solids]
+
+    def _pieces(
+        self, solids: Sequence[Solid], obstacle: Sequence[bool], ground_extended: Sequence[bool]
+    ) -> ConvexPieces:
+        z0, z1 = self._z_range(solids, ground_extended)
+        items = [
+            DisjointPrism(solid_polygon(s), a, b, s.absorption_db_per_m, bool(ob))
+            for s, a, b, ob in zip(solids, z0, z1, obstacle, strict=True)
+        ]
+        parts = disjoint_prisms(items)
+        return ConvexPieces.from_prisms(
+            [d.polygon for d in parts],
+            [d.z0 for d in parts],
+            [d.z1 for d in parts],
+            [d.alpha for d in parts],
+            [d.obstacle for d in parts],
+            [d.top_closed for d in parts],
+        )
+
     @cached_property
     def solid_boxes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Disjoint radio boxes ``(lo, hi, absorption dB/m, is_obstacle)`` as arrays.
 
         Overlapping obstacles and absorbers are decomposed (absorption: the maximum of the
         covering boxes; obstacle: any). Obstacles standing on the ground extend below it.
+        Empty when an obstacle or absorber is a prism: the boxes are then convex pieces too.
         """
+        if self._radio_pieces is not None:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype=bool)
         boxes = list(self.obstacles) + list(self.absorbers)
         n_obst = len(self.obstacles)
         lo, hi = boxes_to_arrays(boxes)
@@ -232,25 +335,63 @@ class Scene:
         lo[on_ground, 2] = self.region_lo[2] - _BELOW_GROUND_M
         return lo, hi, alpha, is_obst
 
+    def _boxes_only(self, pieces: ConvexPieces | None, what: str, use: str) -> None:
+        if pieces is not None:
+            raise TypeError(
+                f"scene {self.name!r} has polygon prisms: {what} holds its boxes "
+                f"only; use Scene.{use}"
+            )
+
     @cached_property
     def obstacle_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Obstacle boxes ``(lo, hi)`` (ground-extended) for line-of-sight tests."""
+        """Obstacle boxes ``(lo, hi)`` (ground-extended); box-only scenes."""
+        self._boxes_only(self._radio_pieces, "obstacle_arrays", "line_of_sight")
         lo, hi, _, obst = self.solid_boxes
         return lo[obst], hi[obst]
 
     @cached_property
     def los_block_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Boxes that break line of sight: obstacles and every absorbing region."""
+        """Boxes that break line of sight: obstacles and every absorbing region (box scenes)."""
+        self._boxes_only(self._radio_pieces, "los_block_arrays", "line_of_sight")
         lo, hi, alpha, obst = self.solid_boxes
         keep = obst | (alpha > 0)
         return lo[keep], hi[keep]
 
     @cached_property
     def flight_block_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Boxes a UAV may not enter: obstacles (ground-extended) and no-fly zones."""
+        """Boxes a UAV may not enter: obstacles (ground-extended) and no-fly zones (box scenes)."""
+        self._boxes_only(self._flight_pieces, "flight_block_arrays", "segments_blocked_flight")
         lo_o, hi_o = self.obstacle_arrays
         lo_n, hi_n = boxes_to_arrays(self.no_fly_zones)
         return np.vstack([lo_o, lo_n]), np.vstack([hi_o, hi_n])
+
+    @cached_property
+    def radio_solids(self) -> SolidSet:
+        """Absorbing solids (dB/m > 0) for the tomographic line integral."""
+        pieces = self._radio_pieces
+        if pieces is not None:
+            return SolidSet(
+                np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), pieces.subset(pieces.alpha > 0)
+            )
+        lo, hi, alpha, _ = self.solid_boxes
+        keep = alpha > 0
+        return box_set(lo[keep], hi[keep], alpha[keep])
+
+    @cached_property
+    def los_solids(self) -> SolidSet:
+        """Solids that break line of sight: obstacles and every absorbing region."""
+        pieces = self._radio_pieces
+        if pieces is not None:
+            keep = pieces.obstacle | (pieces.alpha > 0)
+            return SolidSet(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), pieces.subset(keep))
+        return box_set(*self.los_block_arrays)
+
+    @cached_property
+    def flight_solids(self) -> SolidSet:
+        """Solids a UAV may not enter: obstacles (ground-extended) and no-fly zones."""
+        if self._flight_pieces is not None:
+            return SolidSet(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), self._flight_pieces)
+        return box_set(*self.flight_block_arrays)
 
     @property
     def tallest_obstacle_m(self) -> float:
@@ -259,11 +400,44 @@ class Scene:
             return self.region_lo[2]
         return max(b.hi[2] for b in self.obstacles)
 
-    @property
+    @cached_property
     def smallest_feature_m(self) -> float:
-        """Smallest edge (m) of any obstacle or no-fly zone (inf if there are none)."""
-        sizes = [min(b.size) for b in self.obstacles + self.no_fly_zones]
+        """Smallest size (m) of any obstacle or no-fly zone (inf if there are none).
+
+        A box's shortest edge; a prism's height or footprint width (the diameter of the
+        largest circle inside the footprint, :func:`~prfi_ros.planning.prisms.footprint_width_m`),
+        whichever is smaller.
+        """
+        sizes = [
+            min(footprint_width_m(b.polygon), b.z_hi - b.z_lo)
+            if isinstance(b, Prism)
+            else min(b.size)
+            for b in self.obstacles + self.no_fly_zones
+        ]
         return min(sizes) if sizes else float("inf")
+
+    # ----------------------------------------------------------------- segment queries
+    def absorption_db(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Total absorption (dB) along each segment p[i]–q[i]: Σ dB/m × chord length (m)."""
+        return self.radio_solids.line_integral(p, q)
+
+    def line_of_sight(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each segment p[i]–q[i] avoids every obstacle and absorber interior."""
+        return ~self.los_solids.blocked(p, q)
+
+    def segments_blocked_flight(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each flight segment p[i]–q[i] enters an obstacle or no-fly interior."""
+        return self.flight_solids.blocked(p, q)
+
+    def swept_line_of_sight(
+        self, p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray, max_depth: int = 10
+    ) -> np.ndarray:
+        """Whether the link p(s)–q(s) keeps line of sight for all s ∈ [0, 1] (sound).
+
+        p moves straight from ``p0`` to ``p1``, q from ``q0`` to ``q1`` (each (E,3)); see
+        :func:`prfi_ros.planning.swept.swept_clear`.
+        """
+        return swept_clear(p0, p1, q0, q1, self.los_solids, max_depth)
 
     # ----------------------------------------------------------------- point queries
     def in_region(self, points: np.ndarray) -> np.ndarray:
@@ -275,15 +449,49 @@ class Scene:
         """Index into ``obstacles`` of the obstacle whose interior holds each point, or -1.
 
         Obstacles standing on the ground also hold ground-level points of their footprint.
+        A point on the shared wall of two touching prisms (inside their union) gets one of
+        the two.
         """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         if not self.obstacles:
             return np.full(pts.shape[0], -1)
+        own = self._obstacle_pieces
+        if own is not None:
+            idx = own.containing(pts)
+            out = np.where(idx >= 0, own.source[np.maximum(idx, 0)], -1)
+            radio = self._radio_pieces
+            miss = np.nonzero(out < 0)[0]
+            if miss.size and radio is not None:
+                union = radio.containing(pts[miss])
+                inside = miss[(union >= 0) & radio.obstacle[np.maximum(union, 0)]]
+                if inside.size:
+                    near = own.containing(pts[inside], closed=True)
+                    out[inside] = np.where(near >= 0, own.source[np.maximum(near, 0)], -1)
+            return out
         lo, hi = boxes_to_arrays(self.obstacles)
         lo = lo.copy()
         lo[lo[:, 2] <= self.region_lo[2] + 1e-9, 2] = self.region_lo[2] - _BELOW_GROUND_M
         inside = points_in_boxes(pts, lo, hi, closed=False)
         return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
+
+    def no_fly_index(self, points: np.ndarray) -> np.ndarray:
+        """Index into ``no_fly_zones`` of a zone whose interior holds each point, or -1.
+
+        A zone standing on the ground also holds every point below its footprint (the
+        relays take off from there straight into it).
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.full(pts.shape[0], -1)
+        for i in reversed(range(len(self.no_fly_zones))):
+            zone = self.no_fly_zones[i]
+            z_lo = -np.inf if zone.lo[2] <= self.region_lo[2] + 1e-9 else zone.lo[2]
+            z_ok = (pts[:, 2] > z_lo) & (pts[:, 2] < zone.hi[2])
+            if isinstance(zone, Prism):
+                flat = shapely.contains_xy(zone.polygon, pts[:, 0], pts[:, 1])
+            else:
+                flat = np.all((pts[:, :2] > zone.lo[:2]) & (pts[:, :2] < zone.hi[:2]), axis=1)
+            out[z_ok & flat] = i
+        return out
 
     def in_flight_region(self, points: np.ndarray, closed_obstacles: bool = False) -> np.ndarray:
         """Whether each (N,3) point is in F̄: region, fly heights, outside obstacles/no-fly.
@@ -294,9 +502,9 @@ class Scene:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         ok = self.in_region(pts)
         ok &= (pts[:, 2] >= self.min_fly_height - 1e-9) & (pts[:, 2] <= self.max_fly_height + 1e-9)
-        lo, hi = self.flight_block_arrays
-        if lo.shape[0]:
-            ok &= ~points_in_boxes(pts, lo, hi, closed=closed_obstacles).any(axis=1)
+        solids = self.flight_solids
+        if not solids.empty:
+            ok &= ~solids.contains(pts, closed=closed_obstacles)
         return ok
 
     def in_free_space(self, points: np.ndarray) -> np.ndarray:
@@ -306,9 +514,9 @@ class Scene:
         """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         ok = self.in_region(pts)
-        lo, hi = self.flight_block_arrays
-        if lo.shape[0]:
-            ok &= ~points_in_boxes(pts, lo, hi, closed=False).any(axis=1)
+        solids = self.flight_solids
+        if not solids.empty:
+            ok &= ~solids.contains(pts, closed=False)
         return ok
 
 

@@ -12,6 +12,22 @@ Schema (lengths in metres, absorption in dB/m)::
       - {name: b0, min: [10, 10, 0], max: [20, 20, 40], absorption_db_per_m: 1.0}
     absorbers: []                           # absorb only (e.g. trees), same fields
     no_fly_zones: []                        # block flight only: {name, min, max}
+
+Any building, absorber or no-fly zone may instead be a vertical prism with a polygon
+footprint (:class:`~prfi_ros.planning.prisms.Prism`)::
+
+    buildings:
+      - name: way/123456789                 # optional
+        footprint: [[x, y], [x, y], ...]    # outer ring, >= 3 vertices, either winding
+        holes: [[[x, y], ...], ...]         # optional inner rings (courtyards)
+        height: 24.0                        # top, m above the ground (region min z)
+        base: 0.0                           # optional bottom above the ground, default 0
+        absorption_db_per_m: 1.0            # optional (not for no-fly zones)
+
+A ring is not repeated at its end (a repeated closing vertex is dropped). The footprint
+must be a simple polygon inside the region's x–y extent, holes must lie inside it, and
+``base < height <=`` the region's height. ``origin`` (geodetic origin of the local frame)
+is accepted here and read by its own parser.
 """
 
 from __future__ import annotations
@@ -25,6 +41,7 @@ import numpy as np
 from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
+from prfi_ros.planning.prisms import Prism, Solid, footprint_polygon
 from prfi_ros.planning.scene import GridSpec, Scene
 
 _TOP_KEYS = {
@@ -39,6 +56,7 @@ _TOP_KEYS = {
     "absorbers",
     "no_fly_zones",
     "radio_profile",
+    "origin",
 }
 
 
@@ -68,32 +86,79 @@ def _require(data: Mapping[str, Any], name: str, key: str) -> Any:
     return data[name]
 
 
-def _boxes(items: Any, key: str, default_alpha: float, absorbing: bool) -> tuple[Box, ...]:
+def _rings(value: Any, key: str, depth: int) -> list:
+    """A list of [x, y] pairs (depth 1) or a list of such lists (depth 2), shape-checked."""
+    if not isinstance(value, Sequence) or isinstance(value, str):
+        raise ConfigError(key, f"expected a list, got {value!r}")
+    if depth == 2:
+        return [_rings(v, f"{key}[{i}]", 1) for i, v in enumerate(value)]
+    return [list(_vector(v, f"{key}[{i}]", 2)) for i, v in enumerate(value)]
+
+
+def _prism(
+    item: Mapping[str, Any], k: str, name: str, alpha: float, region: tuple[tuple, tuple]
+) -> Prism:
+    (lo, hi) = region
+    shell, holes, poly = footprint_polygon(
+        _rings(item["footprint"], f"{k}.footprint", 1),
+        _rings(item.get("holes", []), f"{k}.holes", 2),
+        k,
+    )
+    x0, y0, x1, y1 = poly.bounds
+    if x0 < lo[0] - 1e-9 or y0 < lo[1] - 1e-9 or x1 > hi[0] + 1e-9 or y1 > hi[1] + 1e-9:
+        raise ConfigError(
+            f"{k}.footprint",
+            f"footprint spans x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m, outside the region "
+            f"x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g} m",
+        )
+    height = _number(_require(item, "height", k), f"{k}.height")
+    base = _number(item.get("base", 0.0), f"{k}.base")
+    if base < 0:
+        raise ConfigError(f"{k}.base", f"must be >= 0 m above the ground, got {base}")
+    if not height > base:
+        raise ConfigError(f"{k}.height", f"height {height} m must exceed base {base} m")
+    if lo[2] + height > hi[2] + 1e-9:
+        raise ConfigError(
+            f"{k}.height", f"top {lo[2] + height:g} m is above the region's top {hi[2]:g} m"
+        )
+    return Prism(shell, lo[2] + base, lo[2] + height, holes, name, alpha)
+
+
+def _boxes(
+    items: Any, key: str, default_alpha: float, absorbing: bool, region: tuple[tuple, tuple]
+) -> tuple[Solid, ...]:
     if items is None:
         return ()
     if not isinstance(items, Sequence) or isinstance(items, str):
-        raise ConfigError(key, f"expected a list of boxes, got {items!r}")
-    out = []
+        raise ConfigError(key, f"expected a list of boxes or prisms, got {items!r}")
+    out: list[Solid] = []
     for i, item in enumerate(items):
         k = f"{key}[{i}]"
         item = _mapping(item, k)
-        allowed = {"name", "min", "max"} | ({"absorption_db_per_m"} if absorbing else set())
+        polygon = "footprint" in item
+        allowed = (
+            {"name", "footprint", "holes", "height", "base"} if polygon else {"name", "min", "max"}
+        )
+        allowed |= {"absorption_db_per_m"} if absorbing else set()
         unknown = set(item) - allowed
         if unknown:
             raise ConfigError(
                 f"{k}.{sorted(unknown)[0]}", f"unknown key (allowed: {sorted(allowed)})"
             )
-        lo = _vector(_require(item, "min", k), f"{k}.min")
-        hi = _vector(_require(item, "max", k), f"{k}.max")
-        for a in range(3):
-            if not lo[a] < hi[a]:
-                raise ConfigError(f"{k}.max", f"max {hi} must exceed min {lo} on every axis")
         alpha = default_alpha
         if absorbing and "absorption_db_per_m" in item:
             alpha = _number(item["absorption_db_per_m"], f"{k}.absorption_db_per_m")
         if alpha < 0:
             raise ConfigError(f"{k}.absorption_db_per_m", f"must be >= 0 dB/m, got {alpha}")
         name = str(item.get("name", f"{key}{i}"))
+        if polygon:
+            out.append(_prism(item, k, name, alpha, region))
+            continue
+        lo = _vector(_require(item, "min", k), f"{k}.min")
+        hi = _vector(_require(item, "max", k), f"{k}.max")
+        for a in range(3):
+            if not lo[a] < hi[a]:
+                raise ConfigError(f"{k}.max", f"max {hi} must exceed min {lo} on every axis")
         out.append(Box(lo, hi, name, alpha))
     return tuple(out)
 
@@ -146,9 +211,9 @@ def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Sc
         alpha = _number(data["default_absorption_db_per_m"], "default_absorption_db_per_m")
         if alpha < 0:
             raise ConfigError("default_absorption_db_per_m", "must be >= 0 dB/m")
-    buildings = _boxes(data.get("buildings"), "buildings", alpha, absorbing=True)
-    absorbers = _boxes(data.get("absorbers"), "absorbers", 0.0, absorbing=True)
-    no_fly = _boxes(data.get("no_fly_zones"), "no_fly_zones", 0.0, absorbing=False)
+    buildings = _boxes(data.get("buildings"), "buildings", alpha, True, (lo, hi))
+    absorbers = _boxes(data.get("absorbers"), "absorbers", 0.0, True, (lo, hi))
+    no_fly = _boxes(data.get("no_fly_zones"), "no_fly_zones", 0.0, False, (lo, hi))
     return Scene(
         region_lo=lo,
         region_hi=hi,

@@ -8,9 +8,15 @@ the whole piece. :func:`swept_links_clear` bisects the pieces whose hull touches
 obstacle, proves failure as soon as an actual link at a piece boundary is blocked, and
 gives up (conservatively: not clear) at a maximum depth. The answer is therefore sound:
 "clear" is never wrong; "not clear" may be, only for links that graze an obstacle.
+
+:func:`swept_clear` works on anything that answers the two questions (hull test and
+segment test): a scene's :class:`~prfi_ros.planning.solid_set.SolidSet` (boxes and convex
+pieces of polygon prisms); :func:`swept_links_clear` is the same on bare boxes.
 """
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 
@@ -55,6 +61,35 @@ def hulls_hit_boxes(corners: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
     return out
 
 
+class Blockers(Protocol):
+    """Solids a link must not cross: a hull test and a segment test."""
+
+    @property
+    def empty(self) -> bool:
+        """True when there is nothing to block."""
+        ...
+
+    def hulls_hit(self, corners: np.ndarray) -> np.ndarray:
+        """Whether the convex hull of each (4,3) corner set meets a solid's interior."""
+        ...
+
+    def blocked(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each segment p[i]–q[i] crosses a solid's interior."""
+        ...
+
+
+class _Boxes:
+    def __init__(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.lo, self.hi = lo, hi
+        self.empty = lo.shape[0] == 0
+
+    def hulls_hit(self, corners: np.ndarray) -> np.ndarray:
+        return hulls_hit_boxes(corners, self.lo, self.hi)
+
+    def blocked(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return segments_blocked(p, q, self.lo, self.hi)
+
+
 def swept_links_clear(
     p0: np.ndarray,
     p1: np.ndarray,
@@ -69,10 +104,22 @@ def swept_links_clear(
     p moves from ``p0`` to ``p1`` and q from ``q0`` to ``q1`` (each (E,3)); the links at
     s = 0 and s = 1 are assumed clear. Returns an (E,) boolean array (sound, see module).
     """
+    return swept_clear(p0, p1, q0, q1, _Boxes(lo, hi), max_depth)
+
+
+def swept_clear(
+    p0: np.ndarray,
+    p1: np.ndarray,
+    q0: np.ndarray,
+    q1: np.ndarray,
+    solids: Blockers,
+    max_depth: int = 10,
+) -> np.ndarray:
+    """:func:`swept_links_clear` against any :class:`Blockers` (boxes and prisms)."""
     p0, p1, q0, q1 = (np.asarray(a, dtype=float) for a in (p0, p1, q0, q1))
     e = p0.shape[0]
     ok = np.ones(e, dtype=bool)
-    if e == 0 or lo.shape[0] == 0:
+    if e == 0 or solids.empty:
         return ok
     dp, dq = p1 - p0, q1 - q0
     eid = np.arange(e)
@@ -91,7 +138,7 @@ def swept_links_clear(
             ],
             axis=1,
         )
-        hit = hulls_hit_boxes(corners, lo, hi)
+        hit = solids.hulls_hit(corners)
         eid, sa, sb = eid[hit], sa[hit], sb[hit]
         if eid.size == 0:
             break
@@ -100,7 +147,7 @@ def swept_links_clear(
             break
         mid = 0.5 * (sa + sb)
         m_ = mid[:, None]
-        blocked = segments_blocked(p0[eid] + m_ * dp[eid], q0[eid] + m_ * dq[eid], lo, hi)
+        blocked = solids.blocked(p0[eid] + m_ * dp[eid], q0[eid] + m_ * dq[eid])
         ok[eid[blocked]] = False
         keep = ok[eid]
         eid, sa, sb, mid = eid[keep], sa[keep], sb[keep], mid[keep]

@@ -16,7 +16,6 @@ from prfi_ros.planning.errors import (
     UnknownPlannerError,
     UnsupportedRelayCountError,
 )
-from prfi_ros.planning.geometry import boxes_to_arrays, points_in_boxes
 from prfi_ros.planning.plan_types import (
     PLANNER_NAMES,
     SUPPORTED_RELAYS,
@@ -85,16 +84,13 @@ def _not_in_no_fly_zone(bs: np.ndarray, scene: Scene) -> None:
     """
     if not scene.no_fly_zones:
         return
-    lo, hi = boxes_to_arrays(scene.no_fly_zones)
-    lo = lo.copy()
-    lo[lo[:, 2] <= scene.region_lo[2] + 1e-9, 2] = -np.inf
-    inside = points_in_boxes(bs, lo, hi, closed=False)[0]
-    if np.any(inside):
-        zone = scene.no_fly_zones[int(np.argmax(inside))]
+    idx = int(scene.no_fly_index(bs)[0])
+    if idx >= 0:
+        zone = scene.no_fly_zones[idx]
         raise InsideObstacleError(
             "bs",
             f"BS at ({bs[0]:g}, {bs[1]:g}, {bs[2]:g}) m is inside no-fly zone "
-            f"{zone.name or int(np.argmax(inside))} ({zone.lo}..{zone.hi} m), where the "
+            f"{zone.name or idx} ({zone.lo}..{zone.hi} m), where the "
             "relays would take off",
         )
 

@@ -1,0 +1,472 @@
+"""Convex pieces of vertical prisms behind a grid index: exact, vectorised segment tests.
+
+A prism with a polygon footprint (holes allowed) is cut into convex prisms: the footprint's
+constrained Delaunay triangles (shapely/GEOS) merged greedily into convex polygons of at
+most :data:`MAX_PIECE_VERTICES` vertices (Hertel–Mehlhorn). Each piece is then an
+intersection of half-spaces, so one routine (Cyrus–Beck clipping, the slab method of
+:mod:`prfi_ros.planning.geometry` with more planes) gives the exact chord of a segment
+inside it; the chords of the pieces of a footprint add up to the chord inside the prism.
+
+Open sets and the cuts between pieces: the solid is open (a segment along a wall, or
+touching an edge, a vertex or the roof, has a chord of length 0), but a cut between two
+pieces of one footprint (an internal face) lies inside the solid. Each internal face is
+therefore *closed* in exactly one of its two pieces and open in the other, so a segment or
+a point on a cut is counted exactly once. The same holds for the roof of a piece that has
+another piece of the same footprint stacked right on top of it (``top_closed``).
+
+Spatial index: pieces are bucketed on a uniform x–y grid by their bounding boxes; a segment
+is cut into sub-segments no longer than a cell and is tested only against the pieces of
+the cells it meets whose 3-D bounding boxes meet a sub-segment's. Cost therefore grows
+with the pieces near a segment, not with all of them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import shapely
+
+from prfi_ros.planning.geometry import CHORD_TOLERANCE_M
+
+#: Largest number of vertices of one convex piece (bounds the padded face arrays).
+MAX_PIECE_VERTICES = 8
+
+#: Relative tolerance of the strict-convexity test when merging triangles.
+_CONVEX_TOL = 1e-9
+
+#: Sub-segments per chunk of a query (bounds temporary memory).
+_CHUNK_SUBS = 200_000
+
+#: (i, j) corner pairs of a 4-corner hull: its 6 edges.
+_HULL_PAIRS = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+
+
+def _strictly_convex(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> bool:
+    a, b = v - u, w - v
+    cross = a[0] * b[1] - a[1] * b[0]
+    return bool(cross > _CONVEX_TOL * np.hypot(*a) * np.hypot(*b))
+
+
+def convex_parts(polygon: shapely.Polygon) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Cut a valid polygon into strictly convex pieces.
+
+    Returns ``(vertices, closed)`` per piece: (m, 2) counter-clockwise vertices (m ≤
+    :data:`MAX_PIECE_VERTICES`) and an (m,) flag per edge ``vertices[k] → vertices[k+1]``,
+    true where the edge is a cut that this piece owns (see the module docstring).
+    """
+    parts = shapely.get_parts(shapely.constrained_delaunay_triangles(polygon))
+    if parts.size == 0:
+        return []
+    tri = shapely.get_coordinates(parts).reshape(-1, 4, 2)[:, :3]
+    verts, inverse = np.unique(tri.reshape(-1, 2), axis=0, return_inverse=True)
+    ids = inverse.reshape(-1, 3)
+    a, b, c = (verts[ids[:, k]] for k in range(3))
+    area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    ids[area2 < 0] = ids[area2 < 0][:, ::-1]
+    ids = ids[area2 != 0]
+    pieces: dict[int, list[int]] = {i: [int(v) for v in row] for i, row in enumerate(ids)}
+    owner: dict[tuple[int, int], int] = {}
+    for i, cyc in pieces.items():
+        for k in range(len(cyc)):
+            owner[(cyc[k], cyc[(k + 1) % len(cyc)])] = i
+    cuts = [(u, v) for (u, v) in owner if u < v and (v, u) in owner]
+    cuts.sort(key=lambda e: -float(np.hypot(*(verts[e[0]] - verts[e[1]]))))
+    for u, v in cuts:
+        i, j = owner.get((u, v)), owner.get((v, u))
+        if i is None or j is None or i == j:
+            continue
+        pi, pj = pieces[i], pieces[j]
+        if len(pi) + len(pj) - 2 > MAX_PIECE_VERTICES:
+            continue
+        k = pi.index(u)
+        ri = pi[k + 1 :] + pi[: k + 1]  # v … u
+        k = pj.index(v)
+        rj = pj[k + 1 :] + pj[: k + 1]  # u … v
+        merged = ri + rj[1:-1]
+        m = len(merged)
+        at_v, at_u = 0, len(ri) - 1
+        if not all(
+            _strictly_convex(
+                verts[merged[(x - 1) % m]], verts[merged[x]], verts[merged[(x + 1) % m]]
+            )
+            for x in (at_v, at_u)
+        ):
+            continue
+        pieces[i] = merged
+        del pieces[j]
+        del owner[(u, v)], owner[(v, u)]
+        for k in range(len(pj)):
+            edge = (pj[k], pj[(k + 1) % len(pj)])
+            if edge in owner:
+                owner[edge] = i
+    out = []
+    for i, cyc in pieces.items():
+        m = len(cyc)
+        closed = np.zeros(m, dtype=bool)
+        for k in range(m):
+            u, v = cyc[k], cyc[(k + 1) % m]
+            j = owner.get((v, u))
+            closed[k] = j is not None and j != i and i < j
+        out.append((verts[cyc].astype(float), closed))
+    return out
+
+
+class ConvexPieces:
+    """Disjoint convex prisms (pieces) with absorption, obstacle flags and a grid index.
+
+    Built by :meth:`from_prisms` from footprints; ``source[i]`` is the index of the prism a
+    piece was cut from. Lengths in metres, absorption in dB/m.
+    """
+
+    def __init__(
+        self,
+        vertices: Sequence[np.ndarray],
+        closed: Sequence[np.ndarray],
+        z0: np.ndarray,
+        z1: np.ndarray,
+        top_closed: np.ndarray,
+        alpha: np.ndarray,
+        obstacle: np.ndarray,
+        source: np.ndarray,
+    ) -> None:
+        n = len(vertices)
+        m = max([len(v) for v in vertices], default=3)
+        self.n_pieces = n
+        self.z0 = np.asarray(z0, dtype=float).reshape(n)
+        self.z1 = np.asarray(z1, dtype=float).reshape(n)
+        self.top_closed = np.asarray(top_closed, dtype=bool).reshape(n)
+        self.alpha = np.asarray(alpha, dtype=float).reshape(n)
+        self.obstacle = np.asarray(obstacle, dtype=bool).reshape(n)
+        self.source = np.asarray(source, dtype=np.int64).reshape(n)
+        #: (P, M, 2) vertices, padded by repeating the last one
+        self.vx = np.zeros((n, m, 2))
+        #: (P, M, 2) outward unit normals of the edges, (P, M) offsets, (P, M) owned cuts;
+        #: padding faces are 0·x < 1 (always true)
+        self.nrm = np.zeros((n, m, 2))
+        self.off = np.ones((n, m))
+        self.face_closed = np.zeros((n, m), dtype=bool)
+        #: (P, M, 2) unit edge directions (0 for padding)
+        self.edge = np.zeros((n, m, 2))
+        for i, (v, c) in enumerate(zip(vertices, closed, strict=True)):
+            k = len(v)
+            self.vx[i, :k] = v
+            self.vx[i, k:] = v[-1]
+            d = np.roll(v, -1, axis=0) - v
+            length = np.hypot(d[:, 0], d[:, 1])
+            unit = d / length[:, None]
+            self.edge[i, :k] = unit
+            self.nrm[i, :k, 0] = unit[:, 1]
+            self.nrm[i, :k, 1] = -unit[:, 0]
+            self.off[i, :k] = np.einsum("kd,kd->k", self.nrm[i, :k], v)
+            self.face_closed[i, :k] = c
+        if n:
+            self.bb_lo = np.column_stack([self.vx.min(axis=1), self.z0])
+            self.bb_hi = np.column_stack([self.vx.max(axis=1), self.z1])
+        else:
+            self.bb_lo = self.bb_hi = np.zeros((0, 3))
+        self._build_index()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_prisms(
+        cls,
+        polygons: Sequence[shapely.Polygon],
+        z0: Sequence[float],
+        z1: Sequence[float],
+        alpha: Sequence[float],
+        obstacle: Sequence[bool],
+        top_closed: Sequence[bool] | None = None,
+    ) -> ConvexPieces:
+        """Cut each prism ``polygons[i] × (z0[i], z1[i])`` into convex pieces."""
+        verts, closed, src = [], [], []
+        for i, poly in enumerate(polygons):
+            for v, c in convex_parts(poly):
+                verts.append(v)
+                closed.append(c)
+                src.append(i)
+        s = np.asarray(src, dtype=np.int64)
+        tc = np.zeros(len(polygons), bool) if top_closed is None else np.asarray(top_closed)
+
+        def take(values, dtype):
+            return np.asarray(values, dtype=dtype).reshape(-1)[s] if s.size else np.zeros(0, dtype)
+
+        return cls(
+            verts,
+            closed,
+            take(z0, float),
+            take(z1, float),
+            take(tc, bool),
+            take(alpha, float),
+            take(obstacle, bool),
+            s,
+        )
+
+    def subset(self, mask: np.ndarray) -> ConvexPieces:
+        """The pieces where ``mask`` is true (same sources)."""
+        idx = np.nonzero(np.asarray(mask, dtype=bool))[0]
+        verts, closed = [], []
+        for i in idx:
+            m = int(np.count_nonzero(np.any(self.nrm[i] != 0, axis=1)))
+            verts.append(self.vx[i, :m].copy())
+            closed.append(self.face_closed[i, :m].copy())
+        return ConvexPieces(
+            verts,
+            closed,
+            self.z0[idx],
+            self.z1[idx],
+            self.top_closed[idx],
+            self.alpha[idx],
+            self.obstacle[idx],
+            self.source[idx],
+        )
+
+    def _build_index(self) -> None:
+        n = self.n_pieces
+        if n == 0:
+            self.cell = 1.0
+            self.grid_lo = np.zeros(2)
+            self.n_cells = (1, 1)
+            self.cell_start = np.zeros(2, dtype=np.int64)
+            self.cell_items = np.zeros(0, dtype=np.int64)
+            return
+        ext = np.max(self.bb_hi[:, :2] - self.bb_lo[:, :2], axis=1)
+        lo = self.bb_lo[:, :2].min(axis=0)
+        hi = self.bb_hi[:, :2].max(axis=0)
+        cell = float(np.clip(2.0 * np.median(ext), 1.0, None))
+        counts = np.maximum(1, np.ceil((hi - lo) / cell).astype(np.int64))
+        # keep the table small for scenes with a few far-apart pieces
+        while counts[0] * counts[1] > 4 * n + 64:
+            cell *= 1.5
+            counts = np.maximum(1, np.ceil((hi - lo) / cell).astype(np.int64))
+        self.cell = cell
+        self.grid_lo = lo
+        self.n_cells = (int(counts[0]), int(counts[1]))
+        i0, i1 = self._cell_range(self.bb_lo[:, :2], self.bb_hi[:, :2])
+        nx_, ny_ = i1[:, 0] - i0[:, 0] + 1, i1[:, 1] - i0[:, 1] + 1
+        cnt = nx_ * ny_
+        piece = np.repeat(np.arange(n), cnt)
+        local = np.arange(piece.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        cx = i0[piece, 0] + local % nx_[piece]
+        cy = i0[piece, 1] + local // nx_[piece]
+        cid = cx * self.n_cells[1] + cy
+        order = np.argsort(cid, kind="stable")
+        self.cell_items = piece[order]
+        self.cell_start = np.zeros(self.n_cells[0] * self.n_cells[1] + 1, dtype=np.int64)
+        np.add.at(self.cell_start, cid + 1, 1)
+        np.cumsum(self.cell_start, out=self.cell_start)
+
+    def _cell_range(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        top = np.asarray(self.n_cells) - 1
+        i0 = np.clip(np.floor((lo - self.grid_lo) / self.cell), 0, top).astype(np.int64)
+        i1 = np.clip(np.floor((hi - self.grid_lo) / self.cell), 0, top).astype(np.int64)
+        return i0, i1
+
+    # ------------------------------------------------------------------ candidates
+    def candidate_pairs(
+        self, p: np.ndarray, q: np.ndarray, radius: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Unique (segment, piece) index pairs whose bounding boxes can meet.
+
+        A segment p[i]–q[i] grown by ``radius[i]`` (m, default 0) is cut into sub-segments
+        no longer than a grid cell; a piece is a candidate when its closed 3-D bounding box
+        meets a grown sub-segment's.
+        """
+        n = p.shape[0]
+        if n == 0 or self.n_pieces == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        r = np.zeros(n) if radius is None else np.asarray(radius, dtype=float).reshape(n)
+        span = np.max(np.abs(q[:, :2] - p[:, :2]), axis=1) / self.cell
+        k = np.floor(span).astype(np.int64) + 1
+        out_s, out_j = [], []
+        ends = np.cumsum(k)
+        start = 0
+        while start < n:
+            stop = int(np.searchsorted(ends, (ends[start - 1] if start else 0) + _CHUNK_SUBS))
+            stop = min(n, max(stop, start + 1))
+            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop], k[start:stop])
+            out_s.append(s + start)
+            out_j.append(j)
+            start = stop
+        return np.concatenate(out_s), np.concatenate(out_j)
+
+    def _pairs_chunk(
+        self, p: np.ndarray, q: np.ndarray, r: np.ndarray, k: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        n = p.shape[0]
+        seg = np.repeat(np.arange(n), k)
+        j = np.arange(seg.size) - np.repeat(np.cumsum(k) - k, k)
+        t0 = (j / k[seg])[:, None]
+        t1 = ((j + 1) / k[seg])[:, None]
+        d = q - p
+        a = p[seg] + t0 * d[seg]
+        b = p[seg] + t1 * d[seg]
+        grow = r[seg, None] + 1e-9
+        slo = np.minimum(a, b) - grow
+        shi = np.maximum(a, b) + grow
+        glo = self.bb_lo.min(axis=0)
+        ghi = self.bb_hi.max(axis=0)
+        live = np.all((shi >= glo) & (slo <= ghi), axis=1)
+        sub = np.nonzero(live)[0]
+        i0, i1 = self._cell_range(slo[sub, :2], shi[sub, :2])
+        nx_ = i1[:, 0] - i0[:, 0] + 1
+        cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
+        rep = np.repeat(np.arange(sub.size), cnt)
+        local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        cid = (i0[rep, 0] + local % nx_[rep]) * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
+        first = self.cell_start[cid]
+        many = self.cell_start[cid + 1] - first
+        rep2 = np.repeat(rep, many)
+        local2 = np.arange(rep2.size) - np.repeat(np.cumsum(many) - many, many)
+        piece = self.cell_items[np.repeat(first, many) + local2]
+        su = sub[rep2]
+        keep = np.all((self.bb_lo[piece] <= shi[su]) & (self.bb_hi[piece] >= slo[su]), axis=1)
+        key = np.unique(seg[su[keep]] * np.int64(self.n_pieces) + piece[keep])
+        return key // self.n_pieces, key % self.n_pieces
+
+    # ------------------------------------------------------------------ segments
+    def chords(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Chord lengths (m) of segments p[i]–q[i] inside the open pieces.
+
+        Returns ``(segment, piece, chord)`` for the pairs with a chord longer than
+        :data:`~prfi_ros.planning.geometry.CHORD_TOLERANCE_M`.
+        """
+        p, q = _as_pairs(p, q)
+        s, j = self.candidate_pairs(p, q)
+        if s.size == 0:
+            return s, j, np.zeros(0)
+        chord = self._chords_of_pairs(p[s], q[s] - p[s], j)
+        hit = chord > 0
+        return s[hit], j[hit], chord[hit]
+
+    def _chords_of_pairs(self, p: np.ndarray, d: np.ndarray, j: np.ndarray) -> np.ndarray:
+        nrm = self.nrm[j]
+        num = self.off[j] - np.einsum("kmd,kd->km", nrm, p[:, :2])
+        den = np.einsum("kmd,kd->km", nrm, d[:, :2])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = num / den
+            upper = np.where(den > 0, ratio, np.inf).min(axis=1)
+            lower = np.where(den < 0, ratio, -np.inf).max(axis=1)
+            par = den == 0
+            empty = np.any(par & ~((num > 0) | (self.face_closed[j] & (num >= 0))), axis=1)
+            pz, dz = p[:, 2], d[:, 2]
+            z0, z1, tc = self.z0[j], self.z1[j], self.top_closed[j]
+            tz0 = (z0 - pz) / dz
+            tz1 = (z1 - pz) / dz
+            zpar = dz == 0
+            lower = np.maximum(lower, np.where(zpar, -np.inf, np.minimum(tz0, tz1)))
+            upper = np.minimum(upper, np.where(zpar, np.inf, np.maximum(tz0, tz1)))
+        zin = (pz > z0) & ((pz < z1) | (tc & (pz <= z1)))
+        empty |= zpar & ~zin
+        span = np.minimum(upper, 1.0) - np.maximum(lower, 0.0)
+        chord = np.clip(span, 0.0, None) * np.linalg.norm(d, axis=1)
+        chord[empty | (chord < CHORD_TOLERANCE_M)] = 0.0
+        return chord
+
+    def line_integral(
+        self, p: np.ndarray, q: np.ndarray, values: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Σ over pieces of ``values[piece]`` (default the absorption, dB/m) × chord (m)."""
+        p, q = _as_pairs(p, q)
+        s, j, chord = self.chords(p, q)
+        v = self.alpha if values is None else np.asarray(values, dtype=float)
+        return np.bincount(s, weights=v[j] * chord, minlength=p.shape[0])
+
+    def blocked(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each segment p[i]–q[i] crosses the interior of any piece."""
+        p, q = _as_pairs(p, q)
+        s, _, _ = self.chords(p, q)
+        out = np.zeros(p.shape[0], dtype=bool)
+        out[s] = True
+        return out
+
+    # ------------------------------------------------------------------ points
+    def containing(self, points: np.ndarray, closed: bool = False) -> np.ndarray:
+        """Index of a piece holding each (N,3) point, or -1 (open pieces unless ``closed``)."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.full(pts.shape[0], -1, dtype=np.int64)
+        s, j = self.candidate_pairs(pts, pts)
+        if s.size == 0:
+            return out
+        val = np.einsum("kmd,kd->km", self.nrm[j], pts[s, :2]) - self.off[j]
+        z, z0, z1 = pts[s, 2], self.z0[j], self.z1[j]
+        if closed:
+            ok = np.all(val <= 0, axis=1) & (z >= z0) & (z <= z1)
+        else:
+            ok = np.all((val < 0) | (self.face_closed[j] & (val <= 0)), axis=1)
+            ok &= (z > z0) & ((z < z1) | (self.top_closed[j] & (z <= z1)))
+        out[s[ok]] = j[ok]
+        return out
+
+    # ------------------------------------------------------------------ hulls
+    def hulls_hit(self, corners: np.ndarray) -> np.ndarray:
+        """Whether the convex hull of each (4,3) corner set meets the interior of a piece.
+
+        ``corners`` is (n, 4, 3) as in :func:`prfi_ros.planning.swept.hulls_hit_boxes`
+        (corners 0 and 2, and 1 and 3, are the two end links). Separating-axis test on the
+        hull's face normals, the piece's face normals and the cross products of their edges;
+        touching counts as separated except on a cut the piece owns.
+        """
+        corners = np.asarray(corners, dtype=float)
+        n = corners.shape[0]
+        out = np.zeros(n, dtype=bool)
+        if n == 0 or self.n_pieces == 0:
+            return out
+        grow = np.maximum(
+            np.linalg.norm(corners[:, 1] - corners[:, 0], axis=1),
+            np.linalg.norm(corners[:, 3] - corners[:, 2], axis=1),
+        )
+        h, j = self.candidate_pairs(corners[:, 0], corners[:, 2], grow)
+        cmin, cmax = corners.min(axis=1), corners.max(axis=1)
+        keep = np.all((cmin[h] <= self.bb_hi[j]) & (cmax[h] >= self.bb_lo[j]), axis=1)
+        h, j = h[keep], j[keep]
+        step = 4096
+        for a in range(0, h.size, step):
+            hh, jj = h[a : a + step], j[a : a + step]
+            hit = self._sat_hit(corners[hh], jj)
+            out[hh[hit]] = True
+        return out
+
+    def _sat_hit(self, c: np.ndarray, j: np.ndarray) -> np.ndarray:
+        k = c.shape[0]
+        edges = np.stack([c[:, b] - c[:, a] for a, b in _HULL_PAIRS], axis=1)  # (K, 6, 3)
+        ia, ib = np.triu_indices(6, k=1)
+        faces = np.cross(edges[:, ia], edges[:, ib])  # (K, 15, 3)
+        m = self.nrm.shape[1]
+        ed = np.zeros((k, m + 1, 3))
+        ed[:, :m, :2] = self.edge[j]
+        ed[:, m, 2] = 1.0
+        mixed = np.cross(edges[:, :, None, :], ed[:, None, :, :]).reshape(k, -1, 3)
+        pn = np.zeros((k, m + 1, 3))
+        pn[:, :m, :2] = self.nrm[j]
+        pn[:, m, 2] = 1.0
+        axes = np.concatenate([faces, mixed, pn], axis=1)  # (K, A, 3)
+        norm = np.linalg.norm(axes, axis=2)
+        scale = np.max(np.abs(c - c[:, :1]), axis=(1, 2)) + 1.0
+        usable = norm > 1e-12 * scale[:, None] ** 2
+        axes = axes / np.where(usable, norm, 1.0)[:, :, None]
+        proj = np.einsum("kad,kcd->kac", axes, c)
+        hmin, hmax = proj.min(axis=2), proj.max(axis=2)
+        flat = np.einsum("kae,kme->kam", axes[:, :, :2], self.vx[j])
+        az = axes[:, :, 2]
+        zlo = np.minimum(az * self.z0[j, None], az * self.z1[j, None])
+        zhi = np.maximum(az * self.z0[j, None], az * self.z1[j, None])
+        pmin = flat.min(axis=2) + zlo
+        pmax = flat.max(axis=2) + zhi
+        # faces this piece owns: touching them is not separation
+        dots = np.einsum("kae,kme->kam", axes[:, :, :2], self.nrm[j])
+        fc = self.face_closed[j][:, None, :]
+        owned_plus = np.any(fc & (dots > 1 - 1e-9), axis=2)
+        owned_plus |= self.top_closed[j][:, None] & (az > 1 - 1e-9)
+        owned_minus = np.any(fc & (dots < -(1 - 1e-9)), axis=2)
+        above = (hmin > pmax) | ((hmin == pmax) & ~owned_plus)
+        below = (hmax < pmin) | ((hmax == pmin) & ~owned_minus)
+        separated = usable & (above | below)
+        return ~separated.any(axis=1)
+
+
+def _as_pairs(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    p, q = np.broadcast_arrays(p, q)
+    return np.ascontiguousarray(p), np.ascontiguousarray(q)
