@@ -1,0 +1,363 @@
+"""Polygon prisms: exact chords, LOS, containment, swept LOS, loader errors, a clear plan.
+
+Reference answers come from brute force: shapely's point-in-polygon (open interior) on
+dense samples along each segment, independent of the convex pieces under test.
+"""
+
+import numpy as np
+import pytest
+import shapely
+
+from prfi_ros.planning import Planner, PlanRequest, load_radio_profile, load_scene
+from prfi_ros.planning.convex_pieces import convex_parts
+from prfi_ros.planning.errors import ConfigError
+from prfi_ros.planning.geometry import Box
+from prfi_ros.planning.prisms import Prism
+from prfi_ros.planning.scene import GridSpec, Scene
+
+REGION = {"min": [0, 0, 0], "max": [100, 100, 60]}
+
+#: an L (concave), a courtyard block (hole), a rotated noisy rectangle and a star
+L_SHAPE = ((10, 10), (40, 10), (40, 20), (20, 20), (20, 45), (10, 45))
+COURT = ((55, 10), (90, 10), (90, 40), (55, 40))
+COURT_HOLE = ((65, 20), (80, 20), (80, 30), (65, 30))
+
+
+def _rotated_rect(cx, cy, w, h, angle, noise_rng=None):
+    pts = []
+    for x, y in [(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)]:
+        pts.append((x, y))
+    # extra nearly-collinear vertices along each edge, as OSM rings have
+    dense = []
+    for k in range(4):
+        (x0, y0), (x1, y1) = pts[k], pts[(k + 1) % 4]
+        for s in (0.0, 0.3, 0.7):
+            dx = 0.0 if noise_rng is None else noise_rng.normal(0, 0.02)
+            dense.append((x0 + s * (x1 - x0) + dx, y0 + s * (y1 - y0)))
+    c, s = np.cos(angle), np.sin(angle)
+    return tuple((cx + c * x - s * y, cy + s * x + c * y) for x, y in dense)
+
+
+def _star(cx, cy, r0, r1, n=6):
+    a = np.linspace(0, 2 * np.pi, 2 * n, endpoint=False)
+    r = np.where(np.arange(2 * n) % 2 == 0, r1, r0)
+    return tuple(zip((cx + r * np.cos(a)).tolist(), (cy + r * np.sin(a)).tolist(), strict=True))
+
+
+def _prisms():
+    rng = np.random.default_rng(3)
+    return (
+        Prism(L_SHAPE, 0.0, 30.0, name="L", absorption_db_per_m=1.0),
+        Prism(COURT, 0.0, 25.0, holes=(COURT_HOLE,), name="court", absorption_db_per_m=2.0),
+        Prism(_rotated_rect(30, 75, 30, 12, 0.5, rng), 5, 40, name="rot", absorption_db_per_m=1.5),
+        Prism(_star(75, 75, 6, 15), 0.0, 35.0, name="star", absorption_db_per_m=0.5),
+    )
+
+
+def _scene(obstacles, **kw):
+    return Scene((0, 0, 0), (100, 100, 60), 10.0, 60.0, obstacles=tuple(obstacles), **kw)
+
+
+def _brute_chords(prisms, p, q, n=20000):
+    """Σ alpha × chord by midpoint sampling with shapely's open point-in-polygon."""
+    t = (np.arange(n) + 0.5) / n
+    out = np.zeros(p.shape[0])
+    for i in range(p.shape[0]):
+        pts = p[i] + t[:, None] * (q[i] - p[i])
+        length = np.linalg.norm(q[i] - p[i])
+        for pr in prisms:
+            z_lo = pr.z_lo if pr.z_lo > 0 else -1.0  # on the ground: extends below it
+            inside = shapely.contains_xy(pr.polygon, pts[:, 0], pts[:, 1])
+            inside &= (pts[:, 2] > z_lo) & (pts[:, 2] < pr.z_hi)
+            out[i] += pr.absorption_db_per_m * inside.mean() * length
+    return out
+
+
+def test_convex_parts_tile_the_footprint():
+    for ring, holes in [(L_SHAPE, ()), (COURT, (COURT_HOLE,)), (_star(0, 0, 5, 10), ())]:
+        poly = shapely.Polygon(ring, holes)
+        parts = convex_parts(poly)
+        area = 0.0
+        for verts, _ in parts:
+            piece = shapely.Polygon(verts)
+            assert piece.is_valid and abs(piece.convex_hull.area - piece.area) < 1e-9
+            assert piece.exterior.is_ccw and len(verts) <= 8
+            area += piece.area
+        assert area == pytest.approx(poly.area)
+        # every cut is owned by exactly one of its two pieces
+        owned = sum(int(c.sum()) for _, c in parts)
+        edges = sum(len(v) for v, _ in parts)
+        boundary = len(ring) + sum(len(h) for h in holes)
+        assert 2 * owned == edges - boundary
+
+
+def test_chords_match_brute_force_sampling():
+    rng = np.random.default_rng(0)
+    prisms = _prisms()
+    scene = _scene(prisms)
+    n = 300
+    p = rng.uniform([-5, -5, 0], [105, 105, 50], (n, 3))
+    q = rng.uniform([-5, -5, 0], [105, 105, 50], (n, 3))
+    q[:40, :2] = p[:40, :2]  # vertical segments
+    q[40:80, 2] = p[40:80, 2]  # horizontal ones
+    p[80:100] = [72.5, 25, 2]  # starting in the courtyard
+    got = scene.absorption_db(p, q)
+    want = _brute_chords(prisms, p, q)
+    assert np.allclose(got, want, atol=0.05)
+    hit = got > 0
+    assert hit.sum() > 50 and (~hit).sum() > 20
+    assert np.array_equal(~scene.line_of_sight(p, q), hit)
+    assert np.array_equal(scene.segments_blocked_flight(p, q), hit)
+
+
+@pytest.mark.parametrize(
+    ("p", "q", "want"),
+    [
+        ((0, 10, 5), (50, 10, 5), 0.0),  # along the L's south wall
+        ((5, 20, 5), (50, 20, 5), 10.0),  # along the L's inner wall line: 10..20 is inside
+        ((10, 5, 5), (10, 50, 5), 0.0),  # along the west wall
+        ((0, 0, 5), (20, 20, 5), 10 * np.sqrt(2)),  # diagonal through the corner vertex
+        ((30, 30, 5), (50, 10, 5), 0.0),  # touches the outer vertex (40, 20) only
+        ((0, 30, 5), (20, 10, 5), 10 * np.sqrt(2)),  # from the vertex (10, 20) across the foot
+        ((15, 15, 30), (15, 40, 30), 0.0),  # on the roof
+        ((15, 15, -5), (15, 15, 50), 31.0),  # vertical: ground extension 1 m + 30 m
+        ((20, 30, 0), (20, 30, 50), 0.0),  # vertical on the inner wall
+        ((72, 25, 0), (72, 25, 50), 0.0),  # vertical in the courtyard
+        ((60, 25, 10), (85, 25, 10), 2 * 2.0 * 5.0),  # across the courtyard: 5 m + 5 m, 2 dB/m
+        ((65, 20, 10), (80, 20, 10), 0.0),  # along the hole's wall
+    ],
+)
+def test_grazing_and_degenerate_segments(p, q, want):
+    scene = _scene(_prisms()[:2])
+    got = float(scene.absorption_db(np.array([p], float), np.array([q], float))[0])
+    assert got == pytest.approx(want, abs=1e-9)
+    assert bool(scene.line_of_sight([p], [q])[0]) == (want == 0)
+
+
+def test_boxes_as_prisms_answer_like_boxes():
+    # disjoint boxes with integer corners (faces on the integer segments' planes), some on
+    # the ground, some floating, as in the paper city
+    rng = np.random.default_rng(5)
+    boxes, prisms = [], []
+    for i, (x, y) in enumerate([(5, 5), (40, 8), (70, 3), (8, 40), (45, 45), (75, 50), (20, 75)]):
+        w, d = rng.integers(8, 20, 2)
+        z0 = 0.0 if i % 2 else float(rng.integers(1, 20))
+        lo, hi = (float(x), float(y), z0), (float(x + w), float(y + d), z0 + rng.integers(5, 35))
+        boxes.append(Box(lo, hi, f"b{i}", 1.0 + i % 3))
+        (x0, y0, z0), (x1, y1, z1) = lo, hi
+        ring = ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+        prisms.append(Prism(ring, z0, z1, name=f"b{i}", absorption_db_per_m=1.0 + i % 3))
+    a, b = _scene(boxes), _scene(prisms)
+    assert b.solid_boxes[0].shape[0] == 0  # the prism path is used
+    p = rng.integers(-5, 105, (4000, 3)).astype(float)
+    q = rng.integers(-5, 105, (4000, 3)).astype(float)
+    p[:, 2] = np.clip(p[:, 2], 0, 60)
+    q[:, 2] = np.clip(q[:, 2], 0, 60)
+    q[:500, 1] = p[:500, 1]  # on face planes often
+    q[500:800, :2] = p[500:800, :2]
+    assert np.allclose(a.absorption_db(p, q), b.absorption_db(p, q), atol=1e-9)
+    assert np.array_equal(a.line_of_sight(p, q), b.line_of_sight(p, q))
+    assert np.array_equal(a.segments_blocked_flight(p, q), b.segments_blocked_flight(p, q))
+    for closed in (False, True):
+        assert np.array_equal(a.in_flight_region(p, closed), b.in_flight_region(p, closed))
+    assert np.array_equal(a.in_free_space(p), b.in_free_space(p))
+    assert np.array_equal(a.obstacle_index(p), b.obstacle_index(p))
+    p0, p1 = rng.uniform(0, 100, (300, 3)), rng.uniform(0, 100, (300, 3))
+    q0, q1 = rng.uniform(0, 100, (300, 3)), rng.uniform(0, 100, (300, 3))
+    assert np.array_equal(
+        a.swept_line_of_sight(p0, p1, q0, q1), b.swept_line_of_sight(p0, p1, q0, q1)
+    )
+    assert a.smallest_feature_m == pytest.approx(b.smallest_feature_m, rel=0.02)
+
+
+def test_overlapping_prisms_absorb_once_and_shared_walls_block():
+    # two overlapping squares of the same height and absorption: their union absorbs once
+    a = Prism(((10, 10), (40, 10), (40, 40), (10, 40)), 0, 30, name="a", absorption_db_per_m=1)
+    b = Prism(((30, 10), (60, 10), (60, 40), (30, 40)), 0, 30, name="b", absorption_db_per_m=1)
+    scene = _scene([a, b])
+    p, q = np.array([[0.0, 25, 10]]), np.array([[100.0, 25, 10]])
+    assert scene.absorption_db(p, q)[0] == pytest.approx(50.0)
+    # a taller, more absorbing block overlapping them: max absorption where they overlap
+    c = Prism(((35, 20), (50, 20), (50, 30), (35, 30)), 0, 50, name="c", absorption_db_per_m=3)
+    scene = _scene([a, b, c])
+    assert scene.absorption_db(p, q)[0] == pytest.approx(35.0 + 15.0 * 3)
+    high = np.array([[0.0, 25, 40]]), np.array([[100.0, 25, 40]])
+    assert scene.absorption_db(*high)[0] == pytest.approx(15.0 * 3)
+    # terraced houses: a link exactly along the shared wall is inside the union
+    d = Prism(((10, 60), (30, 60), (30, 80), (10, 80)), 0, 20, name="d", absorption_db_per_m=1)
+    e = Prism(((30, 60), (50, 60), (50, 80), (30, 80)), 0, 20, name="e", absorption_db_per_m=1)
+    scene = _scene([d, e])
+    wall = np.array([[30.0, 50, 10]]), np.array([[30.0, 90, 10]])
+    assert scene.absorption_db(*wall)[0] == pytest.approx(20.0)
+    assert not scene.line_of_sight(*wall)[0] and scene.segments_blocked_flight(*wall)[0]
+    assert scene.obstacle_index([[30.0, 70, 5]])[0] in (0, 1)
+
+
+def test_containment_conventions():
+    scene = _scene(_prisms())
+    pts = np.array(
+        [
+            [15, 15, 0],  # on the ground inside the L: inside (extends below the ground)
+            [15, 15, 30],  # on the roof: open interior, outside
+            [10, 30, 20],  # on the west wall
+            [72, 25, 20],  # in the courtyard
+            [15, 15, 20],  # inside
+            [30, 15, 20],  # inside the L's foot
+            [30, 30, 20],  # in the L's notch
+        ],
+        float,
+    )
+    assert scene.obstacle_index(pts).tolist() == [0, -1, -1, -1, 0, 0, -1]
+    assert scene.in_free_space(pts).tolist() == [False, True, True, True, False, False, True]
+    # grid points on a boundary are disabled (closed), strictly outside ones are not
+    closed = scene.in_flight_region(pts, closed_obstacles=True)
+    assert closed.tolist() == [False, False, False, True, False, False, True]
+    assert scene.in_flight_region(pts).tolist() == [False, True, True, True, False, False, True]
+    assert scene.tallest_obstacle_m == 40.0
+    # the L: its arms are 10 m wide (the inscribed circle at the corner is 11.7 m), not a
+    # short edge of a ring
+    assert 10.0 <= scene.smallest_feature_m < 12.0
+
+
+def test_swept_check_agrees_with_dense_sampling():
+    rng = np.random.default_rng(1)
+    scene = _scene(_prisms())
+    n = 400
+    p0, p1 = rng.uniform(0, 100, (n, 3)), rng.uniform(0, 100, (n, 3))
+    q0 = p0 + rng.normal(0, 25, (n, 3))
+    q1 = q0 + rng.normal(0, 5, (n, 3))
+    p0[:, 2], q0[:, 2] = np.abs(p0[:, 2]) % 55, np.abs(q0[:, 2]) % 55
+    ends = scene.line_of_sight(p0, q0) & scene.line_of_sight(p1, q1)
+    clear = scene.swept_line_of_sight(p0, p1, q0, q1)
+    s = np.linspace(0, 1, 401)[:, None, None]
+    ps, qs = (1 - s) * p0 + s * p1, (1 - s) * q0 + s * q1
+    sampled = scene.line_of_sight(ps.reshape(-1, 3), qs.reshape(-1, 3)).reshape(401, n).all(axis=0)
+    assert np.all(sampled[clear & ends])  # sound
+    both = ends & sampled
+    assert both.sum() > 50 and clear[both].mean() > 0.9  # and not needlessly strict
+    assert (ends & ~sampled).sum() > 10  # some links are blocked in between
+
+
+def test_voxels_take_the_value_of_the_prism_holding_their_centre():
+    prisms = _prisms()
+    scene = _scene(prisms)
+    vox = scene.to_voxels(2.0)
+    ex, ey, ez = (e[:-1] + 1.0 for e in vox.edges())
+    c = np.stack(np.meshgrid(ex, ey, ez, indexing="ij"), axis=-1).reshape(-1, 3)
+    want = np.zeros(c.shape[0])
+    for pr in prisms:
+        inside = pr.contains(c) | (pr.contains(c + np.array([0, 0, 1e-6])) & (pr.z_lo == 0))
+        want[inside] = pr.absorption_db_per_m
+    assert np.array_equal(vox.absorption_db_per_m.reshape(-1), want)
+    assert np.array_equal(vox.obstacle.reshape(-1), want > 0)
+
+
+def _yaml(buildings=None, no_fly=None):
+    data = {"region": REGION, "fly_heights": {"min": 10, "max": 60}}
+    if buildings is not None:
+        data["buildings"] = buildings
+    if no_fly is not None:
+        data["no_fly_zones"] = no_fly
+    return data
+
+
+SQUARE = [[10, 10], [20, 10], [20, 20], [10, 20]]
+
+
+@pytest.mark.parametrize(
+    ("building", "key"),
+    [
+        ({"footprint": [[10, 10], [20, 10]], "height": 10}, "buildings[0].footprint"),
+        (
+            {"footprint": [[10, 10], [20, 20], [20, 10], [10, 20]], "height": 10},
+            "buildings[0].footprint",
+        ),  # a bow tie
+        ({"footprint": [[10, 10], [20, 10], [30, 10]], "height": 10}, "buildings[0].footprint"),
+        (
+            {"footprint": [[10, 10], [".nan", 10], [20, 20]], "height": 10},
+            "buildings[0].footprint[1][0]",
+        ),
+        ({"footprint": [[10, 10], [20], [20, 20]], "height": 10}, "buildings[0].footprint[1]"),
+        ({"footprint": "square", "height": 10}, "buildings[0].footprint"),
+        ({"footprint": SQUARE, "height": 10, "base": 10}, "buildings[0].height"),
+        ({"footprint": SQUARE, "height": 70}, "buildings[0].height"),
+        ({"footprint": SQUARE, "height": 10, "base": -1}, "buildings[0].base"),
+        ({"footprint": SQUARE}, "buildings[0].height"),
+        ({"footprint": [[-10, 10], [20, 10], [20, 20]], "height": 10}, "buildings[0].footprint"),
+        (
+            {"footprint": SQUARE, "height": 10, "holes": [[[30, 30], [35, 30], [35, 35]]]},
+            "buildings[0].holes[0]",
+        ),
+        (
+            {"footprint": SQUARE, "height": 10, "holes": [[[12, 12], [14, 12]]]},
+            "buildings[0].holes[0]",
+        ),
+        ({"footprint": SQUARE, "height": 10, "min": [0, 0, 0]}, "buildings[0].min"),
+        (
+            {"footprint": SQUARE, "height": 10, "absorption_db_per_m": -1},
+            "buildings[0].absorption_db_per_m",
+        ),
+    ],
+)
+def test_loader_errors_name_the_key(building, key):
+    with pytest.raises(ConfigError) as err:
+        Scene.from_dict(_yaml([building]))
+    assert err.value.field == key, err.value
+
+
+def test_loader_reads_prisms_in_every_list():
+    scene = Scene.from_dict(
+        {
+            **_yaml(
+                [
+                    {
+                        "name": "court",
+                        "footprint": [list(v) for v in COURT],
+                        "height": 25,
+                        "holes": [[list(v) for v in COURT_HOLE]],
+                        "absorption_db_per_m": 2,
+                    },
+                    {"footprint": [*SQUARE, SQUARE[0]], "height": 20, "base": 5},
+                    {"name": "box", "min": [30, 60, 0], "max": [40, 70, 10]},
+                ],
+                [{"name": "nfz", "footprint": [[60, 60], [90, 60], [75, 90]], "height": 60}],
+            ),
+            "origin": {"lat": 60.17, "lon": 24.94, "alt": 0.0},
+            "default_absorption_db_per_m": 1.0,
+        }
+    )
+    court, square, box = scene.obstacles
+    assert isinstance(court, Prism) and court.holes and court.absorption_db_per_m == 2.0
+    assert len(square.footprint) == 4 and (square.z_lo, square.z_hi) == (5.0, 20.0)
+    assert square.absorption_db_per_m == 1.0 and isinstance(box, Box)
+    (nfz,) = scene.no_fly_zones
+    assert isinstance(nfz, Prism) and nfz.name == "nfz"
+    assert not scene.in_free_space([[75, 70, 30]])[0] and scene.in_free_space([[72, 25, 5]])[0]
+    with pytest.raises(ConfigError) as err:
+        Scene.from_dict(
+            _yaml(no_fly=[{"footprint": SQUARE, "height": 5, "absorption_db_per_m": 1}])
+        )
+    assert err.value.field == "no_fly_zones[0].absorption_db_per_m"
+
+
+def test_helsinki_loads_as_prisms():
+    scene = load_scene("helsinki")
+    assert len(scene.obstacles) > 400 and all(isinstance(b, Prism) for b in scene.obstacles)
+    assert 1.0 < scene.smallest_feature_m < 10.0
+    assert scene.tallest_obstacle_m > 20
+
+
+def test_plan_on_a_polygon_city_stays_clear_of_every_building():
+    prisms = _prisms()
+    scene = _scene(prisms, grid=GridSpec(counts=(12, 12, 7)))
+    radio = load_radio_profile("paper")
+    planner = Planner(scene, radio)
+    res = planner.plan(PlanRequest(bs=(2, 2, 0), ue=(98, 98, 0), rate_bps=100e6, seed=3))
+    assert res.ok, res.message
+    assert len(res.trajectories) == 2
+    for tr in res.trajectories:
+        t = np.linspace(tr.times[0], tr.times[-1], 20000)
+        pos = tr.position_at(t)
+        for pr in prisms:
+            assert not pr.contains(pos).any(), pr.name
+        assert not scene.segments_blocked_flight(pos[:-1], pos[1:]).any()
