@@ -5,6 +5,7 @@ waypoint_bridge_node:
     autopilot: px4                      # px4 | ardupilot
     connections: ["", ""]               # pymavlink connection per UAV, UAV-1 first; "" = export only
     system_ids: [1, 2]                  # MAVLink system id per UAV
-    resample_interval_s: 1.0            # s
+    resample_interval_s: 0.0            # s; 0 = corner waypoints only
+    takeoff_alt_m: 5.0                  # m, safe take-off height (relays hold there until released)
     auto_upload: false                  # upload each new plan at once (never starts the missions)
     frame_id: map

@@ -46,7 +46,7 @@ def test_export_writes_files_per_uav(plan_file, tmp_path, capsys):
     ("args", "words"),
     [
         (["--origin", "47,8"], "origin"),
-        (["--origin", ORIGIN, "--resample", "0"], "resample_s"),
+        (["--origin", ORIGIN, "--resample=-1"], "resample_s"),
         (["--origin", ORIGIN, "--resample", "1e-9"], "resample_s"),  # was a MemoryError
     ],
 )
@@ -110,7 +110,8 @@ def test_upload_then_start(plan_file, capsys):
         assert main(["mission", "start", *common, *links, "--confirm"]) == 0
         out = capsys.readouterr().out
         assert "all missions started" in out
-        assert [c for _, c, _ in p1.commands] == [400, 300]
+        assert [c for _, c, _ in p1.commands if c != 511] == [400, 300]  # 511: streams
+        assert [seq for _, seq in p1.set_current] == [2]  # released from its hold
 
 
 def test_upload_failure_exits_1_and_says_not_to_start(plan_file, capsys):

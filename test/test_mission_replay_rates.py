@@ -3,7 +3,8 @@
 For PRFI plans in the paper's city, each UAV's mission is replayed with the point-mass
 model; the relay rates recomputed along the replays (tomographic channel, the paper's
 evaluation channel) must keep r_k >= r_CC at every time, the replays must stay within 2 m
-of the plan, and the UE must get its rate once the relays hold their final positions.
+of the plan as flown (raised to the safe take-off height), and the UE must get its rate
+once the relays hold their final positions.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from prfi_ros.mission import (
     parse_plan,
     replay_mission,
 )
+from prfi_ros.mission.flight_path import flight_path
 from prfi_ros.planning import (
     Planner,
     PlanRequest,
@@ -53,7 +55,7 @@ def test_rates_along_the_replay_keep_every_relay_connected(world, autopilot, bs,
     missions = build_missions(plan, ORIGIN, autopilot)
     tracks = [replay_mission(m) for m in missions]
     for traj, track in zip(plan.trajectories, tracks, strict=True):
-        gap, when = max_deviation(traj, track)
+        gap, when = max_deviation(flight_path(traj), track)
         assert gap < 2.0, f"UAV {traj.uav}: {gap:.2f} m off the plan at {when:.1f} s"
     end = max(float(tr.t[-1]) for tr in tracks)
     times = np.union1d(np.concatenate([tr.t for tr in tracks]), np.arange(0.0, end + 0.05, 0.05))

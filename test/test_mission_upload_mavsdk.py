@@ -22,6 +22,7 @@ from prfi_ros.mission import (
     global_to_enu,
     parse_plan,
 )
+from prfi_ros.mission.flight_path import flight_path
 from prfi_ros.mission.items import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_LOITER_UNLIM,
@@ -66,11 +67,12 @@ def _check_received_matches_trajectory(received, mission, trajectory):
         [it.x for it in flown], [it.y for it in flown], [it.z for it in flown], ORIGIN
     )
     points = np.stack([x, y, z], axis=1)
-    # Each received position lies on the planned path (the take-off point above the start
-    # is the only one off it, by at most the take-off radius).
-    dense = trajectory.position_at(np.linspace(0, trajectory.t[-1], 20001))
+    # Each received position lies on the path flown after the release (the plan raised to
+    # the safe take-off height; the take-off and the hold are at its start).
+    path = flight_path(trajectory)
+    dense = path.position_at(np.linspace(0, path.t[-1], 20001))
     off = np.min(np.linalg.norm(points[:, None, :] - dense[None, :, :], axis=2), axis=1)
-    assert np.all(off[1:] < 0.5), off.max()
+    assert np.all(off < 0.5), off.max()
     # Against the sent mission the round trip is exact up to 1e-7 degree.
     sent = [it for it in mission.items[first:] if it.command in POSITION_COMMANDS]
     sx, sy, sz = global_to_enu(
@@ -123,7 +125,7 @@ def test_lossy_link_drops_a_fifth_each_way_and_still_verifies(plan, link):
     # A 15-item mission keeps the test short: MAVSDK re-requests a lost item only every
     # 0.5 s. Shorter waits than the defaults suit a loopback link (1.2 s of silence is two
     # of MAVSDK's re-requests lost in a row).
-    mission = build_missions(plan, ORIGIN, "px4", resample_s=2.0)[0]
+    mission = build_missions(plan, ORIGIN, "px4", resample_s=4.0)[1]
     assert mission.count == 15
     settings = ProtocolSettings(count_timeout_s=0.5, item_timeout_s=0.2, request_timeout_s=1.2)
     with (

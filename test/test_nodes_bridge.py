@@ -303,11 +303,13 @@ ODD_PLANS = [
         "times must increase",
     ),
     (
-        "a plan lasting 10^9 s",  # was a multi-GB allocation in the resampler
+        # was a multi-GB allocation in the resampler; corner waypoints (the default) make it
+        # a short, very slow mission (the resampler's own guard: test_mission_resample.py)
+        "a plan lasting 10^9 s",
         lambda p: setattr(
             p.paths[0].poses[-1].header, "stamp", stamp_plus(p.paths[0].header.stamp, 1e9)
         ),
-        "resample_s",
+        "items built",
     ),
 ]
 

@@ -70,14 +70,22 @@ def _common(parser: argparse.ArgumentParser) -> None:
         help="WGS-84 position of the map origin: degrees, degrees, metres",
     )
     parser.add_argument(
+        "--takeoff-alt",
+        type=float,
+        default=5.0,
+        metavar="M",
+        help="safe take-off height above the take-off ground, metres (default 5); each relay "
+        "takes off to it and holds until all are released together",
+    )
+    parser.add_argument(
         "--autopilot", required=True, choices=("px4", "ardupilot"), help="autopilot profile"
     )
     parser.add_argument(
         "--resample",
         type=float,
-        default=1.0,
+        default=0.0,
         metavar="S",
-        help="resampling interval in seconds (default 1)",
+        help="resampling interval in seconds; 0 (default): corner waypoints only",
     )
 
 
@@ -144,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         plan = read_plan(args.plan)
         origin = parse_origin(args.origin)
-        options = MissionOptions(resample_s=args.resample)
+        options = MissionOptions(resample_s=args.resample, takeoff_alt_m=args.takeoff_alt)
         missions = build_missions(plan, origin, args.autopilot, options=options)
         if args.action == "export":
             return _export(args, missions)

@@ -167,8 +167,12 @@ class Mission:
 
     ``items`` are numbered from 0 with no gaps. ``start_delay_s`` is when, after the common
     start command, this UAV must start its mission (the plan keeps it on the ground until
-    then). ``start_enu`` is its take-off position (m), ``takeoff_speed_mps`` the climb speed
-    the take-off leg assumes (the autopilot's take-off climb-rate parameter should match).
+    then). ``start_enu`` is its take-off position on the ground (m), ``takeoff_speed_mps``
+    the take-off climb speed. ``hold_seq`` is the ``NAV_LOITER_UNLIM`` where the relay holds
+    at ``takeoff_alt_m`` (m above the take-off ground) until released; plan time 0 is the
+    release. ``climb_speed_mps`` / ``descent_speed_mps`` are the vertical speed limits the
+    flight assumes (set on the vehicle before the flight), ``speed_limit_mps`` the fastest
+    3-D speed it commands.
     """
 
     uav: int
@@ -180,6 +184,11 @@ class Mission:
     takeoff_speed_mps: float = 0.0
     ground_z_m: float = 0.0
     end_time_s: float = 0.0
+    hold_seq: int | None = None
+    takeoff_alt_m: float = 0.0
+    climb_speed_mps: float = 0.0
+    descent_speed_mps: float = 0.0
+    speed_limit_mps: float = 0.0
 
     @property
     def count(self) -> int:

@@ -21,6 +21,7 @@ connection | 'udp:localhost' needs HOST:PORT after 'udp:' (e.g. udp:127.0.0.1:14
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import threading
 import time
@@ -143,6 +144,9 @@ class MavLink:
         self.component = source_component
         #: Held for a whole transfer or start: one exchange at a time on a shared link.
         self.lock = threading.RLock()
+        #: The last STATUSTEXTs heard while waiting for anything (autopilots give the reason
+        #: for a refused arm or mode change only there): ``(system, monotonic time, text)``.
+        self.statustexts: collections.deque[tuple[int, float, str]] = collections.deque(maxlen=64)
 
     def heartbeat(self) -> None:
         """Send a GCS heartbeat now."""
@@ -162,6 +166,9 @@ class MavLink:
         """The next message of one of ``types`` that ``accept`` takes, or ``None`` at
         ``deadline`` (a ``time.monotonic()`` value)."""
         wanted = list(types)
+        keep_texts = "STATUSTEXT" not in wanted
+        if keep_texts:
+            wanted.append("STATUSTEXT")
         while True:
             self._keepalive()
             left = deadline - time.monotonic()
@@ -175,8 +182,16 @@ class MavLink:
                 raise LinkError(self.field, f"link {self.name!r} failed: {exc}") from exc
             if msg is None:
                 continue
+            if msg.get_type() == "STATUSTEXT":
+                self.statustexts.append((msg.get_srcSystem(), time.monotonic(), str(msg.text)))
+                if keep_texts:
+                    continue
             if accept is None or accept(msg):
                 return msg
+
+    def texts_since(self, system: int, since: float) -> list[str]:
+        """STATUSTEXTs from ``system`` heard at or after ``since`` (``time.monotonic()``)."""
+        return [text for sys_, at, text in self.statustexts if sys_ == system and at >= since]
 
     def addressed_to_us(self, msg: Any, system: int) -> bool:
         """True if ``msg`` comes from ``system`` and targets us (or everyone)."""

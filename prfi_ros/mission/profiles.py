@@ -40,6 +40,9 @@ class AutopilotProfile:
     - ``integer_hold``: hold times are whole seconds (ArduCopter stores them as integers);
       ``acceptance_radius``: param2 of NAV_WAYPOINT is the acceptance radius (PX4);
       ArduCopter neither stores nor returns it (it uses ``WPNAV_RADIUS``), so it is 0.
+    - ``vertical_speed_command``: DO_CHANGE_SPEED speed types 2/3 (climb/descent) work in
+      a mission (ArduCopter); PX4 takes only the horizontal speed, its vertical limits are
+      the parameters ``MPC_Z_V_AUTO_UP/DN``.
     - ``yaw_param``: param4 of position items (NaN = PX4's "keep the default heading").
     - ``mav_autopilot``: ``MAV_AUTOPILOT`` in its heartbeat; ``qgc_firmware_type``: the
       ``firmwareType`` QGroundControl writes in ``.plan`` files.
@@ -52,6 +55,7 @@ class AutopilotProfile:
     integer_hold: bool
     acceptance_radius: bool
     yaw_param: float
+    vertical_speed_command: bool = False
     position_frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     command_frame: int = MAV_FRAME_MISSION
     home_frame: int = MAV_FRAME_GLOBAL
@@ -88,6 +92,7 @@ ARDUPILOT = AutopilotProfile(
     integer_hold=True,
     acceptance_radius=False,
     yaw_param=0.0,
+    vertical_speed_command=True,
 )
 
 PROFILES: dict[str, AutopilotProfile] = {PX4.name: PX4, ARDUPILOT.name: ARDUPILOT}

@@ -1,10 +1,14 @@
 """Fly a mission on paper: a point mass at the commanded speeds and hold times.
 
-The model reads only the mission items (plus the take-off position, start delay and climb
-speed the :class:`~prfi_ros.mission.items.Mission` records): it moves in straight lines at
-the last DO_CHANGE_SPEED ground speed, stops for each waypoint's hold, climbs at the
-take-off speed, and stays at the final loiter. Accelerations and acceptance radii are
-ignored, so the replay shows what the mission *commands*; tests compare it with the plan.
+The model reads only the mission items (plus the start delay and vertical speed limits the
+:class:`~prfi_ros.mission.items.Mission` records) and starts at the release from the hold
+(plan time 0; the take-off before it is not timed). Each leg is a straight line flown with
+the horizontal speed at most the last DO_CHANGE_SPEED ground speed and the vertical speed at
+most the climb or descent speed (DO_CHANGE_SPEED types 2/3, else the mission's limits), as
+ArduCopter and PX4 fly it: the leg lasts the longer of the two. It stops for each
+waypoint's hold and stays at the final loiter. Accelerations and acceptance radii are
+ignored (calibrated against SITL recordings in docs/MISSION.md), so the replay shows what
+the mission *commands*; tests compare it with the plan.
 """
 
 from __future__ import annotations
@@ -19,7 +23,6 @@ from prfi_ros.mission.geodesy import global_to_enu
 from prfi_ros.mission.items import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_LOITER_UNLIM,
-    MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT,
     Mission,
     command_name,
@@ -45,49 +48,60 @@ class Track:
 
 
 def replay_mission(mission: Mission) -> Track:
-    """The point-mass flight of ``mission`` from its start (time 0 = the start command)."""
+    """The point-mass flight of ``mission`` from the release (time 0) on."""
     profile = get_profile(mission.profile)
     items = mission.items[profile.first_mission_seq :]
-    globals_ = [it for it in items if it.command != MAV_CMD_DO_CHANGE_SPEED]
-    lat = [it.x for it in globals_]
-    lon = [it.y for it in globals_]
-    alt = [it.z for it in globals_]
-    x, y, z = global_to_enu(lat, lon, alt, mission.origin, mission.ground_z_m)
+    hold = mission.hold_seq
+    if hold is None:
+        raise MissionConfigError("hold_seq", "the mission has no hold to be released from")
+    flown = [it for it in mission.items[hold:] if it.command != MAV_CMD_DO_CHANGE_SPEED]
+    x, y, z = global_to_enu(
+        [it.x for it in flown],
+        [it.y for it in flown],
+        [it.z for it in flown],
+        mission.origin,
+        mission.ground_z_m,
+    )
     targets = iter(np.stack([x, y, z], axis=1))
+    here = next(targets)  # the hold point
     now = float(mission.start_delay_s)
-    here = np.asarray(mission.start_enu, dtype=float)
     times, points = [now], [here]
-    speed = math.nan
+    speeds = {1: math.nan, 2: mission.climb_speed_mps, 3: mission.descent_speed_mps}
 
-    def move(target: np.ndarray, velocity: float, item_seq: int) -> None:
+    def move(target: np.ndarray, item_seq: int) -> None:
         nonlocal now, here
-        dist = float(np.linalg.norm(target - here))
-        if dist > 0:
-            if not velocity > 0:
-                raise MissionConfigError(
-                    f"items[{item_seq}]", "a leg starts before any DO_CHANGE_SPEED sets a speed"
-                )
-            now += dist / velocity
+        step = target - here
+        horizontal, vertical = float(np.hypot(step[0], step[1])), float(step[2])
+        duration = 0.0
+        for dist, speed in (
+            (horizontal, speeds[1]),
+            (abs(vertical), speeds[2 if vertical > 0 else 3]),
+        ):
+            if dist > 1e-3:
+                if not speed > 0:
+                    raise MissionConfigError(
+                        f"items[{item_seq}]", "a leg starts before any DO_CHANGE_SPEED sets a speed"
+                    )
+                duration = max(duration, dist / speed)
+        now += duration
         here = target
         times.append(now)
         points.append(here)
 
-    for item in items:
+    for item in items[hold - profile.first_mission_seq + 1 :]:
         if item.command == MAV_CMD_DO_CHANGE_SPEED:
-            if item.param2 > 0:
-                speed = float(item.param2)
+            if item.param2 > 0 and int(item.param1) in (0, 1, 2, 3):
+                speeds[max(1, int(item.param1))] = float(item.param2)
             continue
         target = next(targets)
-        if item.command == MAV_CMD_NAV_TAKEOFF:
-            move(target, mission.takeoff_speed_mps, item.seq)
-        elif item.command == MAV_CMD_NAV_WAYPOINT:
-            move(target, speed, item.seq)
+        if item.command == MAV_CMD_NAV_WAYPOINT:
+            move(target, item.seq)
             if item.param1 > 0:
                 now += float(item.param1)
                 times.append(now)
                 points.append(here)
         elif item.command == MAV_CMD_NAV_LOITER_UNLIM:
-            move(target, speed, item.seq)
+            move(target, item.seq)
             break
         else:
             raise MissionConfigError(

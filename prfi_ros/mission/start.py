@@ -1,17 +1,24 @@
 """Start every relay's mission together, on an explicit command (never automatically).
 
 The plan assumes the relays set off together, so starting is all-or-nothing as far as it
-can be:
+can be, and the plan's clock starts only once every relay is in the air:
 
 1. *check*: each autopilot's mission is downloaded and compared with the one built from the
    plan (or, with ``verify=False``, the uploader's :attr:`last_good` must be that mission);
    any difference and nothing is armed;
-2. *arm* (unless ``arm=False``): ``MAV_CMD_COMPONENT_ARM_DISARM`` to every UAV; if one
-   refuses, the ones already armed are disarmed and nothing starts;
-3. *start*: ``MAV_CMD_MISSION_START`` to each UAV at its mission's ``start_delay_s`` after
-   the common start time (0 for a UAV that moves at once), then wait for every ACK.
+2. *ready*: wait, bounded (``ready_timeout_s``), until each vehicle reports a GPS fix, a
+   good estimator and passing pre-arm checks (:mod:`~prfi_ros.mission.readiness`);
+3. *arm* (unless ``arm=False``): ``MAV_CMD_COMPONENT_ARM_DISARM`` to every UAV, retried
+   until ``ready_timeout_s`` while the autopilot refuses; if one still refuses, the ones
+   already armed are disarmed, nothing starts, and the error carries the autopilot's own
+   reason (its ``STATUSTEXT``);
+4. *take off*: ``MAV_CMD_MISSION_START`` to every UAV: each climbs to the safe take-off
+   height and holds there (the mission's ``hold_seq``);
+5. *release*: once every UAV holds (``MISSION_CURRENT``, bounded by ``hold_timeout_s``),
+   ``MISSION_SET_CURRENT`` to the item after the hold goes to each UAV at its mission's
+   ``start_delay_s`` after the common release: plan time 0.
 
-If a start is refused or unanswered, the UAVs not yet started are disarmed and
+If a take-off or release fails, the UAVs not yet started are disarmed and
 :class:`~prfi_ros.mission.errors.StartError` lists the ones that did start: they are
 flying and need the operator.
 """
@@ -26,6 +33,7 @@ from typing import Any
 
 from prfi_ros.mission.errors import MissionError, StartError
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START, Mission
+from prfi_ros.mission.readiness import wait_ready
 from prfi_ros.mission.results import command_result_name
 from prfi_ros.mission.uploader import MissionUploader
 
@@ -38,12 +46,15 @@ IN_PROGRESS_TIMEOUTS = 10
 
 @dataclass
 class StartReport:
-    """When each UAV's start went out (s after the common start) and what it answered."""
+    """When each UAV was released (s after the common release, plan time 0) and confirmed
+    it; ``holding_s``: when each held at its safe height (s after the take-off command)."""
 
     scheduled_s: dict[int, float] = field(default_factory=dict)
     sent_at_s: dict[int, float] = field(default_factory=dict)
     acked_at_s: dict[int, float] = field(default_factory=dict)
     armed: list[int] = field(default_factory=list)
+    holding_s: dict[int, float] = field(default_factory=dict)
+    release_monotonic: float | None = None
 
     @property
     def lateness_s(self) -> float:
@@ -119,8 +130,12 @@ def start_missions(
     command_timeout_s: float = 1.5,
     retries: int = 3,
     on_status: Callable[[int, str], None] | None = None,
+    ready_timeout_s: float = 60.0,
+    hold_timeout_s: float = 60.0,
 ) -> StartReport:
-    """Check, arm and start all missions together; ``uploaders[i]`` flies ``missions[i]``."""
+    """Check, arm, take off and release all missions together; ``uploaders[i]`` flies
+    ``missions[i]``. Waits: ``ready_timeout_s`` for every vehicle to be ready to arm,
+    ``hold_timeout_s`` for every one to hold at its safe take-off height."""
     if len(uploaders) != len(missions):
         raise StartError("uav", f"{len(uploaders)} autopilots for {len(missions)} missions")
     links = {id(up.link): up.link for up in uploaders}
@@ -128,7 +143,15 @@ def start_missions(
         for key in sorted(links):
             held.enter_context(links[key].lock)
         return _start_locked(
-            uploaders, missions, arm, verify, command_timeout_s, retries, on_status
+            uploaders,
+            missions,
+            arm,
+            verify,
+            command_timeout_s,
+            retries,
+            on_status,
+            ready_timeout_s,
+            hold_timeout_s,
         )
 
 
@@ -140,6 +163,8 @@ def _start_locked(
     command_timeout_s: float,
     retries: int,
     on_status: Callable[[int, str], None] | None,
+    ready_timeout_s: float,
+    hold_timeout_s: float,
 ) -> StartReport:
     say = on_status or (lambda uav, text: None)
     pairs = list(zip(uploaders, missions, strict=True))
@@ -170,21 +195,27 @@ def _start_locked(
                 f"uav{uav}", f"cannot check UAV {uav}: {exc.message}. Nothing was armed."
             ) from exc
         say(uav, "mission verified")
-    # 2. arm
+    # 2. ready, 3. arm
     if arm:
+        deadline = time.monotonic() + ready_timeout_s
+        states = wait_ready([(up.link, up.target_system) for up, _ in pairs], ready_timeout_s)
         for i, (up, mission) in enumerate(pairs):
             uav = _uav(up, mission)
-            result = _command(
-                up,
-                MAV_CMD_COMPONENT_ARM_DISARM,
-                [1.0],
-                timeout_s=command_timeout_s,
-                retries=retries,
-            )
+            state = states[i]
+            if state.seen:
+                say(uav, "ready" if state.ready else f"not ready: {state.missing()}")
+            # A vehicle that reports its readiness is retried while it refuses (PX4 refuses
+            # for a while after its checks pass); one that reports nothing is asked once.
+            until = deadline if state.seen else time.monotonic()
+            result, reason = _arm(up, until, command_timeout_s, retries)
             if result != MAV_RESULT_ACCEPTED:
                 still = _disarm([u for u, _ in pairs[:i]], command_timeout_s)
                 armed = [_uav(*pairs[j]) for j in still]
                 why = "no answer" if result is None else command_result_name(result)
+                if reason:
+                    why += f": the autopilot says {reason}"
+                elif state.seen and not state.ready:
+                    why += f"; not ready after {ready_timeout_s:g} s: {state.missing()}"
                 raise StartError(
                     f"uav{uav}",
                     f"UAV {uav} refused to arm ({why}); nothing was started"
@@ -193,23 +224,31 @@ def _start_locked(
                 )
             report.armed.append(uav)
             say(uav, "armed")
-    # 3. start, each at its delay after the common start; ACKs are collected as they come
-    report.scheduled_s = {_uav(up, m): m.start_delay_s for up, m in pairs}
-    failure = _start_all(pairs, report, command_timeout_s, retries, say)
+    # 4. take off (to the hold) together, or start on schedule without a hold
+    timed_by_hold = all(m.hold_seq is not None for _, m in pairs)
+    delays = {i: (0.0 if timed_by_hold else m.start_delay_s) for i, (_, m) in enumerate(pairs)}
+    started = StartReport()
+    started.scheduled_s = {_uav(*pairs[i]): d for i, d in delays.items()}
+    failure = _start_all(pairs, started, delays, command_timeout_s, retries, say)
+    if failure is None and timed_by_hold:
+        failure = _wait_holding(pairs, report, hold_timeout_s, say)
+        if failure is None:
+            failure = _release(pairs, report, command_timeout_s, retries, say)
+    elif failure is None:
+        report.scheduled_s, report.sent_at_s = started.scheduled_s, started.sent_at_s
+        report.acked_at_s = started.acked_at_s
     if failure is not None:
-        i, result = failure
+        i, what = failure
         uav = _uav(*pairs[i])
-        started = sorted(report.acked_at_s)
-        pending = [up for up, m in pairs if _uav(up, m) not in report.acked_at_s]
+        flying = sorted(started.acked_at_s)
+        pending = [up for up, m in pairs if _uav(up, m) not in started.acked_at_s]
         still = _disarm(pending, command_timeout_s) if arm else []
-        why = "no answer" if result is None else command_result_name(result)
-        flying = ", ".join(f"UAV {u}" for u in started) or "none"
+        names = ", ".join(f"UAV {u}" for u in flying) or "none"
         raise StartError(
             f"uav{uav}",
-            f"UAV {uav} did not start its mission ({why}). Started and flying: {flying} "
-            "(take control of them); the others were not started"
-            + (" and were disarmed" if arm and not still else ""),
-            started=started,
+            f"UAV {uav} {what}. Started and flying: {names} (take control of them); the "
+            "others were not started" + (" and were disarmed" if arm and not still else ""),
+            started=flying,
             armed=[pending[j].uav for j in still],
         )
     return report
@@ -218,17 +257,18 @@ def _start_locked(
 def _start_all(
     pairs: list[tuple[MissionUploader, Mission]],
     report: StartReport,
+    delays: dict[int, float],
     timeout_s: float,
     retries: int,
     say: Callable[[int, str], None],
-) -> tuple[int, int | None] | None:
-    """Send MISSION_START to each UAV at its delay; ``(index, result)`` of a failure.
+) -> tuple[int, str] | None:
+    """Send MISSION_START to each UAV at its delay; ``(index, what failed)`` of a failure.
 
     Several UAVs may share one link (one radio, several system ids): ACKs are read per
     link and handed to the UAV whose system sent them.
     """
     t0 = time.monotonic()
-    due = {i: t0 + m.start_delay_s for i, (_, m) in enumerate(pairs)}
+    due = {i: t0 + delays[i] for i in range(len(pairs))}
     tries: dict[int, int] = {}
     deadline: dict[int, float] = {}
     limit: dict[int, float] = {}  # IN_PROGRESS extends a wait only up to this
@@ -265,13 +305,142 @@ def _start_all(
                 report.acked_at_s[uav] = time.monotonic() - t0
                 say(uav, f"mission started at +{report.sent_at_s[uav]:.3f} s")
             else:
-                return i, int(msg.result)
+                return i, _refused("did not start its mission", int(msg.result), up)
         for i in [i for i, at in deadline.items() if time.monotonic() > at]:
             if tries[i] > retries:
-                return i, None
+                return i, "did not start its mission (no answer)"
             _send(pairs[i][0], MAV_CMD_MISSION_START, [0.0, 0.0], tries[i])
             tries[i] += 1
             deadline[i] = time.monotonic() + timeout_s
         if due and not deadline:
             time.sleep(max(0.0, min(min(due.values()) - time.monotonic(), 0.05)))
     return None
+
+
+def _refused(what: str, result: int, up: MissionUploader, since: float | None = None) -> str:
+    """``what (MAV_RESULT_...: the autopilot says ...)`` with its latest STATUSTEXTs."""
+    texts = up.link.texts_since(up.target_system, since if since is not None else 0.0)
+    why = command_result_name(result)
+    if texts:
+        why += ": the autopilot says " + " / ".join(dict.fromkeys(texts[-3:]))
+    return f"{what} ({why})"
+
+
+def _arm(
+    up: MissionUploader, deadline: float, timeout_s: float, retries: int
+) -> tuple[int | None, str]:
+    """Arm, retrying once a second while refused until ``deadline``: (result, reason)."""
+    since = time.monotonic()
+    while True:
+        result = _command(
+            up, MAV_CMD_COMPONENT_ARM_DISARM, [1.0], timeout_s=timeout_s, retries=retries
+        )
+        if result == MAV_RESULT_ACCEPTED or result is None or time.monotonic() >= deadline:
+            break
+        up.link.recv(["HEARTBEAT"], min(deadline, time.monotonic() + 1.0), lambda m: False)
+    texts = up.link.texts_since(up.target_system, since)
+    return result, " / ".join(dict.fromkeys(texts[-3:]))
+
+
+def _mission_current(pairs: list[tuple[MissionUploader, Mission]]) -> Callable[[Any], bool]:
+    systems = {up.target_system for up, _ in pairs}
+
+    def accept(msg: Any) -> bool:
+        return msg.get_srcSystem() in systems
+
+    return accept
+
+
+def _wait_holding(
+    pairs: list[tuple[MissionUploader, Mission]],
+    report: StartReport,
+    timeout_s: float,
+    say: Callable[[int, str], None],
+) -> tuple[int, str] | None:
+    """Wait until every UAV's current item is its hold (it reached the safe height)."""
+    t0 = time.monotonic()
+    deadline = t0 + timeout_s
+    waiting = {i for i in range(len(pairs))}
+    links = {id(up.link): up.link for up, _ in pairs}
+    last: dict[int, int] = {}
+    while waiting and time.monotonic() < deadline:
+        for link in links.values():
+            mine = [i for i in waiting if pairs[i][0].link is link]
+            if not mine:
+                continue
+            msg = link.recv(
+                ["MISSION_CURRENT"],
+                min(deadline, time.monotonic() + 0.05),
+                _mission_current([pairs[i] for i in mine]),
+            )
+            if msg is None:
+                continue
+            for i in mine:
+                up, mission = pairs[i]
+                if msg.get_srcSystem() != up.target_system:
+                    continue
+                last[i] = int(msg.seq)
+                if msg.seq == mission.hold_seq:
+                    waiting.discard(i)
+                    uav = _uav(up, mission)
+                    report.holding_s[uav] = time.monotonic() - t0
+                    say(uav, f"holding at {mission.takeoff_alt_m:.1f} m")
+    if waiting:
+        i = min(waiting)
+        seen = f"its current item is #{last[i]}" if i in last else "no MISSION_CURRENT heard"
+        return i, (
+            f"did not reach its hold (item #{pairs[i][1].hold_seq}) at the safe take-off "
+            f"height within {timeout_s:g} s ({seen})"
+        )
+    return None
+
+
+def _release(
+    pairs: list[tuple[MissionUploader, Mission]],
+    report: StartReport,
+    timeout_s: float,
+    retries: int,
+    say: Callable[[int, str], None],
+) -> tuple[int, str] | None:
+    """MISSION_SET_CURRENT to the item after the hold, each UAV at its ``start_delay_s``
+    after the common release; confirmed by MISSION_CURRENT moving past the hold."""
+    t0 = time.monotonic()
+    report.release_monotonic = t0
+    report.scheduled_s = {_uav(up, m): m.start_delay_s for up, m in pairs}
+    due = {i: t0 + m.start_delay_s for i, (_, m) in enumerate(pairs)}
+    tries: dict[int, int] = {}
+    resend: dict[int, float] = {}
+    while due or resend:
+        now = time.monotonic()
+        for i in [i for i, at in due.items() if at <= now]:
+            del due[i]
+            up, mission = pairs[i]
+            _set_current(up, mission)
+            report.sent_at_s[_uav(up, mission)] = time.monotonic() - t0
+            tries[i], resend[i] = 1, time.monotonic() + min(timeout_s, 0.3)
+        for i in list(resend):
+            up, mission = pairs[i]
+            msg = up.link.recv(
+                ["MISSION_CURRENT"],
+                time.monotonic() + 0.002,
+                lambda m, up=up: m.get_srcSystem() == up.target_system,
+            )
+            if msg is not None and mission.hold_seq is not None and msg.seq > mission.hold_seq:
+                del resend[i]
+                uav = _uav(up, mission)
+                report.acked_at_s[uav] = time.monotonic() - t0
+                say(uav, f"released at +{report.sent_at_s[uav]:.3f} s")
+            elif time.monotonic() > resend[i]:
+                if tries[i] > retries:
+                    return i, "did not leave its hold (MISSION_SET_CURRENT not taken)"
+                _set_current(up, mission)
+                tries[i] += 1
+                resend[i] = time.monotonic() + min(timeout_s, 0.3)
+        if due and not resend:
+            time.sleep(max(0.0, min(min(due.values()) - time.monotonic(), 0.05)))
+    return None
+
+
+def _set_current(up: MissionUploader, mission: Mission) -> None:
+    seq = int(mission.hold_seq or 0) + 1
+    up.link.mav.mission_set_current_send(up.target_system, up.target_component, seq)

@@ -192,6 +192,12 @@ class PeerScript:
       centimetres, relative-altitude frames come back as ``MAV_FRAME_GLOBAL_RELATIVE_ALT``.
     - ``arm_result`` / ``start_result``: ``MAV_RESULT`` for arming / ``MISSION_START``
       (``None``: no answer).
+    - ``refusal_text``: a STATUSTEXT sent just before a refused (non-zero) arm answer, as
+      autopilots give their reason ("Arm: EKF attitude is bad").
+    - ``takeoff_s``: after an accepted ``MISSION_START`` the peer "flies": it reports
+      ``MISSION_CURRENT`` 10 times a second, at the first item, and after ``takeoff_s`` at
+      the first ``NAV_LOITER_UNLIM`` (the hold); ``MISSION_SET_CURRENT`` moves it on
+      (``None``: it never reaches the hold).
     - ``in_progress_every_s``: after answering a command with ``MAV_RESULT_IN_PROGRESS``
       (5), keep repeating that answer this often and never finish (``None``: answer once).
     """
@@ -212,6 +218,8 @@ class PeerScript:
     arm_result: int | None = 0
     start_result: int | None = 0
     in_progress_every_s: float | None = None
+    refusal_text: str | None = None
+    takeoff_s: float | None = 0.2
 
 
 class ScriptedPeer:
@@ -252,6 +260,11 @@ class ScriptedPeer:
         self._repeats = dict(self.script.repeat_requests)
         self._abandoned = False
         self._in_progress: tuple[int, float] | None = None  # (command, last answer time)
+        #: ``(monotonic time, seq)`` of every MISSION_SET_CURRENT received.
+        self.set_current: list[tuple[float, int]] = []
+        self._current: int | None = None
+        self._started_at: float | None = None
+        self._last_current = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
@@ -271,6 +284,7 @@ class ScriptedPeer:
                 return
             if msg is not None:
                 self._handle(msg)
+            self._report_current()
             every = self.script.in_progress_every_s
             if self._in_progress is not None and every is not None:
                 command, last = self._in_progress
@@ -293,6 +307,11 @@ class ScriptedPeer:
         if kind == "COMMAND_LONG":
             self._command(msg)
             return
+        if kind == "MISSION_SET_CURRENT":
+            self.set_current.append((time.monotonic(), msg.seq))
+            self._current = msg.seq
+            self._started_at = None  # no more automatic progress
+            return
         if not self.script.answer_missions:
             return
         handler: Callable[[Any], None] | None = {
@@ -304,6 +323,20 @@ class ScriptedPeer:
         }.get(kind)
         if handler is not None:
             handler(msg)
+
+    def _report_current(self) -> None:
+        """While flying a started mission, send MISSION_CURRENT every 0.1 s."""
+        if self._current is None or time.monotonic() - self._last_current < 0.1:
+            return
+        takeoff = self.script.takeoff_s
+        started = self._started_at
+        if started is not None and takeoff is not None and time.monotonic() - started >= takeoff:
+            holds = [it.seq for it in self.stored if it.command == 17]
+            if holds:
+                self._current = holds[0]
+            self._started_at = None
+        self._last_current = time.monotonic()
+        self.conn.mav.mission_current_send(self._current)
 
     def _request(self, seq: int) -> None:
         self.requests.append(seq)
@@ -390,8 +423,13 @@ class ScriptedPeer:
             result = self.script.arm_result if msg.param1 == 1 else 0
             if result == 0:
                 self.armed = msg.param1 == 1
+            elif self.script.refusal_text is not None:
+                self.conn.mav.statustext_send(3, self.script.refusal_text.encode())
         elif msg.command == MAV_CMD_MISSION_START:
             result = self.script.start_result
+            if result == 0:
+                self._current = 1 if self.script.home is not None else 0
+                self._started_at = time.monotonic()
         else:
             result = 3  # MAV_RESULT_UNSUPPORTED
         if result is not None:

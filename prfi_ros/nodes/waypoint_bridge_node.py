@@ -33,6 +33,7 @@ from prfi_interfaces.srv import ExportMissions
 from prfi_ros.mission import (
     PROFILES,
     Mission,
+    MissionOptions,
     MissionUploader,
     UploadStatus,
     build_missions,
@@ -79,9 +80,16 @@ PARAMETERS = (
     ),
     ParamSpec(
         "resample_interval_s",
-        1.0,
-        "uniform resampling interval of the trajectories, s",
-        value_range=(0.1, 60.0),
+        0.0,
+        "uniform resampling interval of the trajectories, s (0 = corner waypoints only)",
+        value_range=(0.0, 60.0),
+    ),
+    ParamSpec(
+        "takeoff_alt_m",
+        5.0,
+        "safe take-off height above the take-off ground, m: each relay takes off to it and "
+        "holds until all are released together",
+        value_range=(1.0, 500.0),
     ),
     ParamSpec("auto_upload", False, "upload each new plan's missions at once (never starts)"),
     ParamSpec("frame_id", "map", "frame the plans must be in", read_only=True),
@@ -252,7 +260,10 @@ class WaypointBridgeNode(Node):
             plan_trajectories(plan),
             parse_origin(str(self._param("origin"))),
             str(self._param("autopilot")),
-            resample_s=float(self._param("resample_interval_s")),
+            options=MissionOptions(
+                resample_s=float(self._param("resample_interval_s")),
+                takeoff_alt_m=float(self._param("takeoff_alt_m")),
+            ),
         )
 
     # ------------------------------------------------------------------ upload
