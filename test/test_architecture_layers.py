@@ -30,8 +30,13 @@ def _imports(path: Path) -> set[str]:
     return names
 
 
+#: Library modules outside the packages above: shared by planning/ and mission/.
+SHARED_MODULES = ("geodetic.py",)
+
+
 def _library_modules() -> list[Path]:
-    return sorted(p for lib in LIBRARIES for p in (PACKAGE / lib).rglob("*.py"))
+    shared = [PACKAGE / name for name in SHARED_MODULES]
+    return sorted([*(p for lib in LIBRARIES for p in (PACKAGE / lib).rglob("*.py")), *shared])
 
 
 @pytest.mark.parametrize("path", _library_modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
@@ -49,6 +54,13 @@ def test_mission_library_does_not_depend_on_the_planner():
     for path in sorted((PACKAGE / "mission").rglob("*.py")):
         uses = {n for n in _imports(path) if n.startswith("prfi_ros.planning")}
         assert uses <= {"prfi_ros.planning.errors"}, f"{path.name} imports {sorted(uses)}"
+
+
+def test_shared_modules_import_nothing_of_prfi_ros_but_the_error_codes():
+    """planning/ and mission/ both import them: they may not pull either layer in."""
+    for name in SHARED_MODULES:
+        uses = {n for n in _imports(PACKAGE / name) if n.startswith("prfi_ros")}
+        assert uses <= {"prfi_ros.planning.errors"}, f"{name} imports {sorted(uses)}"
 
 
 def test_the_checks_see_every_library():

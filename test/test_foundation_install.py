@@ -15,8 +15,10 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from ros_client import RosClient
 
+from prfi_interfaces.msg import ChannelMap
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.nodes.processes import NodeProcess
+from prfi_ros.nodes.qos import LATCHED_QOS
 
 EXECUTABLES = ("planner_node", "channel_map_node", "waypoint_bridge_node")
 
@@ -60,4 +62,27 @@ def test_the_installed_executable_serves_over_dds(ros_env, tmp_path):
         client.close()
         code = node.stop()
     assert response.error_code == PlanRelays.Response.NO_MAP, node.output()
+    assert code == 0, node.output()
+
+
+def test_channel_map_node_without_parameters_serves_the_paper_city(ros_env, tmp_path):
+    """`ros2 run prfi_ros channel_map_node` with no parameters: the bundled paper city."""
+    exe = Path(get_package_prefix("prfi_ros")) / "lib" / "prfi_ros" / "channel_map_node"
+    node = NodeProcess(
+        "channel_map_node",
+        [str(exe)],
+        env={**ros_env, "AMENT_PREFIX_PATH": sys.prefix},
+        log_path=tmp_path / "channel_map.log",
+    ).start()
+    client = RosClient("install_test_map_client")
+    got: list[ChannelMap] = []
+    try:
+        client.node.create_subscription(ChannelMap, "channel_map", got.append, LATCHED_QOS)
+        client.wait_for(lambda: bool(got), timeout_s=30.0, what="latched channel_map")
+        assert node.alive(), node.output()
+    finally:
+        client.close()
+        code = node.stop()
+    assert got[0].scene_name == "paper_city" and got[0].revision >= 1
+    assert "scene paper_city" in node.output() and "bundled default" in node.output()
     assert code == 0, node.output()

@@ -260,7 +260,7 @@ def test_map_updates_flow_while_plan_requests_wait(ros_env, tmp_path):
 @pytest.mark.parametrize(
     ("module", "parameters", "key"),
     [
-        ("prfi_ros.nodes.channel_map_node", {}, "scene_file"),
+        ("prfi_ros.nodes.channel_map_node", {"scene_file": "''"}, "scene_file"),
         ("prfi_ros.nodes.channel_map_node", {"scene_file": "nowhere/city.yaml"}, "scene_file"),
         (
             "prfi_ros.nodes.channel_map_node",

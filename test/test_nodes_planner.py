@@ -115,7 +115,8 @@ def test_plan_on_the_paper_city_and_latched_paths(node_set, client):
 
 BAD_REQUESTS = [
     ("ue inside a building", {"ue__x": 15.0, "ue__y": 15.0}, Code.INSIDE_OBSTACLE, "ue"),
-    ("bs outside the map", {"bs__x": -20.0}, Code.OUTSIDE_REGION, "bs"),
+    ("bs below the ground", {"bs__z": -5.0}, Code.OUTSIDE_REGION, "bs"),
+    ("geographic on a map without origin", {"geographic": True}, Code.INVALID_ARGUMENT, "bs_geo"),
     ("NaN coordinate", {"ue__y": math.nan}, Code.NON_FINITE_INPUT, "ue.y"),
     ("negative rate", {"min_ue_rate_bps": -5.0}, Code.INVALID_ARGUMENT, "min_ue_rate_bps"),
     ("unreachable rate", {"min_ue_rate_bps": 1e12}, Code.UNREACHABLE_RATE, "min_ue_rate_bps"),

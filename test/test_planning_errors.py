@@ -30,8 +30,8 @@ GOOD = {"bs": (5, 5, 0), "ue": (95, 95, 0), "rate_bps": 100e6}
     [
         ({"ue": (15, 15, 0)}, ErrorCode.INSIDE_OBSTACLE, "ue"),
         ({"bs": (45, 45, 10)}, ErrorCode.INSIDE_OBSTACLE, "bs"),
-        ({"bs": (-5, 5, 0)}, ErrorCode.OUTSIDE_REGION, "bs"),
-        ({"ue": (5, 5, 80)}, ErrorCode.OUTSIDE_REGION, "ue"),
+        ({"bs": (-5, 5, -0.5)}, ErrorCode.OUTSIDE_REGION, "bs"),  # below the ground
+        ({"ue": (5, 5, -1)}, ErrorCode.OUTSIDE_REGION, "ue"),
         ({"bs": (float("nan"), 5, 0)}, ErrorCode.NON_FINITE_INPUT, "bs[0]"),
         ({"ue": (5, float("inf"), 0)}, ErrorCode.NON_FINITE_INPUT, "ue[1]"),
         ({"bs": (5, 5)}, ErrorCode.INVALID_ARGUMENT, "bs"),

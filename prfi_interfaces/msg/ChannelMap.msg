@@ -30,3 +30,6 @@ uint8[] cell_flags              # nx*ny*nz bit sets of the FLAG_* constants
 
 Box[] no_fly_zones              # the no-fly boxes as configured (also marked in cell_flags)
 RadioProfile radio              # link budget
+
+bool has_geo_origin             # whether the scene has a geodetic origin (geo_origin below)
+GeoPoint geo_origin             # WGS-84 of the map frame's (0, 0, 0): deg, deg, m AMSL

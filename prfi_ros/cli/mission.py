@@ -2,7 +2,8 @@
 
 - ``prfi mission export PLAN.json --origin LAT,LON,ALT --autopilot px4|ardupilot --out DIR``
   writes ``uav<k>.waypoints`` (QGC WPL 110), ``uav<k>.plan`` (QGroundControl) and
-  ``missions.json`` per UAV.
+  ``missions.json`` per UAV. Without ``--origin``, the plan's own ``origin`` (from a scene
+  with a geodetic origin) ties it to WGS-84; ``--origin`` overrides it.
 - ``prfi mission upload PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...``
   uploads UAV K's mission over CONNECTION and verifies it by downloading it back.
 - ``prfi mission start PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...
@@ -65,9 +66,9 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", metavar="PLAN.json", help="output of `prfi plan --json`")
     parser.add_argument(
         "--origin",
-        required=True,
         metavar="LAT,LON,ALT",
-        help="WGS-84 position of the map origin: degrees, degrees, metres",
+        help="WGS-84 position of the map origin: degrees, degrees, metres (default: the "
+        "plan's origin, given when its scene has one)",
     )
     parser.add_argument(
         "--takeoff-alt",
@@ -144,14 +145,13 @@ def run(args: argparse.Namespace) -> int:
         MissionError,
         PlanFileError,
         build_missions,
-        parse_origin,
         read_plan,
     )
     from prfi_ros.mission.builder import MissionOptions
 
     try:
         plan = read_plan(args.plan)
-        origin = parse_origin(args.origin)
+        origin = _origin(args, plan)
         options = MissionOptions(resample_s=args.resample, takeoff_alt_m=args.takeoff_alt)
         missions = build_missions(plan, origin, args.autopilot, options=options)
         if args.action == "export":
@@ -172,6 +172,33 @@ def run(args: argparse.Namespace) -> int:
     except MissionError as err:
         print(f"prfi mission {args.action}: {err}", file=sys.stderr)
         return EXIT_FAILED
+
+
+def _origin(args: argparse.Namespace, plan: Any) -> Any:
+    """``--origin`` if given (noting when it differs from the plan's), else the plan's."""
+    from prfi_ros.mission import MissionConfigError, parse_origin
+
+    if args.origin is None:
+        if plan.origin is None:
+            raise MissionConfigError(
+                "origin",
+                "the plan has no origin (its scene has no geodetic origin): give --origin "
+                "LAT,LON,ALT",
+            )
+        o = plan.origin
+        print(f"origin from the plan: {o.lat_deg:.7f},{o.lon_deg:.7f},{o.alt_m:g}")
+        return o
+    origin = parse_origin(args.origin)
+    if plan.origin is not None and (
+        (origin.lat_deg, origin.lon_deg, origin.alt_m)
+        != (plan.origin.lat_deg, plan.origin.lon_deg, plan.origin.alt_m)
+    ):
+        print(
+            f"note: --origin {args.origin} overrides the plan's origin "
+            f"{plan.origin.lat_deg:.7f},{plan.origin.lon_deg:.7f},{plan.origin.alt_m:g}",
+            file=sys.stderr,
+        )
+    return origin
 
 
 def _sysid(text: str) -> int:

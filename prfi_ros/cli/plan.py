@@ -5,9 +5,13 @@ prints one JSON object (the PLAN.json contract: ``status``, ``error_code``, ``me
 ``planning_time_s``, ``preparation_time_s``, ``connection_time_s``, ``ue_rate_bps``,
 ``trajectories`` as per-UAV lists of ``{t, x, y, z}`` in s and m of the scene's local ENU
 frame, plus ``scene``, ``frame``, ``rate_bps``, ``r_cc_bps``, ``v_max_mps``, ``bs``, ``ue``).
-``--batch FILE.jsonl`` plans one request per line (``bs``, ``ue``, ``rate``, optional
-``seed``, ``planner``, ``relays``, ``r_cc``, ``v_max``, ``time_budget``) and prints one result
-per line, in order, reusing the per-scene preparation; a bad line gets its own error result.
+On a scene with a geodetic origin, ``--bs-geo LAT,LON[,ALT]`` and ``--ue-geo LAT,LON[,ALT]``
+give the terminals in WGS-84 degrees instead (ALT: metres above the origin's altitude, the
+scene's z; default the ground), and the plan carries ``origin`` ``{lat, lon, alt}``.
+``--batch FILE.jsonl`` plans one request per line (``bs`` or ``bs_geo``, ``ue`` or ``ue_geo``,
+``rate``, optional ``seed``, ``planner``, ``relays``, ``r_cc``, ``v_max``, ``time_budget``)
+and prints one result per line, in order, reusing the per-scene preparation; a bad line
+gets its own error result.
 Exit status: 0 if every plan succeeded, 1 if any failed, 2 if the scene, the radio profile or
 an algorithm parameter (``--samples``, ``--neighbours``) is invalid.
 """
@@ -34,6 +38,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--radio", default="paper", help="radio profile YAML or name (paper)")
     p.add_argument("--bs", help="BS position X,Y,Z in metres")
     p.add_argument("--ue", help="UE position X,Y,Z in metres")
+    p.add_argument(
+        "--bs-geo",
+        metavar="LAT,LON[,ALT]",
+        help="BS in WGS-84 degrees, ALT m above the scene origin's altitude (default: ground); "
+        "needs a scene with an origin",
+    )
+    p.add_argument("--ue-geo", metavar="LAT,LON[,ALT]", help="UE like --bs-geo")
     p.add_argument("--rate", type=float, help="minimum UE rate in bit/s")
     p.add_argument(
         "--planner",
@@ -62,6 +73,30 @@ def _parse_point(text: Any, name: str) -> Any:
         except ValueError:
             return text
     return text
+
+
+def _missing_terminal(entry: dict[str, Any], prefix: str, scene: Any) -> tuple[str, str] | None:
+    """(field, message) for a missing or doubly given terminal or rate, or a geographic
+    position on a scene without an origin; ``prefix`` is ``"--"`` for options."""
+
+    def opt(key: str) -> str:
+        return f"--{key.replace('_', '-')}" if prefix else f"'{key}'"
+
+    for name in ("bs", "ue"):
+        geo = f"{name}_geo"
+        has_local, has_geo = entry.get(name) is not None, entry.get(geo) is not None
+        if not has_local and not has_geo:
+            return name, f"{opt(name)} or {opt(geo)} is required"
+        if has_local and has_geo:
+            return geo, f"give {opt(name)} or {opt(geo)}, not both"
+        if has_geo and scene.origin is None:
+            return geo, (
+                f"{opt(geo)} needs a scene with a geodetic origin; scene {scene.name!r} has "
+                f"none (add origin: {{lat, lon, alt}} to its YAML, or give {opt(name)} in m)"
+            )
+    if entry.get("rate") is None:
+        return "rate", f"{opt('rate')} is required" if prefix else "'rate' missing"
+    return None
 
 
 def _error_dict(code: Any, field: str | None, message: str, **extra: Any) -> dict[str, Any]:
@@ -125,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
         return PlanRequest(
             bs=_parse_point(entry.get("bs"), "bs"),
             ue=_parse_point(entry.get("ue"), "ue"),
+            bs_geo=_parse_point(entry.get("bs_geo"), "bs_geo"),
+            ue_geo=_parse_point(entry.get("ue_geo"), "ue_geo"),
             rate_bps=entry.get("rate"),
             relays=entry.get("relays") if entry.get("relays") is not None else default_relays,
             planner=name,
@@ -138,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
         entry = {
             "bs": args.bs,
             "ue": args.ue,
+            "bs_geo": args.bs_geo,
+            "ue_geo": args.ue_geo,
             "rate": args.rate,
             "relays": args.relays,
             "planner": args.planner,
@@ -146,12 +185,9 @@ def run(args: argparse.Namespace) -> int:
             "v_max": args.v_max,
             "time_budget": args.time_budget,
         }
-        missing = [k for k in ("bs", "ue", "rate") if entry[k] is None]
-        if missing:
-            _emit(
-                _error_dict(ErrorCode.INVALID_ARGUMENT, missing[0], f"--{missing[0]} is required"),
-                args.json,
-            )
+        problem = _missing_terminal(entry, "--", scene)
+        if problem:
+            _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, *problem), args.json)
             return _EXIT_FAILED
         result = planner.plan(request_from(entry)).to_json_dict()
         _emit(result, args.json)
@@ -164,7 +200,8 @@ def run(args: argparse.Namespace) -> int:
         _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, "batch", str(exc)), args.json)
         return _EXIT_FAILED
     status = 0
-    allowed = {"bs", "ue", "rate", "seed", "planner", "relays", "r_cc", "v_max", "time_budget"}
+    allowed = {"bs", "ue", "bs_geo", "ue_geo", "rate", "seed", "planner", "relays", "r_cc"}
+    allowed |= {"v_max", "time_budget"}
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
@@ -175,10 +212,10 @@ def run(args: argparse.Namespace) -> int:
             unknown = set(entry) - allowed
             if unknown:
                 raise KeyError(sorted(unknown)[0])
-            missing = [k for k in ("bs", "ue", "rate") if k not in entry]
-            if missing:
+            problem = _missing_terminal(entry, "", scene)
+            if problem:
                 result = _error_dict(
-                    ErrorCode.INVALID_ARGUMENT, missing[0], f"line {number}: '{missing[0]}' missing"
+                    ErrorCode.INVALID_ARGUMENT, problem[0], f"line {number}: {problem[1]}"
                 )
             else:
                 result = planner.plan(request_from(entry)).to_json_dict()

@@ -1,4 +1,4 @@
-"""Tie the plan's local ENU frame (m) to WGS-84 through a configured origin (pymap3d).
+"""Tie the plan's local ENU frame (m) to WGS-84 through an origin (:mod:`prfi_ros.geodetic`).
 
 The origin is the latitude, longitude (degrees) and altitude (m) of the scene's map origin,
 ENU (0, 0, 0). Mission items carry latitude and longitude as degrees x 1e7 in int32 and the
@@ -14,42 +14,27 @@ True
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
-import pymap3d
 
+from prfi_ros.geodetic import GeoPoint, enu_to_geodetic, geodetic_to_enu
 from prfi_ros.mission.errors import MissionConfigError
+from prfi_ros.planning.errors import PrfiError
 
 #: Scale of MAVLink's integer latitude and longitude (degrees x 1e7).
 DEG_E7 = 1e7
 
 
 @dataclass(frozen=True)
-class Origin:
-    """WGS-84 position of the scene's ENU origin: degrees, degrees, metres."""
+class Origin(GeoPoint):
+    """WGS-84 position of the scene's ENU origin: degrees, degrees, metres.
 
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
+    A bad value raises :class:`MissionConfigError` naming ``origin.lat`` etc.
+    """
 
-    def __post_init__(self) -> None:
-        for name, value in (("lat", self.lat_deg), ("lon", self.lon_deg), ("alt", self.alt_m)):
-            if not math.isfinite(value):
-                raise MissionConfigError(f"origin.{name}", f"{value} is not a finite number")
-        if not -90.0 < self.lat_deg < 90.0:
-            raise MissionConfigError(
-                "origin.lat", f"latitude {self.lat_deg} deg is outside (-90, 90)"
-            )
-        if not -180.0 <= self.lon_deg <= 180.0:
-            raise MissionConfigError(
-                "origin.lon", f"longitude {self.lon_deg} deg is outside [-180, 180]"
-            )
-        if not -1000.0 <= self.alt_m <= 10000.0:
-            raise MissionConfigError(
-                "origin.alt", f"altitude {self.alt_m} m is outside [-1000, 10000]"
-            )
+    error_type: ClassVar[type[PrfiError] | None] = MissionConfigError
 
 
 def parse_origin(text: str) -> Origin:
@@ -68,21 +53,33 @@ def parse_origin(text: str) -> Origin:
     return Origin(lat, lon, alt)
 
 
+def origin_from_mapping(data: object, key: str = "origin") -> Origin:
+    """An :class:`Origin` from ``{"lat": deg, "lon": deg, "alt": m}`` (PLAN.json, scene YAML)."""
+    if not isinstance(data, dict):
+        raise MissionConfigError(key, f"expected an object {{lat, lon, alt}}, got {data!r}")
+    missing = [k for k in ("lat", "lon", "alt") if k not in data]
+    if missing:
+        raise MissionConfigError(f"{key}.{missing[0]}", "missing key")
+    try:
+        return Origin(data["lat"], data["lon"], data["alt"])
+    except MissionConfigError as err:
+        raise MissionConfigError(err.field.replace("origin", key, 1), err.message) from None
+
+
 def enu_to_global(
     x: np.ndarray | list[float],
     y: np.ndarray | list[float],
     z: np.ndarray | list[float],
-    origin: Origin,
+    origin: GeoPoint,
     ground_z_m: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ENU positions (m) to (lat x 1e7 int, lon x 1e7 int, altitude above take-off ground m).
 
     Vectorized over arrays.
     """
-    x, y, z = (np.asarray(v, dtype=float) for v in (x, y, z))
-    lat, lon, _ = pymap3d.enu2geodetic(x, y, z, origin.lat_deg, origin.lon_deg, origin.alt_m)
-    lat_e7 = np.rint(np.asarray(lat) * DEG_E7).astype(np.int64)
-    lon_e7 = np.rint(np.asarray(lon) * DEG_E7).astype(np.int64)
+    lat, lon, z = enu_to_geodetic(x, y, z, origin)
+    lat_e7 = np.rint(lat * DEG_E7).astype(np.int64)
+    lon_e7 = np.rint(lon * DEG_E7).astype(np.int64)
     return lat_e7, lon_e7, z - ground_z_m
 
 
@@ -90,21 +87,16 @@ def global_to_enu(
     lat_e7: np.ndarray | list[int],
     lon_e7: np.ndarray | list[int],
     rel_alt_m: np.ndarray | list[float],
-    origin: Origin,
+    origin: GeoPoint,
     ground_z_m: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse of :func:`enu_to_global`: back to ENU (m)."""
     lat = np.asarray(lat_e7, dtype=float) / DEG_E7
     lon = np.asarray(lon_e7, dtype=float) / DEG_E7
     z = np.asarray(rel_alt_m, dtype=float) + ground_z_m
-    # The altitude only shifts x, y through the Earth's curvature; pass the ENU height so the
-    # round trip with enu_to_global is exact up to the 1e-7 degree quantization.
-    x, y, _ = pymap3d.geodetic2enu(
-        lat, lon, origin.alt_m + z, origin.lat_deg, origin.lon_deg, origin.alt_m
-    )
-    return np.asarray(x, dtype=float), np.asarray(y, dtype=float), z
+    return geodetic_to_enu(lat, lon, z, origin)
 
 
-def amsl_of(z: float, origin: Origin) -> float:
+def amsl_of(z: float, origin: GeoPoint) -> float:
     """Altitude (m, the origin's datum) of a point at ENU height ``z`` m near the origin."""
     return origin.alt_m + float(z)

@@ -4,7 +4,8 @@ The reader is tolerant of extra keys and strict about the ones it uses: a missin
 malformed value raises :class:`~prfi_ros.mission.errors.PlanFileError` naming its JSON path.
 Trajectories are in the scene's local ENU frame: x east, y north, z up (metres, z above the
 take-off ground), t in seconds from the common start. ``trajectories[0]`` is UAV 1, the relay
-nearest the base station.
+nearest the base station. ``origin`` ``{"lat", "lon", "alt"}`` (deg, deg, m AMSL), when
+present, ties that frame to WGS-84 (:attr:`PlanDocument.origin`).
 
 >>> doc = parse_plan({"status": "SUCCESS", "error_code": 0, "message": "",
 ...     "trajectories": [[{"t": 0, "x": 0, "y": 0, "z": 0}, {"t": 4, "x": 0, "y": 0, "z": 10}]]})
@@ -26,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.mission.errors import PlanFileError, PlanNonFiniteError
+from prfi_ros.mission.errors import MissionConfigError, PlanFileError, PlanNonFiniteError
+from prfi_ros.mission.geodesy import Origin, origin_from_mapping
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,8 @@ class PlanDocument:
     ue_rate_bps: float | None = None
     planning_time_s: float | None = None
     connection_time_s: float | None = None
+    #: WGS-84 position of the plan's ENU origin, if the plan's scene has one
+    origin: Origin | None = None
     extra: dict[str, Any] = field(default_factory=dict, repr=False)
 
 
@@ -74,6 +78,7 @@ _KNOWN_KEYS = {
     "ue_rate_bps",
     "planning_time_s",
     "connection_time_s",
+    "origin",
 }
 
 
@@ -133,8 +138,18 @@ def parse_plan(data: Any) -> PlanDocument:
         ue_rate_bps=_optional_number(data, "ue_rate_bps"),
         planning_time_s=_optional_number(data, "planning_time_s"),
         connection_time_s=_optional_number(data, "connection_time_s"),
+        origin=_origin(data.get("origin")),
         extra={k: v for k, v in data.items() if k not in _KNOWN_KEYS},
     )
+
+
+def _origin(raw: Any) -> Origin | None:
+    if raw is None:
+        return None
+    try:
+        return origin_from_mapping(raw, "origin")
+    except MissionConfigError as err:
+        raise PlanFileError(err.field, err.message) from None
 
 
 def trajectory_from_arrays(uav: int, t: Any, xyz: Any) -> Trajectory:

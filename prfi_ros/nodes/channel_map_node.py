@@ -12,8 +12,10 @@ Services: ``load_scene`` (prfi_interfaces/LoadScene) loads another scene and/or 
 profile; ``set_absorption`` (prfi_interfaces/SetAbsorption) changes the absorption of a box
 of voxels (e.g. a collapsed building). Both republish. Setting the ``scene_file``,
 ``radio_profile`` or ``voxel_size_m`` parameter at run time reloads the same way; a value
-that does not load is rejected with the reason. A missing or invalid ``scene_file`` at
-start-up ends the node with exit code 2 and a message naming the key.
+that does not load is rejected with the reason. Without parameters the node serves the
+bundled paper city (``scene_file`` defaults to ``paper_city``) and says so in its log; an
+empty or invalid ``scene_file`` at start-up ends the node with exit code 2 and a message
+naming the key.
 """
 
 from __future__ import annotations
@@ -46,11 +48,18 @@ from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_
 from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
 from prfi_ros.planning.errors import ConfigError, InvalidArgumentError, PrfiError
 
+#: The scene served when no ``scene_file`` is given: the paper's city, bundled.
+DEFAULT_SCENE = "paper_city"
+
 #: Parameters that define the map: changing one reloads the scene.
 MAP_KEYS = ("scene_file", "radio_profile", "voxel_size_m", "max_voxels")
 
 PARAMETERS = (
-    ParamSpec("scene_file", "", "scene YAML path or bundled scene name (required)"),
+    ParamSpec(
+        "scene_file",
+        DEFAULT_SCENE,
+        f"scene YAML path or bundled scene name (default {DEFAULT_SCENE}, the paper city)",
+    ),
     ParamSpec("radio_profile", "paper", "radio profile YAML path or bundled profile name"),
     ParamSpec(
         "voxel_size_m",
@@ -159,6 +168,22 @@ class ChannelMapNode(Node):
         self.publish_capacity()
 
     def _log_model(self) -> None:
+        scene = self.model.base_scene
+        given = str(self.get_parameter("scene_file").value)
+        default = ""
+        if given == DEFAULT_SCENE:
+            default = " (the bundled default; set scene_file to change it)"
+        origin = (
+            f", origin {scene.origin.lat_deg:.6f}, {scene.origin.lon_deg:.6f}, "
+            f"{scene.origin.alt_m:g} m"
+            if scene.origin is not None
+            else ""
+        )
+        self.get_logger().info(
+            f"scene {scene.name} from {scene.source or given}{default}: "
+            f"{len(scene.obstacles)} buildings, region {scene.region_lo}..{scene.region_hi} m"
+            f"{origin}; radio {self.model.radio.name}"
+        )
         if self.model.misaligned_faces:
             self.get_logger().warning(
                 f"{self.model.misaligned_faces} box faces are not on voxel boundaries at "

@@ -16,8 +16,9 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 
 from prfi_interfaces.msg import Box as BoxMsg
-from prfi_interfaces.msg import ChannelMap
+from prfi_interfaces.msg import ChannelMap, GeoPoint
 from prfi_interfaces.msg import RadioProfile as RadioProfileMsg
+from prfi_ros.geodetic import GeoPoint as GeoOrigin
 from prfi_ros.nodes.map_model import ChannelMapModel
 from prfi_ros.planning.errors import InvalidMapError, PrfiError
 from prfi_ros.planning.radio import RadioProfile
@@ -99,7 +100,27 @@ def channel_map_message(
         BoxMsg(min=point_msg(b.lo), max=point_msg(b.hi)) for b in scene.no_fly_zones
     ]
     msg.radio = radio_to_msg(model.radio)
+    if scene.origin is not None:
+        msg.has_geo_origin = True
+        msg.geo_origin = GeoPoint(
+            latitude=scene.origin.lat_deg,
+            longitude=scene.origin.lon_deg,
+            altitude=scene.origin.alt_m,
+        )
     return msg
+
+
+def geo_origin_from_message(msg: ChannelMap) -> GeoOrigin | None:
+    """The map's geodetic origin, if it has one; InvalidMapError names ``geo_origin.<part>``."""
+    if not msg.has_geo_origin:
+        return None
+    g = msg.geo_origin
+    try:
+        return GeoOrigin(float(g.latitude), float(g.longitude), float(g.altitude))
+    except PrfiError as err:
+        part = {"lat": "latitude", "lon": "longitude", "alt": "altitude"}
+        name = part.get(str(err.field).rpartition(".")[2], "")
+        raise InvalidMapError(f"geo_origin.{name}".rstrip("."), err.message) from err
 
 
 def voxels_from_message(msg: ChannelMap) -> VoxelField:
@@ -169,6 +190,7 @@ def map_from_message(msg: ChannelMap) -> tuple[Scene, RadioProfile]:
     voxels = voxels_from_message(msg)
     grid = _grid_spec(msg)
     radio = radio_from_msg(msg.radio)
+    origin = geo_origin_from_message(msg)
     try:
         scene = Scene.from_voxels(
             voxels,
@@ -179,6 +201,7 @@ def map_from_message(msg: ChannelMap) -> tuple[Scene, RadioProfile]:
             frame=msg.header.frame_id or "map",
             region_lo=tuple(point_array(msg.region_min).tolist()),
             region_hi=tuple(point_array(msg.region_max).tolist()),
+            origin=origin,
         )
     except InvalidMapError:
         raise

@@ -185,6 +185,7 @@ class ChannelMapModel:
                 frame=base.frame,
                 region_lo=base.region_lo,
                 region_hi=base.region_hi,
+                origin=base.origin,
             )
         return self._scene
 

@@ -38,11 +38,14 @@ REQUEST_FIELDS = {
 def request_field(library_field: str | None) -> str:
     """The PlanRelays request field a library error field refers to.
 
-    >>> request_field("rate_bps"), request_field("ue[2]"), request_field("relays")
-    ('min_ue_rate_bps', 'ue.z', 'num_relays')
+    >>> request_field("rate_bps"), request_field("ue[2]"), request_field("bs_geo.lat")
+    ('min_ue_rate_bps', 'ue.z', 'bs_geo.latitude')
     """
     if not library_field:
         return ""
+    base, dot, part = library_field.partition(".")
+    if dot and base in ("bs_geo", "ue_geo"):
+        return f"{base}.{GEO_PARTS.get(part, part)}"
     base, _, rest = library_field.partition("[")
     name = REQUEST_FIELDS.get(base, base)
     if rest:
@@ -50,6 +53,10 @@ def request_field(library_field: str | None) -> str:
         axis = {"0": "x", "1": "y", "2": "z"}.get(index, index)
         return f"{name}.{axis}"
     return name
+
+
+#: Library names of a geographic position's parts and the GeoPoint fields they come from.
+GEO_PARTS = {"lat": "latitude", "lon": "longitude", "alt": "altitude"}
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,12 @@ FLOAT_FIELDS = (
     "ue.x",
     "ue.y",
     "ue.z",
+    "bs_geo.latitude",
+    "bs_geo.longitude",
+    "bs_geo.altitude",
+    "ue_geo.latitude",
+    "ue_geo.longitude",
+    "ue_geo.altitude",
     "min_ue_rate_bps",
     "cc_rate_bps",
     "max_speed_mps",
@@ -117,9 +130,16 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         return default if value == 0 else float(value)  # NaN != 0: kept, reported later
 
     seed = int(request.seed) if request.seed else int(defaults.seed)
+    if request.geographic:
+        local: dict[str, object] = {"bs": None, "ue": None}
+        local["bs_geo"], local["ue_geo"] = (geo_values(request.bs_geo), geo_values(request.ue_geo))
+    else:
+        local = {
+            "bs": tuple(point_array(request.bs).tolist()),
+            "ue": tuple(point_array(request.ue).tolist()),
+        }
     return PlanRequest(
-        bs=tuple(point_array(request.bs).tolist()),
-        ue=tuple(point_array(request.ue).tolist()),
+        **local,
         rate_bps=or_default(request.min_ue_rate_bps, defaults.min_ue_rate_bps),
         relays=int(request.num_relays) if request.num_relays else int(defaults.relays),
         planner=request.planner or defaults.planner,
@@ -128,6 +148,12 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         v_max=or_default(request.max_speed_mps, defaults.max_speed_mps),
         time_budget_s=or_default(request.time_budget_s, defaults.time_budget_s),
     )
+
+
+def geo_values(point: object) -> tuple[float, ...]:
+    """(lat, lon, alt) of a GeoPoint message, or (lat, lon) when the altitude is NaN."""
+    lat, lon, alt = (float(point.latitude), float(point.longitude), float(point.altitude))  # type: ignore[attr-defined]
+    return (lat, lon) if np.isnan(alt) else (lat, lon, alt)
 
 
 def stamp_plus(epoch: Time, seconds: float) -> Time:

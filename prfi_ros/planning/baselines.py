@@ -1,7 +1,10 @@
 """The paper's benchmarks 1–3 (Sec. IV), flown at a fixed height h.
 
 h is 41 m in the paper city, i.e. 1 m above the tallest building in general (raised to the
-minimum fly height if that is higher). All UAVs take off vertically at the BS to h, then:
+minimum fly height if that is higher). All UAVs take off vertically at the BS to h (a BS
+outside the flight region: at its take-off point, the region's nearest free ground point,
+and "above the BS" below means above that point; "above the UE" is above the region's point
+nearest a UE outside the region), then:
 
 * benchmark 1 (one UAV): flies to the midpoint between [x_BS, y_BS, h] and [x_UE, y_UE, h];
 * benchmark 2 (K UAVs; the paper's K = 2): UAV-k flies to the point a fraction k/(K+1) of
@@ -54,13 +57,19 @@ def benchmark_trajectories(
     relays: int,
     v_max_mps: float,
     height_m: float | None = None,
+    launch: np.ndarray | None = None,
 ) -> list[Trajectory]:
-    """Untruncated trajectories of benchmark ``name`` (``benchmark1`` … ``benchmark3``)."""
+    """Untruncated trajectories of benchmark ``name`` (``benchmark1`` … ``benchmark3``).
+
+    They start at ``launch`` (m; default the BS), where the relays take off.
+    """
     h = benchmark_height(scene, height_m)
-    bs = np.asarray(bs, dtype=float)
+    bs = np.asarray(bs if launch is None else launch, dtype=float)
     ue = np.asarray(ue, dtype=float)
     top_bs = np.array([bs[0], bs[1], h])
-    top_ue = np.array([ue[0], ue[1], h])
+    # UAVs stay in the region: "above the UE" is above the region's point nearest a UE outside
+    xy_lo, xy_hi = np.asarray(scene.region_lo[:2]), np.asarray(scene.region_hi[:2])
+    top_ue = np.array([*np.clip(ue[:2], xy_lo, xy_hi), h])
     if name == "benchmark1":
         return [_straight([bs, top_bs, 0.5 * (top_bs + top_ue)], v_max_mps)]
     if name == "benchmark2":

@@ -6,7 +6,8 @@ is a shortest path through the extended, time-indexed graph of eq. (4), where UA
 while UAV-1 moves; if there is none, UAV-2's path is lifted (L(q) = q + δz up to h_max) and
 UAV-1 is planned again. With one relay the tentative path itself is T_W^V.
 
-Both UAVs take off from the BS and fly straight to the take-off grid point (the nearest
+Both UAVs take off from the BS (or the region's ground point nearest a BS outside the
+region) and fly straight to the take-off grid point (the nearest
 point of R(q_BS, K·r_CC) whose straight climb is clear). Every step of T_W^V is checked in
 continuous time (lazily, on the shortest path found, edges failing are removed and the
 search repeated), so T_W^V is a valid trajectory, not only valid at its waypoints.
@@ -36,7 +37,7 @@ class FeasibleInit:
 
 
 def takeoff_point(ctx: RequestContext, allowed: np.ndarray) -> int:
-    """The grid point the UAVs climb to from the BS: nearest allowed one with a clear climb."""
+    """The grid point the UAVs climb to from take-off: nearest allowed one with a clear climb."""
     cand = np.nonzero(allowed)[0]
     if cand.size == 0:
         raise UnreachableRateError(
@@ -44,11 +45,11 @@ def takeoff_point(ctx: RequestContext, allowed: np.ndarray) -> int:
             f"no flight-grid point has {ctx.thr_feasible[0]:.4g} bit/s from the BS "
             f"({ctx.relays} × r_CC): the BS→UAV-1 hop limits it",
         )
-    order = cand[np.argsort(np.linalg.norm(ctx.grid.points[cand] - ctx.bs, axis=1))]
+    order = cand[np.argsort(np.linalg.norm(ctx.grid.points[cand] - ctx.launch, axis=1))]
     k = ctx.relays
     for start in range(0, order.size, 16):
         chunk = order[start : start + 16]
-        a = np.broadcast_to(ctx.bs, (chunk.size, k, 3))
+        a = np.broadcast_to(ctx.launch, (chunk.size, k, 3))
         b = np.repeat(ctx.grid.points[chunk][:, None, :], k, axis=1)
         ok = ctx.edges_feasible(a, b)
         if np.any(ok):

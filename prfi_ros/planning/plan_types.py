@@ -10,6 +10,7 @@ from dataclasses import field as dc_field
 from numbers import Integral, Real
 from typing import Any
 
+from prfi_ros.geodetic import GeoPoint
 from prfi_ros.planning.channels import CHANNEL_NAMES
 from prfi_ros.planning.errors import ConfigError, ErrorCode, PlanningTimeoutError
 from prfi_ros.planning.trajectory import Trajectory
@@ -113,10 +114,14 @@ class PlanRequest:
     ``None`` means the planner's setting (``r_cc_bps``, ``v_max``), no budget, or a fresh
     seed (reported in the result). ``time_budget_s`` bounds planning alone, not the
     per-scene preparation.
+
+    ``bs_geo``/``ue_geo`` give a terminal as ``(lat, lon[, alt])`` instead (degrees, degrees,
+    metres above the scene origin's altitude; without ``alt`` on the scene's ground), on a
+    scene with a geodetic origin; then ``bs``/``ue`` are ``None``.
     """
 
-    bs: Sequence[float]
-    ue: Sequence[float]
+    bs: Sequence[float] | None
+    ue: Sequence[float] | None
     rate_bps: float
     relays: int = 2
     planner: str = "prfi"
@@ -124,6 +129,8 @@ class PlanRequest:
     r_cc_bps: float | None = None
     v_max: float | None = None
     time_budget_s: float | None = None
+    bs_geo: Sequence[float] | None = None
+    ue_geo: Sequence[float] | None = None
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -165,6 +172,7 @@ class PlanResult:
     scene_name: str = ""
     scene_path: str | None = None
     frame: str = "map"
+    origin: GeoPoint | None = None
     diagnostics: dict[str, Any] = dc_field(default_factory=dict)
 
     @property
@@ -173,12 +181,16 @@ class PlanResult:
         return self.status == "success"
 
     def to_json_dict(self) -> dict[str, Any]:
-        """The ``prfi plan --json`` object (non-finite numbers become ``null``)."""
+        """The ``prfi plan --json`` object (non-finite numbers become ``null``).
+
+        ``origin`` (``{"lat", "lon", "alt"}``: deg, deg, m AMSL of the ENU origin) is there
+        whenever the scene has a geodetic origin.
+        """
 
         def vec(v: Sequence[float] | None) -> list[float] | None:
             return None if v is None else [float(x) for x in v]
 
-        return {
+        out = {
             "status": self.status,
             "error_code": int(self.error_code),
             "error_name": self.error_code.name,
@@ -203,6 +215,9 @@ class PlanResult:
             "trajectories": [tr.to_waypoints() for tr in self.trajectories],
             "diagnostics": self.diagnostics,
         }
+        if self.origin is not None:
+            out["origin"] = self.origin.to_json_dict()
+        return out
 
 
 class Deadline:

@@ -111,6 +111,7 @@ class Planner:
             valid.rate_bps,
             valid.r_cc_bps,
             valid.v_max_mps,
+            launch=valid.launch,
         )
 
     def evaluate(
@@ -143,6 +144,7 @@ class Planner:
             scene_name=self.scene.name,
             scene_path=self.scene.source,
             frame=self.scene.frame,
+            origin=self.scene.origin,
             preparation_time_s=prep_s if prep_s else self.preparation_time_s,
         )
         try:
@@ -199,7 +201,7 @@ class Planner:
             # model it assumes (LOS in the paper). When BS and UE are out of LOS but the
             # tomographic direct rate suffices, it plans a flight whose T_c, judged on the
             # evaluation channel, is 0 all the same (docs/PLANNING.md, "Direct link").
-            trajs = [Trajectory(np.zeros(1), valid.bs[None, :]) for _ in range(k)]
+            trajs = [Trajectory(np.zeros(1), valid.launch[None, :]) for _ in range(k)]
             result.planned_cost_s = result.initial_cost_s = 0.0
             diag["direct_link"] = True
         else:
@@ -260,6 +262,7 @@ class Planner:
             valid.relays,
             valid.v_max_mps,
             self.settings.benchmark_height_m,
+            launch=valid.launch,
         )
         trajs = stop_at_best_rate(
             trajs,

@@ -67,7 +67,11 @@ class PreparedScene:
 
 @dataclass
 class RequestContext:
-    """One request on a prepared scene: positions (m), rates (bit/s), speed (m/s)."""
+    """One request on a prepared scene: positions (m), rates (bit/s), speed (m/s).
+
+    ``launch`` is where the relays take off (the BS unless it stands outside the region;
+    see :func:`~prfi_ros.planning.validation.launch_point`); node index -1 is a UAV there.
+    """
 
     prepared: PreparedScene
     bs: np.ndarray
@@ -76,12 +80,14 @@ class RequestContext:
     rate_bps: float
     r_cc_bps: float
     v_max_mps: float
+    launch: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = self.prepared.grid.points
         ch = self.prepared.channel
         self.bs = np.asarray(self.bs, dtype=float)
         self.ue = np.asarray(self.ue, dtype=float)
+        self.launch = self.bs if self.launch is None else np.asarray(self.launch, dtype=float)
         #: c(q_BS, q) and c(q, q_UE) for every grid point q
         self.c_bs = ch.capacity(self.bs, pts)
         self.c_ue = ch.capacity(pts, self.ue)
@@ -131,10 +137,10 @@ class RequestContext:
 
     # ------------------------------------------------------------- node lookups
     def positions(self, nodes: np.ndarray) -> np.ndarray:
-        """(M, K, 3) positions of (M, K) node indices (-1 is the BS)."""
+        """(M, K, 3) positions of (M, K) node indices (-1 is the take-off point)."""
         idx = np.asarray(nodes)
         out = self.grid.points[np.clip(idx, 0, None)]
-        out[idx < 0] = self.bs
+        out[idx < 0] = self.launch
         return out
 
     def node_hop_capacities(self, nodes: np.ndarray) -> np.ndarray:

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from prfi_ros.geodetic import GeoPoint
 from prfi_ros.planning.convex_pieces import ConvexPieces
 from prfi_ros.planning.errors import ConfigError, InvalidMapError
 from prfi_ros.planning.geometry import Box, boxes_to_arrays, points_in_boxes
@@ -85,6 +86,8 @@ class Scene:
     frame: str = "map"
     source: str | None = None
     description: str = ""
+    #: WGS-84 position of the local ENU point (0, 0, 0), or None (a scene in metres only).
+    origin: GeoPoint | None = None
 
     def __post_init__(self) -> None:
         lo = tuple(float(v) for v in self.region_lo)
@@ -141,6 +144,7 @@ class Scene:
         frame: str = "map",
         region_lo: Sequence[float] | None = None,
         region_hi: Sequence[float] | None = None,
+        origin: GeoPoint | None = None,
     ) -> Scene:
         """Rebuild a scene from a voxel field by merging equal voxels into disjoint boxes.
 
@@ -187,6 +191,7 @@ class Scene:
             grid=grid or GridSpec(counts=(12, 12, 8)),
             name=name,
             frame=frame,
+            origin=origin,
         )
 
     def to_voxels(

@@ -12,6 +12,8 @@ Schema (lengths in metres, absorption in dB/m)::
       - {name: b0, min: [10, 10, 0], max: [20, 20, 40], absorption_db_per_m: 1.0}
     absorbers: []                           # absorb only (e.g. trees), same fields
     no_fly_zones: []                        # block flight only: {name, min, max}
+    origin: {lat: 60.1699, lon: 24.9384, alt: 0.0}  # optional: WGS-84 position of ENU (0, 0, 0)
+                                                    # (deg, deg, m AMSL)
 
 Any building, absorber or no-fly zone may instead be a vertical prism with a polygon
 footprint (:class:`~prfi_ros.planning.prisms.Prism`)::
@@ -26,8 +28,8 @@ footprint (:class:`~prfi_ros.planning.prisms.Prism`)::
 
 A ring is not repeated at its end (a repeated closing vertex is dropped). The footprint
 must be a simple polygon inside the region's x–y extent, holes must lie inside it, and
-``base < height <=`` the region's height. ``origin`` (geodetic origin of the local frame)
-is accepted here and read by its own parser.
+``base < height <=`` the region's height. ``origin`` is the geodetic origin of the local
+frame (:class:`~prfi_ros.geodetic.GeoPoint`, ``Scene.origin``).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from prfi_ros.geodetic import GeoPoint, check_geodetic
 from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
@@ -163,6 +166,19 @@ def _boxes(
     return tuple(out)
 
 
+def _origin(data: Any) -> GeoPoint | None:
+    """The optional geodetic origin ``{lat, lon, alt}`` (deg, deg, m AMSL)."""
+    if data is None:
+        return None
+    data = _mapping(data, "origin")
+    unknown = set(data) - {"lat", "lon", "alt"}
+    if unknown:
+        raise ConfigError(f"origin.{sorted(unknown)[0]}", "unknown key (lat, lon, alt)")
+    keys = ("lat", "lon", "alt")
+    values = [yaml_number(_require(data, k, "origin"), f"origin.{k}") for k in keys]
+    return GeoPoint(*check_geodetic(*values, key="origin"))
+
+
 def _grid(data: Any) -> GridSpec:
     if data is None:
         return GridSpec(counts=(12, 12, 8))
@@ -227,6 +243,7 @@ def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Sc
         frame=str(data.get("frame", "map")),
         source=source,
         description=str(data.get("description", "")),
+        origin=_origin(data.get("origin")),
     )
 
 

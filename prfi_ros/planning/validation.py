@@ -1,4 +1,10 @@
-"""Check a :class:`PlanRequest` against a scene; every problem is a typed error naming the field."""
+"""Check a :class:`PlanRequest` against a scene; every problem is a typed error naming the field.
+
+The flight region limits the UAVs only: the BS and the UE may stand anywhere outside a
+building (and not below the ground), inside or outside the region; the channel covers the
+link to them. The relays take off at the BS when it is in the region, else at the nearest
+free ground point of the region (:func:`launch_point`).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from prfi_ros.geodetic import check_geodetic, geodetic_to_enu
 from prfi_ros.planning.errors import (
     InsideObstacleError,
     InvalidArgumentError,
@@ -32,6 +39,8 @@ class ValidRequest:
     bs: np.ndarray
     ue: np.ndarray
     rate_bps: float
+    #: where the relays take off (m): the BS, or the region's ground point nearest to it
+    launch: np.ndarray
     relays: int
     planner: str
     seed: int
@@ -59,11 +68,11 @@ def _point(value: object, name: str, scene: Scene) -> np.ndarray:
         raise InvalidArgumentError(name, f"{label} must have 3 coordinates (m), got {len(value)}")
     coords = [_number(v, f"{name}[{i}]") for i, v in enumerate(value)]
     p = np.asarray(coords, dtype=float)
-    if not scene.in_region(p)[0]:
+    ground = scene.region_lo[2]
+    if p[2] < ground - 1e-9:
         raise OutsideRegionError(
             name,
-            f"{label} at ({p[0]:g}, {p[1]:g}, {p[2]:g}) m is outside the region "
-            f"{scene.region_lo}..{scene.region_hi} m",
+            f"{label} at ({p[0]:g}, {p[1]:g}, {p[2]:g}) m is below the ground (z = {ground:g} m)",
         )
     idx = int(scene.obstacle_index(p)[0])
     if idx >= 0:
@@ -76,8 +85,48 @@ def _point(value: object, name: str, scene: Scene) -> np.ndarray:
     return p
 
 
+def _geo_point(value: object, name: str, scene: Scene) -> list[float]:
+    """``[lat, lon]`` or ``[lat, lon, alt]`` (deg, deg, m above the origin's altitude) -> ENU m.
+
+    Without an altitude the terminal stands on the scene's ground (z = region min z).
+    """
+    label = name.upper().replace("_GEO", "")
+    if scene.origin is None:
+        raise InvalidArgumentError(
+            name,
+            f"{name} needs a scene with a geodetic origin; scene {scene.name!r} has none "
+            f"(add origin: {{lat, lon, alt}} to its YAML, or give {name[:-4]} in metres)",
+        )
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
+        raise InvalidArgumentError(
+            name, f"{label} must be LAT,LON[,ALT] (deg, deg, m), got {value!r}"
+        )
+    if len(value) not in (2, 3):
+        raise InvalidArgumentError(
+            name, f"{label} must have 2 or 3 values LAT,LON[,ALT], got {len(value)}"
+        )
+    parts = ("lat", "lon", "alt")[: len(value)]
+    values = [_number(v, f"{name}.{part}") for part, v in zip(parts, value, strict=True)]
+    lat, lon, _ = check_geodetic(values[0], values[1], 0.0, name, InvalidArgumentError)
+    height = values[2] if len(values) == 3 else scene.region_lo[2]
+    x, y, z = geodetic_to_enu(lat, lon, height, scene.origin)
+    return [float(x), float(y), float(z)]
+
+
+def _position(request: PlanRequest, name: str, scene: Scene) -> np.ndarray:
+    """The request's ``bs`` or ``ue`` in metres, from the ENU or the geographic field."""
+    local, geo = getattr(request, name), getattr(request, f"{name}_geo")
+    if geo is None:
+        return _point(local, name, scene)
+    if local is not None:
+        raise InvalidArgumentError(
+            f"{name}_geo", f"give {name} (m) or {name}_geo (lat, lon), not both"
+        )
+    return _point(_geo_point(geo, f"{name}_geo", scene), name, scene)
+
+
 def _not_in_no_fly_zone(bs: np.ndarray, scene: Scene) -> None:
-    """The relays take off at the BS: it must not lie inside a no-fly zone.
+    """The relays take off at a BS in the region: it must not lie inside a no-fly zone.
 
     A zone standing on the ground also holds the ground points of its footprint (as
     obstacles do), since the climb from there enters it at once.
@@ -90,9 +139,48 @@ def _not_in_no_fly_zone(bs: np.ndarray, scene: Scene) -> None:
         raise InsideObstacleError(
             "bs",
             f"BS at ({bs[0]:g}, {bs[1]:g}, {bs[2]:g}) m is inside no-fly zone "
-            f"{zone.name or idx} ({zone.lo}..{zone.hi} m), where the "
-            "relays would take off",
+            f"{zone.name or idx} ({zone.lo}..{zone.hi} m), where the relays would take off",
         )
+
+
+#: Step (m) of the rings searched for a free take-off point around a blocked one.
+_LAUNCH_STEP_M = 0.5
+
+
+def launch_point(bs: np.ndarray, scene: Scene) -> np.ndarray:
+    """Where the relays take off for a BS at ``bs`` (m).
+
+    A BS in the region is its own take-off point. For a BS outside, the UAVs (which may not
+    leave the region) take off at the nearest free ground point of the region: the BS
+    projected onto the region's ground, or, if a building or a ground-standing no-fly zone
+    covers that point, the nearest free point on rings of growing radius around it (0.5 m
+    steps). Raises :class:`InsideObstacleError` naming ``bs`` if the whole ground is taken.
+    """
+    if scene.in_region(bs)[0]:
+        return bs
+    lo, hi = np.asarray(scene.region_lo), np.asarray(scene.region_hi)
+    foot = np.array([*np.clip(bs[:2], lo[:2], hi[:2]), lo[2]])
+
+    def free(points: np.ndarray) -> np.ndarray:
+        return scene.in_free_space(points) & (scene.no_fly_index(points) < 0)
+
+    if free(foot)[0]:
+        return foot
+    reach = float(np.linalg.norm(hi[:2] - lo[:2]))
+    for radius in np.arange(_LAUNCH_STEP_M, reach + _LAUNCH_STEP_M, _LAUNCH_STEP_M):
+        n = max(8, int(np.ceil(2 * np.pi * radius / _LAUNCH_STEP_M)))
+        angle = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+        ring = np.column_stack(
+            [foot[0] + radius * np.cos(angle), foot[1] + radius * np.sin(angle), np.full(n, lo[2])]
+        )
+        ring[:, :2] = np.clip(ring[:, :2], lo[:2], hi[:2])
+        ok = free(ring)
+        if np.any(ok):
+            cand = ring[ok]
+            return cand[int(np.argmin(np.linalg.norm(cand[:, :2] - bs[:2], axis=1)))]
+    raise InsideObstacleError(
+        "bs", "no free ground point in the region for the relays to take off from"
+    )
 
 
 def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettings) -> ValidRequest:
@@ -111,9 +199,10 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
             "relays",
             f"planner {planner} supports {', '.join(map(str, supported))} relay(s), not {relays}",
         )
-    bs = _point(request.bs, "bs", scene)
+    bs = _position(request, "bs", scene)
     _not_in_no_fly_zone(bs, scene)
-    ue = _point(request.ue, "ue", scene)
+    launch = launch_point(bs, scene)
+    ue = _position(request, "ue", scene)
     rate = _number(request.rate_bps, "rate_bps")
     if rate <= 0:
         raise InvalidArgumentError("rate_bps", f"rate_bps must be > 0 bit/s, got {rate:g}")
@@ -137,6 +226,7 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         bs=bs,
         ue=ue,
         rate_bps=rate,
+        launch=launch,
         relays=int(relays),
         planner=planner,
         seed=int(seed),
