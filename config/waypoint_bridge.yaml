@@ -9,3 +9,6 @@ waypoint_bridge_node:
     takeoff_alt_m: 5.0                  # m, safe take-off height (relays hold there until released)
     auto_upload: false                  # upload each new plan at once (never starts the missions)
     frame_id: map
+    connect_timeout_s: 10.0             # s: wait for a vehicle that is not up yet
+    signing_key_file: ""                # MAVLink 2 signing key file; "" = unsigned (see docs/MISSION.md)
+    require_signed: true                # with a key: drop unsigned messages from the vehicles

@@ -8,6 +8,13 @@
   uploads UAV K's mission over CONNECTION and verifies it by downloading it back.
 - ``prfi mission start PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...
   --confirm`` checks every UAV holds its mission, arms them and starts them together.
+- ``prfi mission signing-setup --uav K=CONNECTION --signing-key FILE --confirm`` gives the
+  vehicles the signing key (SETUP_SIGNING) over a link the operator trusts (USB, a cable).
+
+``upload`` and ``start`` sign every message with ``--signing-key FILE`` (MAVLink 2 signing;
+see prfi_ros.mission.signing for the file's forms) and then drop unsigned messages from the
+vehicles unless ``--allow-unsigned``; ``--connect-timeout S`` waits for a vehicle that is
+not up yet.
 
 Exit status: 0 done, 1 a transfer or start failed, 2 bad input.
 """
@@ -60,6 +67,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="really arm and start the vehicles (without it, only say what would happen)",
     )
     start.set_defaults(func=run)
+
+    setup = actions.add_parser(
+        "signing-setup",
+        help="give the vehicles the signing key (SETUP_SIGNING) over a trusted link",
+        description="Send SETUP_SIGNING with the key of --signing-key to each vehicle, over a "
+        "link you trust (USB or a cable: the key travels in clear), then check that the "
+        "vehicle answers signed messages. ArduPilot keeps the key across reboots.",
+    )
+    _links(setup)
+    setup.add_argument(
+        "--confirm",
+        action="store_true",
+        help="really send the key (without it, only say what would happen)",
+    )
+    setup.set_defaults(func=_run_signing_setup)
+
+
+def _run_signing_setup(args: argparse.Namespace) -> int:
+    from prfi_ros.cli.mission_signing import run_signing_setup
+
+    return run_signing_setup(args)
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -120,6 +148,26 @@ def _links(parser: argparse.ArgumentParser) -> None:
         default=5.0,
         metavar="S",
         help="wait for each autopilot's heartbeat, seconds (default 5)",
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="wait this long for a vehicle that is not up yet: a refused TCP connection is "
+        "retried and the first heartbeat awaited until then (default 10; 0: one try)",
+    )
+    parser.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="sign every message with this MAVLink 2 key: a 32-byte file, 'hex:' and 64 hex "
+        "digits, or 'passphrase:' and a passphrase (SHA-256, as MAVProxy and QGroundControl)",
+    )
+    parser.add_argument(
+        "--allow-unsigned",
+        action="store_true",
+        help="with --signing-key: also accept unsigned messages from the vehicles (default: "
+        "dropped); badly signed ones are always dropped",
     )
 
 
@@ -237,6 +285,21 @@ def _settings(args: argparse.Namespace) -> Any:
     )
 
 
+def _signing(args: argparse.Namespace) -> Any:
+    """The SigningConfig of --signing-key / --allow-unsigned (``None``: no signing)."""
+    from prfi_ros.mission import MissionConfigError
+    from prfi_ros.mission.signing import SigningConfig, read_signing_key
+
+    if not args.connect_timeout >= 0:
+        raise MissionConfigError("connect-timeout", f"{args.connect_timeout} must be >= 0 s")
+    if args.signing_key is None:
+        if args.allow_unsigned:
+            raise MissionConfigError("allow-unsigned", "only means something with --signing-key")
+        return None
+    key = read_signing_key(args.signing_key, "signing-key")
+    return SigningConfig(key, require_signed=not args.allow_unsigned)
+
+
 def _uploaders(args: argparse.Namespace, links: dict[int, str], sysids: dict[int, int]) -> dict:
     from prfi_ros.mission import MavLink, MissionConfigError, MissionUploader
 
@@ -251,10 +314,16 @@ def _uploaders(args: argparse.Namespace, links: dict[int, str], sysids: dict[int
             )
     opened: dict[str, Any] = {}
     made: dict[int, Any] = {}
+    signing = _signing(args)
     try:
         for k, connection in sorted(links.items()):
             if connection not in opened:  # one radio may carry several UAVs
-                opened[connection] = MavLink(connection, field=f"uav{k}.connection")
+                opened[connection] = MavLink(
+                    connection,
+                    field=f"uav{k}.connection",
+                    connect_timeout_s=args.connect_timeout,
+                    signing=signing,
+                )
             made[k] = MissionUploader(opened[connection], sysids.get(k), uav=k, settings=settings)
     except Exception:
         for link in opened.values():

@@ -10,9 +10,9 @@ Typical use (what ``prfi mission upload`` and the waypoint bridge node do)::
 
 Modules: :mod:`.plan_file` (PLAN.json), :mod:`.resample`, :mod:`.builder`, :mod:`.geodesy`,
 :mod:`.profiles`, :mod:`.items`, :mod:`.replay`, :mod:`.files` (.waypoints / .plan),
-:mod:`.link`, :mod:`.uploader`, :mod:`.compare`, :mod:`.start`, :mod:`.errors`,
-:mod:`.testing` (loopback peers for tests). pymavlink is imported only by the modules that
-talk MAVLink, through :mod:`._mavlink` (which forces MAVLink 2).
+:mod:`.link`, :mod:`.signing` (MAVLink 2 signing keys), :mod:`.uploader`, :mod:`.compare`,
+:mod:`.start`, :mod:`.errors`, :mod:`.testing` (loopback peers for tests). pymavlink is
+imported only by the modules that talk MAVLink, through :mod:`._mavlink` (which forces MAVLink 2).
 """
 
 from prfi_ros.mission.builder import MissionOptions, build_mission, build_missions
@@ -43,6 +43,7 @@ from prfi_ros.mission.plan_file import (
 from prfi_ros.mission.profiles import ARDUPILOT, PROFILES, PX4, AutopilotProfile, get_profile
 from prfi_ros.mission.replay import Track, max_deviation, replay_mission
 from prfi_ros.mission.resample import resample_trajectory
+from prfi_ros.mission.signing import SigningConfig, SigningKey, read_signing_key
 from prfi_ros.mission.start import StartReport, start_missions
 from prfi_ros.mission.uploader import (
     MissionUploader,
@@ -75,6 +76,8 @@ __all__ = [
     "PlanFileError",
     "PlanNonFiniteError",
     "ProtocolSettings",
+    "SigningConfig",
+    "SigningKey",
     "StartError",
     "StartReport",
     "Track",
@@ -95,6 +98,7 @@ __all__ = [
     "parse_plan",
     "qgc_plan",
     "read_plan",
+    "read_signing_key",
     "replay_mission",
     "resample_trajectory",
     "start_missions",

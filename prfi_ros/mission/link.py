@@ -8,6 +8,15 @@ Connection strings (pymavlink's, checked here so a typo gets a clear error):
 - ``serial:DEVICE[:BAUD]`` or a device path ``/dev/ttyUSB0[,BAUD]`` / ``COM3[,BAUD]``
   (default 57600 baud).
 
+A vehicle may not be up yet: ``connect_timeout_s`` is how long the link waits for it. A
+``tcp:`` connection that is refused is retried every :data:`CONNECT_RETRY_S` until then, and
+the first heartbeat is awaited until then too (UDP needs no reopening: our heartbeats go out
+until the vehicle's port exists and it answers).
+
+With a :class:`~prfi_ros.mission.signing.SigningConfig` every message we send is signed
+(MAVLink 2 signing) and messages from the link are checked: a wrong signature or a replayed
+timestamp is always dropped, an unsigned message unless ``require_signed`` is off.
+
 >>> parse_connection("udpin:127.0.0.1:14550")
 ('udpin:127.0.0.1:14550', None)
 >>> parse_connection("serial:/dev/ttyACM0:115200")
@@ -23,6 +32,9 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import hashlib
+import hmac
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -30,6 +42,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from prfi_ros.mission.errors import LinkError, MissionConfigError
+from prfi_ros.mission.signing import SigningConfig, signing_timestamp
 
 NET_SCHEMES = ("udpin", "udpout", "udpbcast", "udp", "tcpin", "tcp")
 DEFAULT_BAUD = 57600
@@ -39,6 +52,12 @@ GCS_COMPONENT_ID = 190
 MAV_TYPE_GCS = 6
 MAV_AUTOPILOT_INVALID = 8
 AUTOPILOT_NAMES = {0: "generic", 3: "ArduPilot", 12: "PX4", 8: "none"}
+#: Pause between attempts to open a refused TCP connection, s.
+CONNECT_RETRY_S = 0.5
+#: A new signed stream is accepted if its timestamp is at most this far behind ours
+#: (MAVLink signing spec: one minute, in 10 us units).
+NEW_STREAM_WINDOW = 60 * 100_000
+_RETRY_ERRORS = (ConnectionRefusedError, ConnectionResetError, ConnectionAbortedError, TimeoutError)
 
 
 @dataclass(frozen=True)
@@ -97,7 +116,9 @@ class MavLink:
     Every wait is bounded by a deadline; while waiting, a GCS heartbeat goes out every
     ``heartbeat_period_s`` (a UDP autopilot that listens needs to hear us first). Several
     uploaders may share one link (one radio, several system ids); :attr:`lock` keeps their
-    transfers one at a time.
+    transfers one at a time. ``connect_timeout_s`` bounds the wait for a vehicle that is not
+    up yet (a refused TCP connection is retried, the first heartbeat awaited, until then);
+    ``signing`` signs every message sent and checks every message heard.
     """
 
     def __init__(
@@ -108,52 +129,216 @@ class MavLink:
         source_component: int = GCS_COMPONENT_ID,
         heartbeat_period_s: float = 1.0,
         field: str = "connection",
+        connect_timeout_s: float = 0.0,
+        signing: SigningConfig | None = None,
     ) -> None:
-        from prfi_ros.mission._mavlink import mavutil
-
+        if not connect_timeout_s >= 0:
+            raise MissionConfigError("connect_timeout_s", f"{connect_timeout_s!r} must be >= 0 s")
         self.field = field
         self.heartbeat_period_s = heartbeat_period_s
+        self.connect_timeout_s = float(connect_timeout_s)
         self._last_heartbeat = -1e9
+        started = time.monotonic()
+        #: Until then the first heartbeat is awaited even past a shorter heartbeat timeout.
+        self.connect_deadline = started + self.connect_timeout_s
+        #: Refused TCP connection attempts before the link opened.
+        self.connect_attempts = 0
+        self.system = source_system
+        self.component = source_component
         if isinstance(connection, str):
             device, baud = parse_connection(connection, field)
             self.name = connection
-            try:
-                kwargs: dict[str, Any] = {
-                    "source_system": source_system,
-                    "source_component": source_component,
-                    "autoreconnect": False,
-                }
-                if baud is not None:
-                    kwargs["baud"] = baud
-                else:
-                    kwargs["retries"] = 1
-                self.conn = mavutil.mavlink_connection(device, **kwargs)
-            except (OSError, ValueError) as exc:
-                raise LinkError(field, f"cannot open {connection!r}: {exc}") from exc
-            except ImportError as exc:  # pymavlink imports pyserial only for serial links
-                raise LinkError(
-                    field,
-                    f"cannot open {connection!r}: serial links need the pyserial package, "
-                    f"which is not installed ({exc}); install it or use a udp/tcp connection",
-                ) from exc
+            self.conn = self._open(device, baud)
         else:  # an open pymavlink connection (the ROS node shares one)
             self.conn = connection
             self.name = getattr(connection, "address", repr(connection))
         self.mav = self.conn.mav
-        self.system = source_system
-        self.component = source_component
         #: Held for a whole transfer or start: one exchange at a time on a shared link.
         self.lock = threading.RLock()
         #: The last STATUSTEXTs heard while waiting for anything (autopilots give the reason
         #: for a refused arm or mode change only there): ``(system, monotonic time, text)``.
         self.statustexts: collections.deque[tuple[int, float, str]] = collections.deque(maxlen=64)
+        self.signing: SigningConfig | None = None
+        #: Unsigned messages dropped because signing is required.
+        self.unsigned_dropped = 0
+        #: Correctly signed messages of a new stream more than a minute behind our clock.
+        self.stale_streams = 0
+        self._badsig_seen = 0
+        if signing is not None:
+            self.enable_signing(signing)
+
+    # -- opening ----------------------------------------------------------------------
+
+    def _open(self, device: str, baud: int | None) -> Any:
+        from prfi_ros.mission._mavlink import mavutil
+
+        if device.startswith("tcp:"):
+            return self._open_tcp(device)
+        kwargs: dict[str, Any] = {
+            "source_system": self.system,
+            "source_component": self.component,
+            "autoreconnect": False,
+        }
+        if baud is not None:
+            kwargs["baud"] = baud
+        else:
+            kwargs["retries"] = 1
+        try:
+            return mavutil.mavlink_connection(device, **kwargs)
+        except (OSError, ValueError) as exc:
+            raise LinkError(self.field, f"cannot open {self.name!r}: {exc}") from exc
+        except ImportError as exc:  # pymavlink imports pyserial only for serial links
+            raise LinkError(
+                self.field,
+                f"cannot open {self.name!r}: serial links need the pyserial package, "
+                f"which is not installed ({exc}); install it or use a udp/tcp connection",
+            ) from exc
+
+    def _open_tcp(self, device: str) -> Any:
+        """Connect, retrying a refused connection every CONNECT_RETRY_S until the deadline."""
+        tcp_class = _bounded_tcp_class()
+        while True:
+            self.connect_attempts += 1
+            left = self.connect_deadline - time.monotonic()
+            try:
+                return tcp_class(
+                    device[len("tcp:") :],
+                    source_system=self.system,
+                    source_component=self.component,
+                    connect_timeout_s=max(min(left, 5.0), 0.5),
+                )
+            except _RETRY_ERRORS as exc:
+                left = self.connect_deadline - time.monotonic()
+                if left < CONNECT_RETRY_S:
+                    waited = self.connect_timeout_s - max(left, 0.0)
+                    raise LinkError(
+                        self.field,
+                        f"cannot open {self.name!r}: {exc.strerror or type(exc).__name__} "
+                        f"({self.connect_attempts} tr{'ies' if self.connect_attempts > 1 else 'y'}"
+                        f" in {waited:.1f} s); check the connection string and that the vehicle "
+                        f"is up, or wait longer for it (connect timeout, now "
+                        f"{self.connect_timeout_s:g} s)",
+                    ) from None
+                time.sleep(CONNECT_RETRY_S)
+            except (OSError, ValueError) as exc:
+                raise LinkError(self.field, f"cannot open {self.name!r}: {exc}") from exc
+
+    # -- signing ----------------------------------------------------------------------
+
+    def enable_signing(self, config: SigningConfig) -> None:
+        """Sign from now on, and check what is heard (see :class:`SigningConfig`)."""
+        self.signing = config
+        self.conn.setup_signing(
+            config.key.secret,
+            sign_outgoing=True,
+            allow_unsigned_callback=self._accept_unsigned,
+            initial_timestamp=signing_timestamp(),
+            link_id=config.link_id,
+        )
+        self.mav.check_signature = self._check_signature
+        self._badsig_seen = self.mav.signing.badsig_count
+
+    def _accept_unsigned(self, mav: Any, msg_id: int) -> bool:
+        """pymavlink asks this for unsigned *and* badly signed messages: a bad signature is
+        never accepted (the bad-signature count moved just before the call); an unsigned
+        message only when signing is not required."""
+        bad = mav.signing.badsig_count
+        if bad != self._badsig_seen:
+            self._badsig_seen = bad
+            return False
+        if self.signing is not None and self.signing.require_signed:
+            self.unsigned_dropped += 1
+            return False
+        return True
+
+    def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        """The MAVLink 2 signature check, signature first: a forged message never moves a
+        stream's timestamp (pymavlink's own check records the timestamp before it checks the
+        signature, so one forged message with a huge timestamp would silence the vehicle)."""
+        state = self.mav.signing
+        expected = hashlib.sha256(state.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+        if not hmac.compare_digest(expected, bytes(msgbuf[-6:])):
+            return False
+        stamp = int.from_bytes(bytes(msgbuf[-12:-6]), "little")
+        stream = (msgbuf[-13], src_system, src_component)
+        last = state.stream_timestamps.get(stream)
+        if last is not None:
+            if stamp <= last:  # replayed or reordered
+                return False
+        elif stamp + NEW_STREAM_WINDOW < state.timestamp:  # a new stream from the past
+            self.stale_streams += 1
+            return False
+        state.stream_timestamps[stream] = stamp
+        state.timestamp = max(state.timestamp, stamp)
+        return True
+
+    def _sync_signing_clock(self) -> None:
+        """Our next timestamp is the later of the wall clock and the last one used + 1."""
+        if self.signing is not None:
+            state = self.mav.signing
+            state.timestamp = max(state.timestamp, signing_timestamp())
+
+    @property
+    def bad_signatures(self) -> int:
+        """Messages heard with a wrong signature or a replayed timestamp (dropped)."""
+        return int(self.mav.signing.badsig_count)
+
+    @property
+    def signed_heard(self) -> int:
+        """Signed messages heard on this link (checked or not)."""
+        return int(self.mav.signing.sig_count)
+
+    def signing_hint(self) -> str:
+        """Why the vehicle may not answer, as far as signing tells (``''``: no sign of it)."""
+        if self.signing is None:
+            if self.signed_heard:
+                return (
+                    "no answer: does the vehicle require signing? Its messages are signed "
+                    f"({self.signed_heard} heard) and this link sends unsigned ones; give the "
+                    "vehicle's key (--signing-key, or the bridge's signing_key_file)"
+                )
+            return ""
+        fingerprint = self.signing.key.fingerprint
+        parts = []
+        bad = self.bad_signatures - self.stale_streams
+        if bad:
+            parts.append(
+                f"{bad} messages on the link had a wrong signature or a replayed timestamp "
+                f"and were dropped: is the key (fingerprint {fingerprint}) the vehicle's?"
+            )
+        if self.stale_streams:
+            parts.append(
+                f"{self.stale_streams} correctly signed messages were dropped because their "
+                "timestamps are more than a minute behind this computer's clock: the "
+                "vehicle's signing clock is behind (it catches up with GPS time; or give it "
+                "the key again with prfi mission signing-setup), or this clock is ahead"
+            )
+        if self.unsigned_dropped:
+            parts.append(
+                f"{self.unsigned_dropped} unsigned messages were dropped because signing is "
+                "required: the vehicle does not sign; give it the key over a trusted link "
+                "(prfi mission signing-setup), or accept unsigned messages (--allow-unsigned, "
+                "or the bridge's require_signed false)"
+            )
+        return "; ".join(parts)
+
+    def with_signing_hint(self, message: str) -> str:
+        """``message``, followed by :meth:`signing_hint` when there is one."""
+        hint = self.signing_hint()
+        if not hint:
+            return message
+        return hint if hint.startswith(message) else f"{message}; {hint}"
+
+    # -- traffic ----------------------------------------------------------------------
 
     def heartbeat(self) -> None:
         """Send a GCS heartbeat now."""
+        self._sync_signing_clock()
         self.mav.heartbeat_send(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, 0)
         self._last_heartbeat = time.monotonic()
 
     def _keepalive(self) -> None:
+        self._sync_signing_clock()
         if time.monotonic() - self._last_heartbeat >= self.heartbeat_period_s:
             self.heartbeat()
 
@@ -201,8 +386,12 @@ class MavLink:
         return target in (0, self.system)
 
     def wait_autopilot(self, system: int | None, timeout_s: float) -> Heartbeat:
-        """Wait for an autopilot heartbeat (from ``system``, or the first one heard)."""
-        deadline = time.monotonic() + timeout_s
+        """Wait for an autopilot heartbeat (from ``system``, or the first one heard).
+
+        The wait lasts ``timeout_s``, or until the link's connect deadline if that is later
+        (a vehicle that is still starting)."""
+        started = time.monotonic()
+        deadline = max(started + timeout_s, self.connect_deadline)
 
         def from_autopilot(msg: Any) -> bool:
             if msg.autopilot == MAV_AUTOPILOT_INVALID or msg.type == MAV_TYPE_GCS:
@@ -214,8 +403,11 @@ class MavLink:
             who = f"autopilot system {system}" if system is not None else "any autopilot"
             raise LinkError(
                 self.field,
-                f"no heartbeat from {who} on {self.name!r} within {timeout_s:g} s; check the "
-                "connection string, that the autopilot is powered and its system id",
+                self.with_signing_hint(
+                    f"no heartbeat from {who} on {self.name!r} within "
+                    f"{deadline - started:.3g} s; check the connection string, that the "
+                    "autopilot is powered and its system id"
+                ),
             )
         return Heartbeat(msg.get_srcSystem(), msg.get_srcComponent(), msg.autopilot, msg.type)
 
@@ -223,3 +415,30 @@ class MavLink:
         """Close the connection (idempotent)."""
         with contextlib.suppress(OSError):
             self.conn.close()
+
+
+_TCP_CLASS: type | None = None
+
+
+def _bounded_tcp_class() -> type:
+    """pymavlink's TCP link with a bounded connect (its own blocks for the OS's SYN timeout)
+    and no retries of its own (we retry, with our deadline)."""
+    global _TCP_CLASS
+    if _TCP_CLASS is None:
+        from prfi_ros.mission._mavlink import mavutil
+
+        class BoundedTcp(mavutil.mavtcp):  # type: ignore[misc, name-defined]
+            def __init__(self, device: str, *, connect_timeout_s: float, **kwargs: Any) -> None:
+                self._connect_timeout_s = connect_timeout_s
+                super().__init__(device, autoreconnect=False, retries=0, **kwargs)
+
+            def do_connect(self) -> None:
+                self.port = socket.create_connection(
+                    self.destination_addr, timeout=self._connect_timeout_s
+                )
+                self.port.setblocking(False)
+                mavutil.set_close_on_exec(self.port.fileno())
+                self.port.setsockopt(socket.SOL_TCP, socket.TCP_NODELAY, 1)
+
+        _TCP_CLASS = BoundedTcp
+    return _TCP_CLASS

@@ -212,6 +212,8 @@ def _start_locked(
                 still = _disarm([u for u, _ in pairs[:i]], command_timeout_s)
                 armed = [_uav(*pairs[j]) for j in still]
                 why = "no answer" if result is None else command_result_name(result)
+                if result is None:
+                    why = up.link.with_signing_hint(why)
                 if reason:
                     why += f": the autopilot says {reason}"
                 elif state.seen and not state.ready:
@@ -308,7 +310,8 @@ def _start_all(
                 return i, _refused("did not start its mission", int(msg.result), up)
         for i in [i for i, at in deadline.items() if time.monotonic() > at]:
             if tries[i] > retries:
-                return i, "did not start its mission (no answer)"
+                why = pairs[i][0].link.with_signing_hint("no answer")
+                return i, f"did not start its mission ({why})"
             _send(pairs[i][0], MAV_CMD_MISSION_START, [0.0, 0.0], tries[i])
             tries[i] += 1
             deadline[i] = time.monotonic() + timeout_s

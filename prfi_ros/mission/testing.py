@@ -200,6 +200,8 @@ class PeerScript:
       (``None``: it never reaches the hold).
     - ``in_progress_every_s``: after answering a command with ``MAV_RESULT_IN_PROGRESS``
       (5), keep repeating that answer this often and never finish (``None``: answer once).
+    - ``accept_setup_signing``: take the key of a ``SETUP_SIGNING`` message and from then on
+      sign with it and require signed messages (as ArduPilot does on its non-USB ports).
     """
 
     autopilot: int = 0
@@ -220,16 +222,22 @@ class PeerScript:
     in_progress_every_s: float | None = None
     refusal_text: str | None = None
     takeoff_s: float | None = 0.2
+    accept_setup_signing: bool = False
 
 
 class ScriptedPeer:
     """A scripted autopilot-side mission peer (a test stand-in; see the module docstring).
 
-    It listens on ``udpin:127.0.0.1:<port>`` (connect with :attr:`connection`), or with
-    ``connect_to`` sends to a ground side that listens. It ignores messages targeted at
-    another system, so several peers can share one ground-side link.
+    It listens on ``udpin:127.0.0.1:<port>`` (connect with :attr:`connection`), or on
+    ``tcpin:`` with ``tcp=True``, or with ``connect_to`` sends to a ground side that listens.
+    ``port`` 0 is a free port. It ignores messages targeted at another system, so several
+    peers can share one ground-side link.
     :attr:`stored` is the last mission it accepted, :attr:`requests` every seq it asked
     for, :attr:`commands` every ``(monotonic time, command, param1)`` it received.
+
+    With ``signing_key`` (32 bytes) it signs everything it sends (pymavlink's MAVLink 2
+    signing, as a keyed autopilot does) and, with ``require_signed``, drops unsigned and
+    badly signed messages; :attr:`rejected` counts what it dropped.
     """
 
     def __init__(
@@ -237,18 +245,35 @@ class ScriptedPeer:
         script: PeerScript | None = None,
         system_id: int = 1,
         connect_to: tuple[str, int] | None = None,
+        *,
+        port: int = 0,
+        tcp: bool = False,
+        signing_key: bytes | None = None,
+        require_signed: bool = True,
     ) -> None:
         from prfi_ros.mission._mavlink import mavutil
 
         self.script = script or PeerScript()
         self.system_id = system_id
-        if connect_to is None:  # listen; the ground side connects with self.connection
-            device = f"udpin:{LOOPBACK}:0"
-        else:  # send to a ground side that listens (several peers may share it)
+        if connect_to is not None:  # send to a ground side that listens (may be shared)
             device = f"udpout:{connect_to[0]}:{connect_to[1]}"
+        elif tcp:  # listen on TCP; the ground side connects with tcp:
+            device = f"tcpin:{LOOPBACK}:{port}"
+        else:  # listen; the ground side connects with self.connection
+            device = f"udpin:{LOOPBACK}:{port}"
         self.conn = mavutil.mavlink_connection(device, source_system=system_id, source_component=1)
-        self.port = self.conn.port.getsockname()[1]
-        self.connection = f"udpout:{LOOPBACK}:{self.port}"
+        listening = self.conn.listen if tcp and connect_to is None else self.conn.port
+        self.port = listening.getsockname()[1]
+        scheme = "tcp" if tcp and connect_to is None else "udpout"
+        self.connection = f"{scheme}:{LOOPBACK}:{self.port}"
+        self.rejected = 0
+        if signing_key is not None:
+            self.conn.setup_signing(
+                signing_key,
+                sign_outgoing=True,
+                allow_unsigned_callback=None if require_signed else (lambda _mav, _id: True),
+                link_id=0,
+            )
         self.stored: tuple[MissionItem, ...] = ()
         self.requests: list[int] = []
         self.acks_sent: list[int] = []
@@ -298,6 +323,10 @@ class ScriptedPeer:
                 self._request(self._expect)
 
     def _handle(self, msg: Any) -> None:
+        if msg.get_type() == "BAD_DATA":
+            if "signature" in str(getattr(msg, "reason", "")):
+                self.rejected += 1
+            return
         if getattr(msg, "target_system", 0) not in (0, self.system_id):
             return  # for another vehicle on a shared link
         kind = msg.get_type()
@@ -311,6 +340,14 @@ class ScriptedPeer:
             self.set_current.append((time.monotonic(), msg.seq))
             self._current = msg.seq
             self._started_at = None  # no more automatic progress
+            return
+        if kind == "SETUP_SIGNING" and self.script.accept_setup_signing:
+            self.conn.setup_signing(
+                bytes(msg.secret_key),
+                sign_outgoing=True,
+                initial_timestamp=msg.initial_timestamp,
+                link_id=0,
+            )
             return
         if not self.script.answer_missions:
             return

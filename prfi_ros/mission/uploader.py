@@ -263,13 +263,22 @@ class MissionUploader:
                         "is in place"
                     )
         except MissionError as exc:
-            self.last_error = self._with_recovery_hint(exc)
+            self.last_error = self._with_recovery_hint(self._with_signing_hint(exc))
             self._emit("failed", str(self.last_error))
             raise self.last_error from None
         self.last_good = mission
         self.last_error = None
         self._emit("done", f"mission {mission.fingerprint} in place", mission.count, mission.count)
         return report
+
+    def _with_signing_hint(self, exc: MissionError) -> MissionError:
+        """A silent or unheard vehicle: say if signing is why (a vehicle that requires it
+        drops unsigned messages; a wrong key drops both ways)."""
+        if isinstance(exc, MissionTimeoutError) and not getattr(exc, "_signing_hint", False):
+            exc.message = self.link.with_signing_hint(exc.message)
+            exc.args = (exc.message,)
+            exc._signing_hint = True  # type: ignore[attr-defined]
+        return exc
 
     def _with_recovery_hint(self, exc: MissionError) -> MissionError:
         if getattr(exc, "_hinted", False) or not self._count_sent:
@@ -434,7 +443,10 @@ class MissionUploader:
         the download restarts from MISSION_REQUEST_LIST, up to ``transfer_attempts`` in all.
         """
         with self.link.lock:
-            return self._download()
+            try:
+                return self._download()
+            except MissionTimeoutError as exc:
+                raise self._with_signing_hint(exc) from None
 
     def _download(self) -> tuple[MissionItem, ...]:
         self.connect()

@@ -32,14 +32,17 @@ from prfi_interfaces.msg import MissionStatus, RelayPlan
 from prfi_interfaces.srv import ExportMissions
 from prfi_ros.mission import (
     PROFILES,
+    MavLink,
     Mission,
     MissionOptions,
     MissionUploader,
+    SigningConfig,
     UploadStatus,
     build_missions,
     export_missions,
     parse_connection,
     parse_origin,
+    read_signing_key,
     start_missions,
 )
 from prfi_ros.nodes.mission_messages import plan_trajectories
@@ -93,6 +96,27 @@ PARAMETERS = (
     ),
     ParamSpec("auto_upload", False, "upload each new plan's missions at once (never starts)"),
     ParamSpec("frame_id", "map", "frame the plans must be in", read_only=True),
+    ParamSpec(
+        "connect_timeout_s",
+        10.0,
+        "wait this long for a vehicle that is not up yet (a refused TCP connection is "
+        "retried, the first heartbeat awaited), s",
+        value_range=(0.0, 600.0),
+    ),
+    ParamSpec(
+        "signing_key_file",
+        "",
+        "MAVLink 2 signing key file (32 bytes, 'hex:' + 64 hex digits, or 'passphrase:' + "
+        "text); '' = unsigned. Every message sent is signed",
+        read_only=True,
+    ),
+    ParamSpec(
+        "require_signed",
+        True,
+        "with a signing key: drop unsigned messages from the vehicles (badly signed ones are "
+        "always dropped)",
+        read_only=True,
+    ),
 )
 
 
@@ -135,6 +159,12 @@ class WaypointBridgeNode(Node):
             UavLink(uav=k, system_id=int(system_ids[k - 1]), connection=str(conn))
             for k, conn in enumerate(connections, start=1)
         ]
+        # The key is read once at start-up and kept in memory only; logs, status messages
+        # and parameters show the file name and the key's fingerprint, never the key.
+        self._signing: SigningConfig | None = None
+        if self.values["signing_key_file"]:
+            key = read_signing_key(self.values["signing_key_file"], "signing_key_file")
+            self._signing = SigningConfig(key, require_signed=bool(self.values["require_signed"]))
         self._plan: RelayPlan | None = None
         self._state_lock = threading.Lock()
         self._status_pubs: dict[int, object] = {}
@@ -152,9 +182,15 @@ class WaypointBridgeNode(Node):
         )
         for link in self._links:
             self._publish_status(link)
+        signing = (
+            f"signing with key {self._signing.key.fingerprint}"
+            + ("" if self._signing.require_signed else ", unsigned replies accepted")
+            if self._signing is not None
+            else "unsigned"
+        )
         self.get_logger().info(
             f"waiting for relay_plan; {self._connected_summary()}; "
-            f"autopilot {self.values['autopilot']}, origin {self.values['origin']}"
+            f"autopilot {self.values['autopilot']}, origin {self.values['origin']}; {signing}"
         )
 
     # ------------------------------------------------------------------ state
@@ -276,9 +312,13 @@ class WaypointBridgeNode(Node):
                     link.message = f"{event.state}: {event.message}{detail}"
                     self._publish_status(link)
 
-            link.uploader = MissionUploader(
-                link.connection, link.system_id, uav=link.uav, on_status=on_status
+            mav = MavLink(
+                link.connection,
+                field=f"uav{link.uav}.connection",
+                connect_timeout_s=float(self._param("connect_timeout_s")),
+                signing=self._signing,
             )
+            link.uploader = MissionUploader(mav, link.system_id, uav=link.uav, on_status=on_status)
         return link.uploader
 
     def _upload_one(self, link: UavLink, results: dict[int, str | None]) -> None:
