@@ -191,6 +191,20 @@ def test_overlapping_prisms_absorb_once_and_shared_walls_block():
     assert scene.absorption_db(*wall)[0] == pytest.approx(20.0)
     assert not scene.line_of_sight(*wall)[0] and scene.segments_blocked_flight(*wall)[0]
     assert scene.obstacle_index([[30.0, 70, 5]])[0] in (0, 1)
+    # a low building inside a tall one's footprint: a link along the low one's wall line,
+    # above its roof, is inside the tall one
+    low = Prism(((20, 68), (31, 68), (31, 82), (20, 82)), 0, 19, name="low", absorption_db_per_m=2)
+    tall = Prism(
+        ((18, 68), (42, 68), (42, 94), (18, 94)), 17, 24, name="tall", absorption_db_per_m=2
+    )
+    scene = _scene([low, tall])
+    # on low's north wall: outside below tall's bottom (17 m), inside tall above it
+    for z0, z1, want in [(10, 22, 2.0 * 5), (0, 50, 2.0 * 7), (5, 16, 0.0)]:
+        p, q = np.array([[26.0, 82, z0]]), np.array([[26.0, 82, z1]])
+        assert scene.absorption_db(p, q)[0] == pytest.approx(want), (z0, z1)
+    along = np.array([[0.0, 82, 20]]), np.array([[50.0, 82, 20]])  # in tall, on low's wall line
+    assert scene.absorption_db(*along)[0] == pytest.approx(2 * 24.0)
+    assert not scene.line_of_sight(*along)[0]
 
 
 def test_containment_conventions():
@@ -361,3 +375,54 @@ def test_plan_on_a_polygon_city_stays_clear_of_every_building():
         for pr in prisms:
             assert not pr.contains(pos).any(), pr.name
         assert not scene.segments_blocked_flight(pos[:-1], pos[1:]).any()
+
+
+def test_overlapping_prisms_match_the_max_absorption_field():
+    # a cluster of overlapping rotated blocks and Ls of different heights, bases and
+    # absorption: the line integral is that of the field max(alpha of the prisms at x)
+    rng = np.random.default_rng(11)
+    prisms = []
+    for i in range(7):
+        ring = _rotated_rect(*rng.uniform(35, 65, 2), *rng.uniform(10, 35, 2), rng.uniform(0, 3))
+        if i % 3 == 2:
+            ring = tuple((x + 0.0, y) for x, y in L_SHAPE)
+        base = 0.0 if i % 2 else float(rng.uniform(2, 15))
+        prisms.append(
+            Prism(
+                ring,
+                base,
+                base + rng.uniform(10, 40),
+                name=f"o{i}",
+                absorption_db_per_m=float(rng.choice([0.5, 1.0, 2.0])),
+            )
+        )
+    scene = _scene(prisms)
+    n, m = 150, 8000
+    p = rng.uniform([0, 0, 0], [100, 100, 55], (n, 3))
+    q = rng.uniform([0, 0, 0], [100, 100, 55], (n, 3))
+    q[:30, :2] = p[:30, :2]
+    t = (np.arange(m) + 0.5) / m
+    want = np.zeros(n)
+    for i in range(n):
+        pts = p[i] + t[:, None] * (q[i] - p[i])
+        field = np.zeros(m)
+        for pr in prisms:
+            z_lo = -1.0 if pr.z_lo == 0 else pr.z_lo
+            inside = shapely.contains_xy(pr.polygon, pts[:, 0], pts[:, 1])
+            inside &= (pts[:, 2] > z_lo) & (pts[:, 2] < pr.z_hi)
+            field = np.maximum(field, np.where(inside, pr.absorption_db_per_m, 0.0))
+        want[i] = field.mean() * np.linalg.norm(q[i] - p[i])
+    got = scene.absorption_db(p, q)
+    assert np.allclose(got, want, atol=0.1)
+    assert (want > 0).sum() > 40
+    assert np.array_equal(~scene.line_of_sight(p, q), got > 0)
+
+
+def test_ground_draws_keep_their_padding_from_polygon_footprints():
+    from prfi_ros.experiments.draws import outside_padded_footprints
+
+    scene = _scene(_prisms()[:1])  # the L
+    # (30, 30): 10 m from the notch walls; (30, 24): 4 m from the foot; (26, 26): 6 m
+    # from both walls of the notch; (45, 15): 5 m from the east wall (closed); (46, 15): 6 m
+    xy = np.array([[30.0, 30.0], [30.0, 24.0], [26.0, 26.0], [45.0, 15.0], [46.0, 15.0]])
+    assert outside_padded_footprints(scene, xy, 5.0).tolist() == [True, False, True, False, True]

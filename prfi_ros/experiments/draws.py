@@ -32,8 +32,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from prfi_ros.planning import Channel, InvalidArgumentError, Scene
+from prfi_ros.planning.prisms import Prism
 
 #: Padding (m) around building footprints where no BS or UE is drawn (the paper's 5 m).
 DEFAULT_PADDING_M = 5.0
@@ -67,11 +69,17 @@ class Draw:
 def outside_padded_footprints(scene: Scene, xy: np.ndarray, padding_m: float) -> np.ndarray:
     """Whether each (N,2) ground point is outside every obstacle footprint grown by padding.
 
-    A point on the padded boundary counts as inside (closed padded boxes).
+    A point on the padded boundary counts as inside (closed padded boxes; a polygon
+    footprint is grown by the padding in every direction).
     """
     xy = np.atleast_2d(np.asarray(xy, dtype=float))
     ok = np.ones(xy.shape[0], dtype=bool)
+    pts = None
     for box in scene.obstacles:
+        if isinstance(box, Prism):
+            pts = shapely.points(xy) if pts is None else pts
+            ok &= ~shapely.dwithin(box.polygon, pts, padding_m)
+            continue
         inside = (
             (xy[:, 0] >= box.lo[0] - padding_m)
             & (xy[:, 0] <= box.hi[0] + padding_m)

@@ -22,6 +22,7 @@ with the pieces near a segment, not with all of them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,43 +36,58 @@ MAX_PIECE_VERTICES = 8
 #: Relative tolerance of the strict-convexity test when merging triangles.
 _CONVEX_TOL = 1e-9
 
-#: Sub-segments per chunk of a query (bounds temporary memory).
+#: Grid cells visited per chunk of a query (bounds temporary memory).
 _CHUNK_SUBS = 200_000
 
 #: (i, j) corner pairs of a 4-corner hull: its 6 edges.
 _HULL_PAIRS = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
 
 
-def _strictly_convex(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> bool:
-    a, b = v - u, w - v
-    cross = a[0] * b[1] - a[1] * b[0]
-    return bool(cross > _CONVEX_TOL * np.hypot(*a) * np.hypot(*b))
+def _strictly_convex(u: tuple, v: tuple, w: tuple) -> bool:
+    ax, ay = v[0] - u[0], v[1] - u[1]
+    bx, by = w[0] - v[0], w[1] - v[1]
+    return ax * by - ay * bx > _CONVEX_TOL * math.hypot(ax, ay) * math.hypot(bx, by)
 
 
-def convex_parts(polygon: shapely.Polygon) -> list[tuple[np.ndarray, np.ndarray]]:
+def convex_parts(
+    polygon: shapely.Polygon, owned: frozenset = frozenset()
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """Cut a valid polygon into strictly convex pieces.
 
     Returns ``(vertices, closed)`` per piece: (m, 2) counter-clockwise vertices (m ≤
     :data:`MAX_PIECE_VERTICES`) and an (m,) flag per edge ``vertices[k] → vertices[k+1]``,
-    true where the edge is a cut that this piece owns (see the module docstring).
+    true where the edge is a cut that this piece owns (see the module docstring). Boundary
+    edges listed in ``owned`` (as ``frozenset({(x0, y0), (x1, y1)})``) are closed too: walls
+    shared with a neighbouring solid that this one owns.
     """
     parts = shapely.get_parts(shapely.constrained_delaunay_triangles(polygon))
     if parts.size == 0:
         return []
-    tri = shapely.get_coordinates(parts).reshape(-1, 4, 2)[:, :3]
-    verts, inverse = np.unique(tri.reshape(-1, 2), axis=0, return_inverse=True)
-    ids = inverse.reshape(-1, 3)
-    a, b, c = (verts[ids[:, k]] for k in range(3))
-    area2 = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    ids[area2 < 0] = ids[area2 < 0][:, ::-1]
-    ids = ids[area2 != 0]
+    tri = shapely.get_coordinates(parts).reshape(-1, 4, 2)[:, :3].tolist()
+    index: dict[tuple[float, float], int] = {}
+    verts: list[tuple[float, float]] = []
+    ids = []
+    for t in tri:
+        row = []
+        for x, y in t:
+            key = (x, y)
+            if key not in index:
+                index[key] = len(verts)
+                verts.append(key)
+            row.append(index[key])
+        (ax, ay), (bx, by), (cx, cy) = t
+        area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if area2 > 0:
+            ids.append(row)
+        elif area2 < 0:
+            ids.append(row[::-1])
     pieces: dict[int, list[int]] = {i: [int(v) for v in row] for i, row in enumerate(ids)}
     owner: dict[tuple[int, int], int] = {}
     for i, cyc in pieces.items():
         for k in range(len(cyc)):
             owner[(cyc[k], cyc[(k + 1) % len(cyc)])] = i
     cuts = [(u, v) for (u, v) in owner if u < v and (v, u) in owner]
-    cuts.sort(key=lambda e: -float(np.hypot(*(verts[e[0]] - verts[e[1]]))))
+    cuts.sort(key=lambda e: -math.dist(verts[e[0]], verts[e[1]]))
     for u, v in cuts:
         i, j = owner.get((u, v)), owner.get((v, u))
         if i is None or j is None or i == j:
@@ -107,8 +123,11 @@ def convex_parts(polygon: shapely.Polygon) -> list[tuple[np.ndarray, np.ndarray]
         for k in range(m):
             u, v = cyc[k], cyc[(k + 1) % m]
             j = owner.get((v, u))
-            closed[k] = j is not None and j != i and i < j
-        out.append((verts[cyc].astype(float), closed))
+            if j is None:
+                closed[k] = bool(owned) and frozenset((verts[u], verts[v])) in owned
+            else:
+                closed[k] = j != i and i < j
+        out.append((np.array([verts[c] for c in cyc], dtype=float), closed))
     return out
 
 
@@ -148,23 +167,37 @@ class ConvexPieces:
         self.face_closed = np.zeros((n, m), dtype=bool)
         #: (P, M, 2) unit edge directions (0 for padding)
         self.edge = np.zeros((n, m, 2))
-        for i, (v, c) in enumerate(zip(vertices, closed, strict=True)):
-            k = len(v)
-            self.vx[i, :k] = v
-            self.vx[i, k:] = v[-1]
-            d = np.roll(v, -1, axis=0) - v
-            length = np.hypot(d[:, 0], d[:, 1])
-            unit = d / length[:, None]
-            self.edge[i, :k] = unit
-            self.nrm[i, :k, 0] = unit[:, 1]
-            self.nrm[i, :k, 1] = -unit[:, 0]
-            self.off[i, :k] = np.einsum("kd,kd->k", self.nrm[i, :k], v)
-            self.face_closed[i, :k] = c
+        sizes = np.array([len(v) for v in vertices], dtype=np.int64)
+        if n:
+            flat = np.concatenate([np.asarray(v, dtype=float) for v in vertices])
+            row = np.repeat(np.arange(n), sizes)
+            col = np.arange(row.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+            self.vx[row, col] = flat
+            pad = np.arange(m)[None, :] >= sizes[:, None]
+            last = self.vx[np.arange(n), sizes - 1]
+            self.vx[pad] = np.repeat(last, m - sizes, axis=0)
+            nxt = np.where(np.arange(m)[None, :] + 1 < sizes[:, None], np.arange(1, m + 1), 0)
+            nxt = np.where(pad, np.arange(m)[None, :], nxt)
+            d = np.take_along_axis(self.vx, nxt[:, :, None], axis=1) - self.vx
+            length = np.hypot(d[..., 0], d[..., 1])
+            real = ~pad
+            unit = np.zeros_like(d)
+            unit[real] = d[real] / length[real][:, None]
+            self.edge = unit
+            self.nrm[..., 0] = unit[..., 1]
+            self.nrm[..., 1] = -unit[..., 0]
+            off = np.einsum("pmd,pmd->pm", self.nrm, self.vx)
+            self.off = np.where(real, off, 1.0)
+            self.face_closed[row, col] = np.concatenate([np.asarray(c, bool) for c in closed])
         if n:
             self.bb_lo = np.column_stack([self.vx.min(axis=1), self.z0])
             self.bb_hi = np.column_stack([self.vx.max(axis=1), self.z1])
         else:
             self.bb_lo = self.bb_hi = np.zeros((0, 3))
+        self._bb_axes = [
+            (np.ascontiguousarray(self.bb_lo[:, a]), np.ascontiguousarray(self.bb_hi[:, a]))
+            for a in range(3)
+        ]
         self._build_index()
 
     # ------------------------------------------------------------------ construction
@@ -177,11 +210,15 @@ class ConvexPieces:
         alpha: Sequence[float],
         obstacle: Sequence[bool],
         top_closed: Sequence[bool] | None = None,
+        owned: Sequence[frozenset] | None = None,
     ) -> ConvexPieces:
-        """Cut each prism ``polygons[i] × (z0[i], z1[i])`` into convex pieces."""
+        """Cut each prism ``polygons[i] × (z0[i], z1[i])`` into convex pieces.
+
+        ``owned[i]``: boundary edges of prism i that it owns (see :func:`convex_parts`).
+        """
         verts, closed, src = [], [], []
         for i, poly in enumerate(polygons):
-            for v, c in convex_parts(poly):
+            for v, c in convex_parts(poly, frozenset() if owned is None else owned[i]):
                 verts.append(v)
                 closed.append(c)
                 src.append(i)
@@ -229,6 +266,8 @@ class ConvexPieces:
             self.n_cells = (1, 1)
             self.cell_start = np.zeros(2, dtype=np.int64)
             self.cell_items = np.zeros(0, dtype=np.int64)
+            self.cell_zmax = np.full(1, -np.inf)
+            self.cell_zmin = np.full(1, np.inf)
             return
         ext = np.max(self.bb_hi[:, :2] - self.bb_lo[:, :2], axis=1)
         lo = self.bb_lo[:, :2].min(axis=0)
@@ -255,6 +294,12 @@ class ConvexPieces:
         self.cell_start = np.zeros(self.n_cells[0] * self.n_cells[1] + 1, dtype=np.int64)
         np.add.at(self.cell_start, cid + 1, 1)
         np.cumsum(self.cell_start, out=self.cell_start)
+        #: lowest bottom and highest top (m) of the pieces in each cell
+        n_all = self.n_cells[0] * self.n_cells[1]
+        self.cell_zmax = np.full(n_all, -np.inf)
+        self.cell_zmin = np.full(n_all, np.inf)
+        np.maximum.at(self.cell_zmax, cid, self.bb_hi[piece, 2])
+        np.minimum.at(self.cell_zmin, cid, self.bb_lo[piece, 2])
 
     def _cell_range(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         top = np.asarray(self.n_cells) - 1
@@ -268,60 +313,75 @@ class ConvexPieces:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Unique (segment, piece) index pairs whose bounding boxes can meet.
 
-        A segment p[i]–q[i] grown by ``radius[i]`` (m, default 0) is cut into sub-segments
-        no longer than a grid cell; a piece is a candidate when its closed 3-D bounding box
-        meets a grown sub-segment's.
+        Each segment p[i]–q[i] is walked through the grid cells it crosses (cut where it
+        crosses a cell line); a piece is a candidate when its closed 3-D bounding box meets
+        the box of a piece of the segment, grown by ``radius[i]`` (m, default 0).
         """
         n = p.shape[0]
         if n == 0 or self.n_pieces == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
         r = np.zeros(n) if radius is None else np.asarray(radius, dtype=float).reshape(n)
-        span = np.max(np.abs(q[:, :2] - p[:, :2]), axis=1) / self.cell
-        k = np.floor(span).astype(np.int64) + 1
+        cost = np.sum(np.abs(q[:, :2] - p[:, :2]), axis=1) / self.cell + 2 * r / self.cell + 2
+        ends = np.cumsum(cost)
         out_s, out_j = [], []
-        ends = np.cumsum(k)
         start = 0
         while start < n:
-            stop = int(np.searchsorted(ends, (ends[start - 1] if start else 0) + _CHUNK_SUBS))
+            base = ends[start - 1] if start else 0.0
+            stop = int(np.searchsorted(ends, base + _CHUNK_SUBS))
             stop = min(n, max(stop, start + 1))
-            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop], k[start:stop])
+            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop])
             out_s.append(s + start)
             out_j.append(j)
             start = stop
         return np.concatenate(out_s), np.concatenate(out_j)
 
     def _pairs_chunk(
-        self, p: np.ndarray, q: np.ndarray, r: np.ndarray, k: np.ndarray
+        self, p: np.ndarray, q: np.ndarray, r: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         n = p.shape[0]
-        seg = np.repeat(np.arange(n), k)
-        j = np.arange(seg.size) - np.repeat(np.cumsum(k) - k, k)
-        t0 = (j / k[seg])[:, None]
-        t1 = ((j + 1) / k[seg])[:, None]
+        a = (p[:, :2] - self.grid_lo) / self.cell
+        b = (q[:, :2] - self.grid_lo) / self.cell
+        segs, ts = [np.arange(n), np.arange(n)], [np.zeros(n), np.ones(n)]
+        for axis in (0, 1):
+            lo_ = np.minimum(a[:, axis], b[:, axis])
+            hi_ = np.maximum(a[:, axis], b[:, axis])
+            k0 = np.maximum(np.floor(lo_) + 1, 1)
+            k1 = np.minimum(np.ceil(hi_) - 1, self.n_cells[axis] - 1)
+            cnt = np.maximum(0, k1 - k0 + 1).astype(np.int64)
+            seg = np.repeat(np.arange(n), cnt)
+            k = k0[seg] + np.arange(seg.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            segs.append(seg)
+            ts.append((k - a[seg, axis]) / (b[seg, axis] - a[seg, axis]))
+        seg = np.concatenate(segs)
+        t = np.concatenate(ts)
+        order = np.argsort(seg + 0.5 * t, kind="stable")  # by segment, then along it
+        seg, t = seg[order], t[order]
+        same = (seg[1:] == seg[:-1]) & (t[1:] != t[:-1])
+        s_int, t0, t1 = seg[:-1][same], t[:-1][same], t[1:][same]
         d = q - p
-        a = p[seg] + t0 * d[seg]
-        b = p[seg] + t1 * d[seg]
-        grow = r[seg, None] + 1e-9
-        slo = np.minimum(a, b) - grow
-        shi = np.maximum(a, b) + grow
-        glo = self.bb_lo.min(axis=0)
-        ghi = self.bb_hi.max(axis=0)
-        live = np.all((shi >= glo) & (slo <= ghi), axis=1)
-        sub = np.nonzero(live)[0]
-        i0, i1 = self._cell_range(slo[sub, :2], shi[sub, :2])
+        e0 = p[s_int] + t0[:, None] * d[s_int]
+        e1 = p[s_int] + t1[:, None] * d[s_int]
+        grow = r[s_int, None] + 1e-9
+        slo = np.minimum(e0, e1) - grow
+        shi = np.maximum(e0, e1) + grow
+        i0, i1 = self._cell_range(slo[:, :2], shi[:, :2])
         nx_ = i1[:, 0] - i0[:, 0] + 1
         cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
-        rep = np.repeat(np.arange(sub.size), cnt)
+        rep = np.repeat(np.arange(s_int.size), cnt)
         local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         cid = (i0[rep, 0] + local % nx_[rep]) * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
+        live = (slo[rep, 2] <= self.cell_zmax[cid]) & (shi[rep, 2] >= self.cell_zmin[cid])
+        rep, cid = rep[live], cid[live]
         first = self.cell_start[cid]
         many = self.cell_start[cid + 1] - first
         rep2 = np.repeat(rep, many)
-        local2 = np.arange(rep2.size) - np.repeat(np.cumsum(many) - many, many)
-        piece = self.cell_items[np.repeat(first, many) + local2]
-        su = sub[rep2]
-        keep = np.all((self.bb_lo[piece] <= shi[su]) & (self.bb_hi[piece] >= slo[su]), axis=1)
-        key = np.unique(seg[su[keep]] * np.int64(self.n_pieces) + piece[keep])
+        flat = np.arange(rep2.size) + np.repeat(first - (np.cumsum(many) - many), many)
+        piece = self.cell_items[flat]
+        for axis in (2, 0, 1):  # most selective first
+            lo_a, hi_a = self._bb_axes[axis]
+            keep = (lo_a[piece] <= shi[rep2, axis]) & (hi_a[piece] >= slo[rep2, axis])
+            piece, rep2 = piece[keep], rep2[keep]
+        key = np.unique(s_int[rep2] * np.int64(self.n_pieces) + piece)
         return key // self.n_pieces, key % self.n_pieces
 
     # ------------------------------------------------------------------ segments

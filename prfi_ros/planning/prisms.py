@@ -178,7 +178,13 @@ def footprint_width_m(polygon: shapely.Polygon) -> float:
 
 @dataclass(frozen=True)
 class DisjointPrism:
-    """A piece of the union of some prisms: footprint × (z0, z1), absorption, obstacle."""
+    """A piece of the union of some prisms: footprint × (z0, z1), absorption, obstacle.
+
+    ``top_closed``: another piece of the same footprint stands right on top (the roof is
+    inside the union); ``owned``: walls shared with a neighbouring piece that this one owns
+    (edges as ``frozenset({(x0, y0), (x1, y1)})``), see
+    :func:`~prfi_ros.planning.convex_pieces.convex_parts`.
+    """
 
     polygon: shapely.Polygon
     z0: float
@@ -186,10 +192,19 @@ class DisjointPrism:
     alpha: float
     obstacle: bool
     top_closed: bool = False
+    owned: frozenset = frozenset()
 
 
 def _explode(geom: shapely.Geometry) -> list[shapely.Polygon]:
     return [g for g in shapely.get_parts(geom) if isinstance(g, shapely.Polygon) and g.area > 0]
+
+
+def _label(members: Sequence[DisjointPrism], a: float, b: float) -> tuple[float, bool] | None:
+    """(max absorption, any obstacle) of the members covering the slab (a, b), or None."""
+    cover = [m for m in members if m.z0 <= a and m.z1 >= b]
+    if not cover:
+        return None
+    return max(m.alpha for m in cover), any(m.obstacle for m in cover)
 
 
 def _profile(members: Sequence[DisjointPrism]) -> tuple[tuple[float, float, float, bool], ...]:
@@ -197,15 +212,13 @@ def _profile(members: Sequence[DisjointPrism]) -> tuple[tuple[float, float, floa
     zs = np.unique([v for m in members for v in (m.z0, m.z1)])
     out: list[list] = []
     for a, b in itertools.pairwise(zs):
-        cover = [m for m in members if m.z0 <= a and m.z1 >= b]
-        if not cover:
+        label = _label(members, a, b)
+        if label is None:
             continue
-        alpha = max(m.alpha for m in cover)
-        obst = any(m.obstacle for m in cover)
-        if out and out[-1][1] == a and out[-1][2] == alpha and out[-1][3] == obst:
+        if out and out[-1][1] == a and (out[-1][2], out[-1][3]) == label:
             out[-1][1] = float(b)
         else:
-            out.append([float(a), float(b), alpha, obst])
+            out.append([float(a), float(b), *label])
     return tuple(tuple(x) for x in out)  # type: ignore[misc]
 
 
@@ -215,6 +228,72 @@ def _stack(polygon: shapely.Polygon, profile) -> list[DisjointPrism]:
         on_top = i + 1 < len(profile) and profile[i + 1][0] == z1
         out.append(DisjointPrism(polygon, z0, z1, alpha, obst, on_top))
     return out
+
+
+def _ring_edges(poly: shapely.Polygon) -> list[frozenset]:
+    out = []
+    for ring in [poly.exterior, *poly.interiors]:
+        xy = [tuple(map(float, c)) for c in ring.coords]
+        out.extend(frozenset((a, b)) for a, b in itertools.pairwise(xy) if a != b)
+    return out
+
+
+def _overlay(group: Sequence[DisjointPrism]) -> list[DisjointPrism]:
+    """Disjoint pieces of a group of touching prisms whose z-profiles differ.
+
+    The atoms are the faces of the footprints' planar arrangement cut at every bottom and
+    top of the group (slabs). A wall shared by two faces that are both solid in a slab is
+    inside the union: it is owned (closed) by the face of lower index. Slabs of a face with
+    the same label and the same solid neighbours are merged back into one piece.
+    """
+    lines = shapely.union_all([shapely.boundary(m.polygon) for m in group])
+    faces, covers = [], []
+    for face in _explode(shapely.polygonize(shapely.get_parts(lines))):
+        pt = shapely.point_on_surface(face)
+        cover = [m for m in group if shapely.contains(m.polygon, pt)]
+        if cover:
+            faces.append(face)
+            covers.append(cover)
+    zs = np.unique([v for m in group for v in (m.z0, m.z1)])
+    slabs = list(itertools.pairwise(zs.tolist()))
+    labels = [[_label(c, a, b) for a, b in slabs] for c in covers]
+    edge_faces: dict[frozenset, list[int]] = {}
+    for f, face in enumerate(faces):
+        for e in _ring_edges(face):
+            edge_faces.setdefault(e, []).append(f)
+    neighbours: list[dict[frozenset, int]] = [{} for _ in faces]
+    for e, fs in edge_faces.items():
+        if len(fs) == 2:
+            neighbours[fs[0]][e] = fs[1]
+            neighbours[fs[1]][e] = fs[0]
+    out: list[DisjointPrism] = []
+    for f, face in enumerate(faces):
+        nbrs = neighbours[f]
+        keys = [
+            None
+            if labels[f][s] is None
+            else (labels[f][s], tuple(labels[g][s] is not None for g in nbrs.values()))
+            for s in range(len(slabs))
+        ]
+        s = 0
+        while s < len(slabs):
+            if keys[s] is None:
+                s += 1
+                continue
+            e = s
+            while e + 1 < len(slabs) and keys[e + 1] == keys[s]:
+                e += 1
+            out.append(_run(face, f, nbrs, labels, slabs, s, e + 1))
+            s = e + 1
+    return out
+
+
+def _run(face, f, nbrs, labels, slabs, s0: int, s1: int) -> DisjointPrism:
+    """The piece of face ``f`` over slabs ``s0 .. s1 - 1`` (one label, same neighbours)."""
+    alpha, obst = labels[f][s0]
+    owned = frozenset(e for e, g in nbrs.items() if f < g and labels[g][s0] is not None)
+    top_closed = s1 < len(slabs) and labels[f][s1] is not None
+    return DisjointPrism(face, slabs[s0][0], slabs[s1 - 1][1], alpha, obst, top_closed, owned)
 
 
 def disjoint_prisms(items: Sequence[DisjointPrism]) -> list[DisjointPrism]:
@@ -242,15 +321,5 @@ def disjoint_prisms(items: Sequence[DisjointPrism]) -> list[DisjointPrism]:
             for poly in _explode(union):
                 out.extend(_stack(poly, profile))
             continue
-        lines = shapely.union_all([shapely.boundary(m.polygon) for m in group])
-        faces = _explode(shapely.polygonize(shapely.get_parts(lines)))
-        by_profile: dict[tuple, list[shapely.Polygon]] = {}
-        for face in faces:
-            pt = shapely.point_on_surface(face)
-            cover = [m for m in group if shapely.contains(m.polygon, pt)]
-            if cover:
-                by_profile.setdefault(_profile(cover), []).append(face)
-        for profile, fs in by_profile.items():
-            for poly in _explode(shapely.union_all(fs)):
-                out.extend(_stack(poly, profile))
+        out.extend(_overlay(group))
     return out

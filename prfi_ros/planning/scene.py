@@ -266,6 +266,8 @@ class Scene:
         solids = list(self.obstacles) + list(self.no_fly_zones)
         if not any(isinstance(s, Prism) for s in solids):
             return None
+        if not self.absorbers and not self.no_fly_zones:
+            return self._radio_pieces  # the same solids, all obstacles, ground-extended
         ext = [True] * len(self.obstacles) + [False] * len(self.no_fly_zones)
         return self._pieces(solids, [True] * len(solids), ground_extended=ext)
 
@@ -278,18 +280,11 @@ class Scene:
         return self._pieces(list(self.no_fly_zones), flags, [False] * len(flags))
 
     @cached_property
-    def _obstacle_pieces(self) -> ConvexPieces | None:
-        """Each obstacle on its own (not merged; ``source`` is its index), if any is a prism."""
+    def _obstacle_tree(self) -> shapely.STRtree | None:
+        """An STRtree over the obstacles' footprints, if any obstacle is a prism."""
         if not any(isinstance(s, Prism) for s in self.obstacles):
             return None
-        z0, z1 = self._z_range(self.obstacles, [True] * len(self.obstacles))
-        return ConvexPieces.from_prisms(
-            [solid_polygon(s) for s in self.obstacles],
-            z0,
-            z1,
-            [s.absorption_db_per_m for s in self.obstacles],
-            [True] * len(self.obstacles),
-        )
+        return shapely.STRtree([solid_polygon(s) for s in self.obstacles])
 
     def _z_range(self, solids: Sequence[Solid], ground_extended: Sequence[bool]):
         ground = self.region_lo[2]
@@ -316,6 +311,7 @@ class Scene:
             [d.alpha for d in parts],
             [d.obstacle for d in parts],
             [d.top_closed for d in parts],
+            [d.owned for d in parts],
         )
 
     @cached_property
@@ -460,24 +456,36 @@ class Scene:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         if not self.obstacles:
             return np.full(pts.shape[0], -1)
-        own = self._obstacle_pieces
-        if own is not None:
-            idx = own.containing(pts)
-            out = np.where(idx >= 0, own.source[np.maximum(idx, 0)], -1)
-            radio = self._radio_pieces
-            miss = np.nonzero(out < 0)[0]
-            if miss.size and radio is not None:
-                union = radio.containing(pts[miss])
-                inside = miss[(union >= 0) & radio.obstacle[np.maximum(union, 0)]]
-                if inside.size:
-                    near = own.containing(pts[inside], closed=True)
-                    out[inside] = np.where(near >= 0, own.source[np.maximum(near, 0)], -1)
-            return out
+        tree = self._obstacle_tree
+        if tree is not None:
+            return self._prism_obstacle_index(tree, pts)
         lo, hi = boxes_to_arrays(self.obstacles)
         lo = lo.copy()
         lo[lo[:, 2] <= self.region_lo[2] + 1e-9, 2] = self.region_lo[2] - _BELOW_GROUND_M
         inside = points_in_boxes(pts, lo, hi, closed=False)
         return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
+
+    def _prism_obstacle_index(self, tree: shapely.STRtree, pts: np.ndarray) -> np.ndarray:
+        n_obst = len(self.obstacles)
+        out = np.full(pts.shape[0], n_obst)
+        z0, z1 = self._z_range(self.obstacles, [True] * n_obst)
+        z0, z1 = np.asarray(z0), np.asarray(z1)
+        k, j = tree.query(shapely.points(pts[:, :2]), predicate="intersects")
+        open_z = (pts[k, 2] > z0[j]) & (pts[k, 2] < z1[j])
+        polys = np.asarray(tree.geometries)
+        inside = open_z & shapely.contains_xy(polys[j], pts[k, 0], pts[k, 1])
+        np.minimum.at(out, k[inside], j[inside])  # the first obstacle holding the point
+        out[out == n_obst] = -1
+        # a point on the shared wall of touching obstacles lies inside their union
+        miss = np.nonzero(out < 0)[0]
+        radio = self._radio_pieces
+        if miss.size and radio is not None:
+            union = radio.containing(pts[miss])
+            held = miss[(union >= 0) & radio.obstacle[np.maximum(union, 0)]]
+            for i in held:
+                cand = j[(k == i) & (pts[i, 2] >= z0[j]) & (pts[i, 2] <= z1[j])]
+                out[i] = int(cand.min()) if cand.size else -1
+        return out
 
     def no_fly_index(self, points: np.ndarray) -> np.ndarray:
         """Index into ``no_fly_zones`` of a zone whose interior holds each point, or -1.
