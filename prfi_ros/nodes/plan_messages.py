@@ -1,6 +1,7 @@
 """PlanRelays requests to library plan requests, and plan results to Paths and RelayPlans.
 
-Stamps: a plan's epoch is the time t = 0 of its trajectories (all UAVs at the BS). Every
+Stamps: a plan's epoch is the time t = 0 of its trajectories (all UAVs at the take-off
+point: the BS, or the region's ground point nearest a BS outside the region). Every
 ``nav_msgs/Path`` has ``header.stamp`` = epoch and each pose ``header.stamp`` = epoch + its
 planned arrival time, so a consumer recovers the time of pose i as pose stamp − path stamp.
 """
