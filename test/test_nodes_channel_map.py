@@ -153,6 +153,43 @@ def test_bad_scene_load_is_rejected_naming_the_key_and_keeps_the_map(node_set, c
     node_set.check_alive()
 
 
+def test_load_scene_names_a_non_scene_file_and_never_echoes_its_content(
+    node_set, client, tmp_path
+):
+    """load_scene("/etc/passwd") answered "expected a mapping, got 'root:x:0:0:root:...'":
+    any peer on the graph could read any file the node can read."""
+    secret = "CANARY-7f3a9c"
+    passwd = tmp_path / "passwd"
+    passwd.write_text(f"root:x:0:0:{secret}:/root:/bin/bash\nuser:x:1000:{secret}\n")
+    listed = tmp_path / "list.yaml"
+    listed.write_text(f"- {secret}\n- {secret}\n")
+    keyed = tmp_path / "keys.yaml"
+    keyed.write_text(f"region: {secret}\n")
+    unknown = tmp_path / "unknown.yaml"
+    unknown.write_text(f"{secret}_TOKEN: 1\n")
+    broken = tmp_path / "broken.yaml"
+    broken.write_text(f"a: b: {secret}\n  - [{secret}\n")
+    short = tmp_path / "hostname"
+    short.write_text("myhost\n")
+    for path in (passwd, listed, keyed, unknown, broken, short):
+        for request in (
+            LoadScene.Request(scene_file=str(path)),
+            LoadScene.Request(radio_profile=str(path)),
+        ):
+            response = client.call(LoadScene, "load_scene", request)
+            text = response.error_msg
+            assert response.error_code == LoadScene.Response.INVALID_CONFIG, text
+            assert secret not in text and secret[:8] not in text, text
+            assert "myhost" not in text and "root:x" not in text, text
+            assert str(path) in text or path.name in text, text  # names the file ...
+    response = client.call(LoadScene, "load_scene", LoadScene.Request(scene_file=str(passwd)))
+    assert "not a scene file" in response.error_msg  # ... and the reason
+    response = client.call(LoadScene, "load_scene", LoadScene.Request(scene_file=str(broken)))
+    assert "not valid YAML at line 1" in response.error_msg, response.error_msg
+    assert plan(client).map_revision == 1
+    node_set.check_alive()
+
+
 def test_collapsed_building_reaches_the_planner(node_set, client):
     inside_b11 = (45.0, 45.0)
     blocked = plan(client, inside_b11)

@@ -8,6 +8,7 @@ package.
 from __future__ import annotations
 
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,11 @@ def resolve_config_file(name_or_path: str | Path, kind: str) -> Path:
             candidate = d / kind / f"{path.name}.yaml"
             if candidate.is_file():
                 return candidate
-    raise ConfigError(str(name_or_path), f"no such file, and no bundled {kind} entry of that name")
+    what = {"scenes": "scene", "radio": "radio profile"}.get(kind, kind)
+    names = ", ".join(bundled_names(kind)) or "none found"
+    raise ConfigError(
+        str(name_or_path), f"no such file, and no bundled {what} of that name (bundled: {names})"
+    )
 
 
 def read_config_yaml(name_or_path: str | Path, kind: str) -> tuple[Any, Path]:
@@ -57,8 +62,74 @@ def read_config_yaml(name_or_path: str | Path, kind: str) -> tuple[Any, Path]:
     except OSError as exc:
         raise ConfigError(str(name_or_path), f"cannot read {file}: {exc.strerror or exc}") from exc
     except yaml.YAMLError as exc:
-        raise ConfigError(str(name_or_path), f"not valid YAML: {exc}") from exc
+        raise ConfigError(str(name_or_path), f"not valid YAML{yaml_error_place(exc)}") from exc
     return (data if data is not None else {}), file
+
+
+#: Longest quoted token of a file an error message may show (characters).
+EXCERPT_CHARS = 3
+_IDENTIFIER = re.compile(r"[a-z_][a-z0-9_]{0,23}")
+
+
+def yaml_error_place(exc: Exception) -> str:
+    """Where and why YAML parsing failed, without the file's text (PyYAML's message quotes
+    the lines around the error): ``" at line 3, column 7: mapping values are not allowed
+    here"``; a token the reason quotes is cut to a few characters."""
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None)
+    if not problem:
+        return where
+    problem = str(problem).splitlines()[0][:80]
+    problem = re.sub(
+        r"'([^']*)'",
+        lambda m: repr(m.group(1)) if len(m.group(1)) <= EXCERPT_CHARS else "'...'",
+        problem,
+    )
+    return f"{where}: {problem}"
+
+
+def shown(value: Any) -> str:
+    """A value read from a file, as an error message may show it: numbers in full, anything
+    else by its kind and size only, so an error never echoes a file's text.
+
+    >>> shown(7.5), shown("root:x:0:0:root:/root:/bin/bash"), shown([1, 2]), shown(None)
+    ('7.5', 'text (31 characters)', 'a list of 2 items', 'None')
+    """
+    if value is None or isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, int | float):
+        text = repr(value)
+        return text if len(text) <= 24 else f"a number of {len(text)} digits"
+    if isinstance(value, str):
+        return f"text ({len(value)} characters)"
+    if isinstance(value, dict):
+        return f"a mapping of {len(value)} keys"
+    if isinstance(value, list | tuple):
+        return f"a list of {len(value)} items"
+    return f"a {type(value).__name__}"
+
+
+def key_name(key: Any) -> str:
+    """A mapping key read from a file, for error fields: a short lower-case identifier in
+    full (``fly_height``, a likely typo), anything else by its size only.
+
+    >>> key_name("fly_height"), key_name("CANARY-7f3a9c_TOKEN")
+    ('fly_height', '<a key of 19 characters>')
+    """
+    text = str(key)
+    return text if _IDENTIFIER.fullmatch(text) else f"<a key of {len(text)} characters>"
+
+
+def kind_of(value: Any) -> str:
+    """What a whole parsed file is (never its content): ``"text"``, ``"a list"`` ..."""
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, list | tuple):
+        return "a list"
+    if isinstance(value, bool | int | float):
+        return "a single number"
+    return f"a {type(value).__name__}"
 
 
 def yaml_number(value: Any, key: str) -> float:
@@ -73,9 +144,9 @@ def yaml_number(value: Any, key: str) -> float:
         try:
             value = float(value)
         except ValueError:
-            raise ConfigError(key, f"expected a number, got {value!r}") from None
+            raise ConfigError(key, f"expected a number, got {shown(value)}") from None
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(key, f"expected a number, got {value!r}")
+        raise ConfigError(key, f"expected a number, got {shown(value)}")
     return float(value)
 
 

@@ -32,6 +32,7 @@ import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from prfi_ros.planning.config_paths import shown
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
 
@@ -43,10 +44,10 @@ def _ring(points: Sequence[Sequence[float]], key: str) -> Ring:
     out: list[tuple[float, float]] = []
     for i, pt in enumerate(points):
         if len(pt) != 2:
-            raise ConfigError(f"{key}[{i}]", f"expected [x, y] in metres, got {pt!r}")
+            raise ConfigError(f"{key}[{i}]", f"expected [x, y] in metres, got {shown(pt)}")
         xy = (float(pt[0]), float(pt[1]))
         if not all(np.isfinite(xy)):
-            raise ConfigError(f"{key}[{i}]", f"coordinates must be finite, got {pt!r}")
+            raise ConfigError(f"{key}[{i}]", f"coordinates must be finite, got {shown(pt)}")
         if not out or xy != out[-1]:
             out.append(xy)
     if len(out) > 1 and out[0] == out[-1]:

@@ -19,7 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
+from prfi_ros.planning.config_paths import (
+    key_name,
+    kind_of,
+    read_config_yaml,
+    shown,
+    yaml_number,
+)
 from prfi_ros.planning.errors import ConfigError
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
@@ -108,10 +114,12 @@ _RADIO_KEYS = (
 def radio_from_mapping(data: Mapping[str, Any], name: str = "custom") -> RadioProfile:
     """Build a profile from a mapping of the YAML keys; ConfigError names a bad key."""
     if not isinstance(data, Mapping):
-        raise ConfigError("radio", f"expected a mapping, got {data!r}")
+        raise ConfigError("radio", f"expected a mapping, got {shown(data)}")
     unknown = set(data) - set(_RADIO_KEYS) - {"name", "description"}
     if unknown:
-        raise ConfigError(sorted(unknown)[0], f"unknown key (allowed: {list(_RADIO_KEYS)})")
+        raise ConfigError(
+            key_name(sorted(unknown, key=str)[0]), f"unknown key (allowed: {list(_RADIO_KEYS)})"
+        )
     values = {}
     for key in _RADIO_KEYS:
         if key not in data:
@@ -123,4 +131,9 @@ def radio_from_mapping(data: Mapping[str, Any], name: str = "custom") -> RadioPr
 def load_radio_profile(name_or_path: str | Path) -> RadioProfile:
     """Load a radio profile from a YAML file, or a bundled one by name (e.g. ``"paper"``)."""
     data, file = read_config_yaml(name_or_path, "radio")
+    if not isinstance(data, Mapping):  # e.g. any text file: name it, never quote it
+        raise ConfigError(
+            str(name_or_path),
+            f"{file} is not a radio profile: it holds {kind_of(data)}, not radio keys",
+        )
     return radio_from_mapping(data, name=file.stem)

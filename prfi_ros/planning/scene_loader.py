@@ -41,7 +41,13 @@ from typing import Any
 import numpy as np
 
 from prfi_ros.geodetic import GeoPoint, check_geodetic
-from prfi_ros.planning.config_paths import read_config_yaml, yaml_number
+from prfi_ros.planning.config_paths import (
+    key_name,
+    kind_of,
+    read_config_yaml,
+    shown,
+    yaml_number,
+)
 from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.prisms import Prism, Solid, footprint_polygon
@@ -67,19 +73,19 @@ def _number(value: Any, key: str) -> float:
     """A finite number from YAML (see :func:`yaml_number`)."""
     number = yaml_number(value, key)
     if not np.isfinite(number):
-        raise ConfigError(key, f"expected a finite number, got {value!r}")
+        raise ConfigError(key, f"expected a finite number, got {shown(value)}")
     return number
 
 
 def _vector(value: Any, key: str, n: int = 3) -> tuple[float, ...]:
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != n:
-        raise ConfigError(key, f"expected a list of {n} numbers, got {value!r}")
+        raise ConfigError(key, f"expected a list of {n} numbers, got {shown(value)}")
     return tuple(_number(v, f"{key}[{i}]") for i, v in enumerate(value))
 
 
 def _mapping(value: Any, key: str) -> Mapping[str, Any]:
     if not isinstance(value, Mapping):
-        raise ConfigError(key, f"expected a mapping, got {value!r}")
+        raise ConfigError(key, f"expected a mapping, got {shown(value)}")
     return value
 
 
@@ -92,7 +98,7 @@ def _require(data: Mapping[str, Any], name: str, key: str) -> Any:
 def _rings(value: Any, key: str, depth: int) -> list:
     """A list of [x, y] pairs (depth 1) or a list of such lists (depth 2), shape-checked."""
     if not isinstance(value, Sequence) or isinstance(value, str):
-        raise ConfigError(key, f"expected a list, got {value!r}")
+        raise ConfigError(key, f"expected a list, got {shown(value)}")
     if depth == 2:
         return [_rings(v, f"{key}[{i}]", 1) for i, v in enumerate(value)]
     return [list(_vector(v, f"{key}[{i}]", 2)) for i, v in enumerate(value)]
@@ -133,7 +139,7 @@ def _boxes(
     if items is None:
         return ()
     if not isinstance(items, Sequence) or isinstance(items, str):
-        raise ConfigError(key, f"expected a list of boxes or prisms, got {items!r}")
+        raise ConfigError(key, f"expected a list of boxes or prisms, got {shown(items)}")
     out: list[Solid] = []
     for i, item in enumerate(items):
         k = f"{key}[{i}]"
@@ -146,7 +152,8 @@ def _boxes(
         unknown = set(item) - allowed
         if unknown:
             raise ConfigError(
-                f"{k}.{sorted(unknown)[0]}", f"unknown key (allowed: {sorted(allowed)})"
+                f"{k}.{key_name(sorted(unknown, key=str)[0])}",
+                f"unknown key (allowed: {sorted(allowed)})",
             )
         alpha = default_alpha
         if absorbing and "absorption_db_per_m" in item:
@@ -185,7 +192,9 @@ def _grid(data: Any) -> GridSpec:
     data = _mapping(data, "flight_grid")
     unknown = set(data) - {"counts", "spacing"}
     if unknown:
-        raise ConfigError(f"flight_grid.{sorted(unknown)[0]}", "unknown key (counts, spacing)")
+        raise ConfigError(
+            f"flight_grid.{key_name(sorted(unknown, key=str)[0])}", "unknown key (counts, spacing)"
+        )
     if ("counts" in data) == ("spacing" in data):
         raise ConfigError("flight_grid", "give exactly one of 'counts' or 'spacing'")
     if "counts" in data:
@@ -195,7 +204,9 @@ def _grid(data: Any) -> GridSpec:
             or len(counts) != 3
             or not all(isinstance(c, int) and not isinstance(c, bool) and c >= 2 for c in counts)
         ):
-            raise ConfigError("flight_grid.counts", f"expected 3 integers >= 2, got {counts!r}")
+            raise ConfigError(
+                "flight_grid.counts", f"expected 3 integers >= 2, got {shown(counts)}"
+            )
         return GridSpec(counts=tuple(int(c) for c in counts))
     spacing = _vector(data["spacing"], "flight_grid.spacing")
     if min(spacing) <= 0:
@@ -208,7 +219,9 @@ def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Sc
     data = _mapping(data, "")
     unknown = set(data) - _TOP_KEYS
     if unknown:
-        raise ConfigError(sorted(unknown)[0], f"unknown key (allowed: {sorted(_TOP_KEYS)})")
+        raise ConfigError(
+            key_name(sorted(unknown, key=str)[0]), f"unknown key (allowed: {sorted(_TOP_KEYS)})"
+        )
     region = _mapping(_require(data, "region", ""), "region")
     lo = _vector(_require(region, "min", "region"), "region.min")
     hi = _vector(_require(region, "max", "region"), "region.max")
@@ -250,4 +263,8 @@ def scene_from_mapping(data: Mapping[str, Any], source: str | None = None) -> Sc
 def load_scene(path: str | Path) -> Scene:
     """Load a scene from a YAML file, or a bundled scene by name (e.g. ``"paper_city"``)."""
     data, file = read_config_yaml(path, "scenes")
+    if not isinstance(data, Mapping):  # e.g. any text file: name it, never quote it
+        raise ConfigError(
+            str(path), f"{file} is not a scene file: it holds {kind_of(data)}, not scene keys"
+        )
     return scene_from_mapping(data, source=str(file))
