@@ -104,7 +104,7 @@ def test_upload_then_start(plan_file, capsys):
         assert "UAV 1 (system 4)" in out and "verified" in out and "all missions in place" in out
         assert p1.stored and p2.stored
         # Without --confirm nothing is armed or started.
-        assert main(["mission", "start", *common, *links]) == 2
+        assert main(["mission", "start", *common, *links]) == 0  # a dry run that worked
         assert "Add --confirm" in capsys.readouterr().out
         assert p1.commands == [] and p2.commands == []
         assert main(["mission", "start", *common, *links, "--confirm"]) == 0

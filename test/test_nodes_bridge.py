@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import socket
+import threading
 import time
 from pathlib import Path
 
@@ -16,14 +17,14 @@ import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
-from pymavlink import mavwp
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_client import RosClient
 from std_srvs.srv import Trigger
 
 from prfi_interfaces.msg import MissionStatus, RelayPlan
 from prfi_interfaces.srv import ExportMissions
-from prfi_ros.mission import build_missions, parse_origin, parse_plan
-from prfi_ros.mission.testing import MavsdkMissionPeer, demo_plan
+from prfi_ros.mission import build_missions, parse_origin, parse_plan, read_qgc_waypoints
+from prfi_ros.mission.testing import MavsdkMissionPeer, PeerScript, ScriptedPeer, demo_plan
 from prfi_ros.nodes.plan_messages import stamp_plus
 from prfi_ros.nodes.processes import NodeProcess, node_command
 from prfi_ros.nodes.qos import LATCHED_QOS
@@ -142,8 +143,9 @@ def test_bridge_builds_exports_uploads_and_guards_start(ros_env, tmp_path, peers
         assert exported.error_code == ExportMissions.Response.SUCCESS, exported.error_msg
         assert exported.plan_id == plan.plan_id
         for k, mission in enumerate(expected, start=1):
-            loader = mavwp.MAVWPLoader()
-            assert loader.load(str(tmp_path / "missions" / f"uav{k}.waypoints")) == mission.count
+            # As QGroundControl reads it: row 0 the home, then the PX4 mission's items.
+            _, items = read_qgc_waypoints(tmp_path / "missions" / f"uav{k}.waypoints")
+            assert len(items) == mission.count
 
         # Upload to the two MAVSDK autopilots, verified by download.
         uploaded = bridge.trigger("upload_missions")
@@ -358,6 +360,14 @@ def test_a_smaller_plan_drops_the_missions_of_uavs_it_does_not_have(ros_env, tmp
         names = sorted(Path(f).name for f in exported.files)
         assert not any(name.startswith("uav3") for name in names), names
         assert "uav2.waypoints" in names
+        # The folder held plan 5's uav3.* (written here by hand, as an earlier export
+        # would have): a second export removes them and says so.
+        for name in ("uav3.waypoints", "uav3.plan"):
+            (tmp_path / "two" / name).write_text("plan 5's UAV 3\n")
+        again = bridge.client.call(ExportMissions, "export_missions", request)
+        assert again.error_code == ExportMissions.Response.SUCCESS, again.error_msg
+        assert sorted(Path(f).name for f in again.removed) == ["uav3.plan", "uav3.waypoints"]
+        assert not any(p.name.startswith("uav3") for p in (tmp_path / "two").iterdir())
     finally:
         bridge.close()
 
@@ -382,3 +392,85 @@ def test_an_upload_that_cannot_open_its_link_fails_and_says_so(ros_env, tmp_path
         assert bridge.node.alive()
     finally:
         bridge.close()
+
+
+def test_export_answers_for_the_plan_asked_for_waiting_for_it(ros_env, tmp_path):
+    """Right after plan_relays the latched plan may not have reached the bridge: the export
+    said plan_id 2 after plan 3 was made. Asked for plan 9, it waits for plan 9."""
+    bridge = BridgeHarness(ros_env, tmp_path, {"origin": ORIGIN, "export_wait_s": 3.0})
+    try:
+        bridge.publish_plan(_relay_plan(plan_id=8))
+        later = threading.Timer(0.3, bridge.plan_pub.publish, args=(_relay_plan(plan_id=9),))
+        later.start()
+        request = ExportMissions.Request(directory=str(tmp_path / "nine"), plan_id=9)
+        exported = bridge.client.call(ExportMissions, "export_missions", request)
+        later.join()
+        assert exported.error_code == ExportMissions.Response.SUCCESS, exported.error_msg
+        assert exported.plan_id == 9
+        # A plan that never comes: a bounded wait, then NO_PLAN naming both plans; no file.
+        started = time.monotonic()
+        missing = ExportMissions.Request(directory=str(tmp_path / "never"), plan_id=42)
+        refused = bridge.client.call(ExportMissions, "export_missions", missing)
+        assert 2.5 < time.monotonic() - started < 15.0
+        assert refused.error_code == ExportMissions.Response.NO_PLAN
+        assert refused.plan_id == 9
+        assert "plan 42" in refused.error_msg and "holds plan 9" in refused.error_msg
+        assert not (tmp_path / "never").exists()
+        # plan_id 0: the latest the bridge holds, as before.
+        latest = ExportMissions.Request(directory=str(tmp_path / "latest"))
+        answer = bridge.client.call(ExportMissions, "export_missions", latest)
+        assert answer.error_code == ExportMissions.Response.SUCCESS and answer.plan_id == 9
+        assert bridge.node.alive()
+    finally:
+        bridge.close()
+
+
+def test_failed_start_is_published_and_upload_progress_is_throttled(ros_env, tmp_path):
+    """After a refused start, uav<k>/mission_status said UPLOADED; and an upload published
+    about 100 latched progress messages per UAV. The autopilots are scripted stand-ins
+    (no real part refuses to arm on demand), UAV 2's refusing to arm."""
+    peers = [
+        ScriptedPeer(PeerScript(), system_id=1),
+        ScriptedPeer(PeerScript(arm_result=4), system_id=2),  # MAV_RESULT_FAILED
+    ]
+    bridge = BridgeHarness(
+        ros_env,
+        tmp_path,
+        {
+            "origin": ORIGIN,
+            "connections": f"['{peers[0].connection}', '{peers[1].connection}']",
+            "system_ids": "[1, 2]",
+        },
+    )
+    every: list[MissionStatus] = []
+    deep = QoSProfile(
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    bridge.client.node.create_subscription(MissionStatus, "uav2/mission_status", every.append, deep)
+    try:
+        bridge.publish_plan(_relay_plan(plan_id=12))
+        bridge.client.wait_for(lambda: every, 10.0, "UAV 2 status")
+        before = len(every)
+        uploaded = bridge.trigger("upload_missions")
+        assert uploaded.success, uploaded.message
+        bridge.client.wait_for(
+            lambda: every[-1].state == MissionStatus.STATE_UPLOADED, 10.0, "UAV 2 UPLOADED"
+        )
+        during = every[before:]
+        assert 2 <= len(during) <= 12, [m.message for m in during]  # was ~2 per item (82)
+        started = bridge.trigger("start_missions")
+        assert not started.success and "UAV 2" in started.message
+        bridge.client.wait_for(
+            lambda: all(bridge.status[k].state == MissionStatus.STATE_FAILED for k in (1, 2)),
+            10.0,
+            "FAILED status after the refused start",
+        )
+        assert "start failed" in bridge.status[2].message
+        assert bridge.status[2].last_good_plan_id == 12
+        assert bridge.node.alive()
+    finally:
+        bridge.close()
+        for peer in peers:
+            peer.close()

@@ -3,7 +3,7 @@ uint8 STATE_IDLE=0              # no mission built yet
 uint8 STATE_READY=1             # mission built from the latest plan, not uploaded
 uint8 STATE_UPLOADING=2
 uint8 STATE_UPLOADED=3          # uploaded and verified by download
-uint8 STATE_FAILED=4            # last upload failed; last_good_plan_id is still on the vehicle
+uint8 STATE_FAILED=4            # last upload or start failed; last_good_plan_id is still on the vehicle
 uint8 STATE_STARTED=5           # mission started
 
 std_msgs/Header header

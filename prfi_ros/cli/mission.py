@@ -16,7 +16,8 @@ see prfi_ros.mission.signing for the file's forms) and then drop unsigned messag
 vehicles unless ``--allow-unsigned``; ``--connect-timeout S`` waits for a vehicle that is
 not up yet.
 
-Exit status: 0 done, 1 a transfer or start failed, 2 bad input.
+Exit status: 0 done (``start`` without ``--confirm``, a dry run, is 0 too), 1 a transfer or
+start failed, 2 bad input (the message names the field).
 """
 
 from __future__ import annotations
@@ -25,8 +26,7 @@ import argparse
 import sys
 from typing import Any
 
-EXIT_FAILED = 1
-EXIT_BAD_INPUT = 2
+from prfi_ros.cli.exit_codes import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -260,7 +260,10 @@ def _sysid(text: str) -> int:
 def _export(args: argparse.Namespace, missions: list[Any]) -> int:
     from prfi_ros.mission import export_missions
 
-    for path in export_missions(missions, args.out):
+    exported = export_missions(missions, args.out)
+    for path in exported.removed:
+        print(f"removed {path} (a mission file of an earlier plan: its UAV is not in this one)")
+    for path in exported.written:
         print(path)
     for m in missions:
         print(
@@ -391,7 +394,7 @@ def _start(
             f"would check each mission, {'arm and ' if not args.no_arm else ''}start: {plan}."
             " Add --confirm to do it."
         )
-        return EXIT_BAD_INPUT
+        return EXIT_OK  # a dry run that worked
     uploaders = _uploaders(args, links, sysids)
     try:
         report = start_missions(

@@ -29,7 +29,14 @@ from prfi_ros.mission.errors import (
     PlanNonFiniteError,
     StartError,
 )
-from prfi_ros.mission.files import export_missions, load_waypoints, qgc_plan, waypoints_text
+from prfi_ros.mission.files import (
+    ExportedFiles,
+    export_missions,
+    load_waypoints,
+    qgc_plan,
+    read_qgc_waypoints,
+    waypoints_text,
+)
 from prfi_ros.mission.geodesy import Origin, enu_to_global, global_to_enu, parse_origin
 from prfi_ros.mission.items import Mission, MissionItem
 from prfi_ros.mission.link import Heartbeat, MavLink, parse_connection
@@ -57,6 +64,7 @@ __all__ = [
     "PROFILES",
     "PX4",
     "AutopilotProfile",
+    "ExportedFiles",
     "Heartbeat",
     "LinkError",
     "MavLink",
@@ -98,6 +106,7 @@ __all__ = [
     "parse_plan",
     "qgc_plan",
     "read_plan",
+    "read_qgc_waypoints",
     "read_signing_key",
     "replay_mission",
     "resample_trajectory",

@@ -3,24 +3,43 @@
 Both store latitude and longitude as float degrees, so they use the float twins of the
 ``*_INT`` frames (``MAV_FRAME_GLOBAL_RELATIVE_ALT`` = 3 for 6), as QGroundControl and
 Mission Planner write them. ``.waypoints`` rows are ``seq current frame command p1 p2 p3 p4
-lat lon alt autocontinue``, tab-separated; ArduPilot's home placeholder is row 0. A
-``.plan`` file keeps the home in ``plannedHomePosition`` instead (QGroundControl adds it when
-it uploads to ArduPilot), and NaN params are written as ``null``.
+lat lon alt autocontinue``, tab-separated. Row 0 is always the home position: QGroundControl
+and Mission Planner keep row 0 as the planned home and load the mission from row 1, for
+either autopilot. For ArduPilot row 0 is the mission's own home placeholder; a PX4 mission
+(which has no home item) gets a home row (the take-off point on the ground) and its items
+from row 1. A ``.plan`` file keeps the home in ``plannedHomePosition`` instead
+(QGroundControl adds it when it uploads to ArduPilot), and NaN params are written as
+``null``.
+
+Numbers are written as the plan gives them, not as float32 noise: altitudes to the
+millimetre, latitude and longitude to 1e-7 degree (what MAVLink carries), params as the
+shortest decimal that reads back to the float32 the autopilot receives (``4.2``, not
+``4.199999809265137``).
+
+An export owns the names ``uav<k>.waypoints`` and ``uav<k>.plan`` in its folder: files of
+those names for UAVs that are not in the exported plan (left by an earlier, larger plan)
+are removed, so a folder never mixes two plans' missions.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from prfi_ros.mission.errors import MissionConfigError
 from prfi_ros.mission.geodesy import DEG_E7, amsl_of
 from prfi_ros.mission.items import (
     FLOAT_FRAME_OF,
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_GLOBAL,
     POSITION_COMMANDS,
     Mission,
     MissionItem,
@@ -33,40 +52,88 @@ WPL_HEADER = "QGC WPL 110"
 QGC_VEHICLE_QUADROTOR = 2
 #: ``AltitudeMode`` "relative to launch" in ``.plan`` files.
 QGC_ALTITUDE_RELATIVE = 1
+#: Files an export owns in its folder: ``uav<k>.waypoints`` and ``uav<k>.plan``.
+MISSION_FILE_NAME = re.compile(r"uav([1-9][0-9]*)\.(waypoints|plan)")
 
 
-def _number(value: float) -> str:
-    """Shortest text that reads back to the same float (``nan`` for NaN)."""
+def param_value(value: float) -> float:
+    """A float32 param as the shortest decimal that reads back to it (NaN stays NaN).
+
+    >>> param_value(4.199999809265137), param_value(2.5079727172851562)
+    (4.2, 2.5079727)
+    """
+    value = float(value)
+    return value if math.isnan(value) else float(str(np.float32(value)))
+
+
+def metres(value: float) -> float:
+    """A length or altitude (m) to the millimetre.
+
+    >>> metres(2.2727272510528564)
+    2.273
+    """
+    return round(float(value), 3)
+
+
+def degrees(value_e7: int) -> float:
+    """Degrees x 1e7 (MAVLink's int32) as degrees: exact to 1e-7 degree."""
+    return round(int(value_e7) / DEG_E7, 7)
+
+
+def _text(value: float) -> str:
+    """Shortest text of ``value`` (``nan`` for NaN, no trailing ``.0``)."""
     if math.isnan(value):
         return "nan"
     text = repr(float(value))
     return text[:-2] if text.endswith(".0") else text
 
 
-def waypoints_text(mission: Mission) -> str:
-    """The mission as QGC WPL 110 text."""
-    lines = [WPL_HEADER]
-    for it in mission.items:
-        lat, lon = (
-            (f"{it.x / DEG_E7:.8f}", f"{it.y / DEG_E7:.8f}")
-            if it.is_global
-            else (
-                _number(it.x),
-                _number(it.y),
-            )
-        )
-        row = [
-            str(it.seq),
+def home_item(mission: Mission) -> MissionItem:
+    """The planned home: the mission's own placeholder (ArduPilot), else the take-off point
+    on the ground (``MAV_FRAME_GLOBAL``, altitude above mean sea level)."""
+    profile = get_profile(mission.profile)
+    if profile.home_placeholder:
+        return mission.items[0]
+    first = next((it for it in mission.items if it.command in POSITION_COMMANDS), None)
+    return MissionItem(
+        seq=0,
+        frame=MAV_FRAME_GLOBAL,
+        command=MAV_CMD_NAV_WAYPOINT,
+        x=first.x if first is not None else 0,
+        y=first.y if first is not None else 0,
+        z=amsl_of(mission.ground_z_m, mission.origin),
+    )
+
+
+def _row(seq: int, it: MissionItem, z: float) -> str:
+    lat, lon = (
+        (f"{degrees(it.x):.7f}", f"{degrees(it.y):.7f}")
+        if it.is_global
+        else (_text(it.x), _text(it.y))
+    )
+    return "\t".join(
+        [
+            str(seq),
             str(it.current),
             str(FLOAT_FRAME_OF.get(it.frame, it.frame)),
             str(it.command),
-            *(_number(p) for p in it.params),
+            *(_text(param_value(p)) for p in it.params),
             lat,
             lon,
-            _number(it.z),
+            _text(metres(z)),
             str(it.autocontinue),
         ]
-        lines.append("\t".join(row))
+    )
+
+
+def waypoints_text(mission: Mission) -> str:
+    """The mission as QGC WPL 110 text: row 0 the home, the flown items from row 1."""
+    profile = get_profile(mission.profile)
+    home = home_item(mission)
+    # The home row keeps the float32-free AMSL altitude of the origin's datum.
+    lines = [WPL_HEADER, _row(0, home, amsl_of(mission.ground_z_m, mission.origin))]
+    for seq, it in enumerate(mission.items[profile.first_mission_seq :], start=1):
+        lines.append(_row(seq, it, it.z))
     return "\n".join(lines) + "\n"
 
 
@@ -74,11 +141,12 @@ def qgc_plan(mission: Mission) -> dict[str, Any]:
     """The mission as a QGroundControl ``.plan`` document (a JSON-ready dict)."""
     profile = get_profile(mission.profile)
     items = mission.items[profile.first_mission_seq :]
-    first_position = next((it for it in mission.items if it.command in POSITION_COMMANDS), None)
-    home_item = mission.items[0] if profile.home_placeholder else first_position
-    home = [0.0, 0.0, amsl_of(mission.ground_z_m, mission.origin)]
-    if home_item is not None:
-        home[:2] = [home_item.lat_deg, home_item.lon_deg]
+    home = home_item(mission)
+    home_position = [
+        degrees(home.x),
+        degrees(home.y),
+        metres(amsl_of(mission.ground_z_m, mission.origin)),
+    ]
     plan_items = []
     for jump_id, it in enumerate(items, start=1):
         entry: dict[str, Any] = {
@@ -87,10 +155,10 @@ def qgc_plan(mission: Mission) -> dict[str, Any]:
             "doJumpId": jump_id,
             "frame": FLOAT_FRAME_OF.get(it.frame, it.frame),
             "params": [
-                *(None if math.isnan(p) else p for p in it.params),
-                it.lat_deg if it.is_global else it.x,
-                it.lon_deg if it.is_global else it.y,
-                it.z,
+                *(None if math.isnan(p) else param_value(p) for p in it.params),
+                degrees(it.x) if it.is_global else it.x,
+                degrees(it.y) if it.is_global else it.y,
+                metres(it.z),
             ],
             "type": "SimpleItem",
         }
@@ -98,12 +166,16 @@ def qgc_plan(mission: Mission) -> dict[str, Any]:
             entry.update(
                 {
                     "AMSLAltAboveTerrain": None,
-                    "Altitude": it.z,
+                    "Altitude": metres(it.z),
                     "AltitudeMode": QGC_ALTITUDE_RELATIVE,
                 }
             )
         plan_items.append(entry)
-    speeds = [it.param2 for it in items if it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0]
+    speeds = [
+        param_value(it.param2)
+        for it in items
+        if it.command == MAV_CMD_DO_CHANGE_SPEED and it.param2 > 0
+    ]
     return {
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
@@ -114,7 +186,7 @@ def qgc_plan(mission: Mission) -> dict[str, Any]:
             "globalPlanAltitudeMode": QGC_ALTITUDE_RELATIVE,
             "hoverSpeed": max(speeds, default=5.0),
             "items": plan_items,
-            "plannedHomePosition": home,
+            "plannedHomePosition": home_position,
             "vehicleType": QGC_VEHICLE_QUADROTOR,
             "version": 2,
         },
@@ -124,30 +196,76 @@ def qgc_plan(mission: Mission) -> dict[str, Any]:
 
 
 def mission_summary(mission: Mission) -> dict[str, Any]:
-    """What an operator needs to start this mission in step with the others."""
+    """What an operator needs to start this mission in step with the others.
+
+    Times to the millisecond, speeds to the mm/s, positions to the millimetre.
+    """
     return {
         "uav": mission.uav,
         "autopilot": mission.profile,
         "items": mission.count,
         "fingerprint": mission.fingerprint,
-        "start_delay_s": mission.start_delay_s,
-        "takeoff_climb_speed_mps": mission.takeoff_speed_mps,
-        "end_time_s": mission.end_time_s,
-        "takeoff_enu_m": list(mission.start_enu),
+        "start_delay_s": round(mission.start_delay_s, 3),
+        "takeoff_climb_speed_mps": round(mission.takeoff_speed_mps, 3),
+        "end_time_s": round(mission.end_time_s, 3),
+        "takeoff_enu_m": [metres(v) for v in mission.start_enu],
     }
 
 
-def export_missions(missions: Sequence[Mission], out_dir: str | Path) -> list[Path]:
+@dataclass(frozen=True)
+class ExportedFiles:
+    """What :func:`export_missions` did: the files it wrote and the stale ones it removed."""
+
+    written: tuple[Path, ...]
+    removed: tuple[Path, ...] = ()
+
+
+def stale_mission_files(out_dir: str | Path, uavs: Sequence[int]) -> list[Path]:
+    """``uav<k>.waypoints`` / ``uav<k>.plan`` in ``out_dir`` of UAVs not in ``uavs``, sorted."""
+    out = Path(out_dir)
+    if not out.is_dir():
+        return []
+    keep = {int(k) for k in uavs}
+    stale = []
+    for path in out.iterdir():
+        match = MISSION_FILE_NAME.fullmatch(path.name)
+        if match and int(match.group(1)) not in keep:
+            stale.append(path)
+    return sorted(stale, key=lambda p: (int(MISSION_FILE_NAME.fullmatch(p.name).group(1)), p.name))
+
+
+def export_missions(missions: Sequence[Mission], out_dir: str | Path) -> ExportedFiles:
     """Write ``uav<k>.waypoints`` and ``uav<k>.plan`` per mission, plus ``missions.json``.
 
-    Returns the paths written. ``missions.json`` lists each UAV's start delay, take-off climb
-    speed and item fingerprint.
+    Mission files of other UAVs in ``out_dir`` (an earlier plan's ``uav3.*`` when this plan
+    has two relays) are removed first; one that cannot be removed (a folder of that name,
+    no permission) fails the export before anything is written, naming it.
+    ``missions.json`` lists each UAV's start delay, take-off climb speed and fingerprint.
     """
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise MissionConfigError("out", f"cannot create {out}: {exc.strerror or exc}") from exc
+    stale = stale_mission_files(out, [m.uav for m in missions])
+    for path in stale:
+        if path.is_dir() and not path.is_symlink():
+            raise MissionConfigError(
+                "out",
+                f"{path} is a folder named like a mission file of a UAV not in this plan; "
+                "move it away (nothing was written)",
+            )
+    removed: list[Path] = []
+    for path in stale:
+        try:
+            path.unlink()
+        except OSError as exc:
+            raise MissionConfigError(
+                "out",
+                f"cannot remove {path}, a mission file of an earlier plan "
+                f"({exc.strerror or exc}); nothing was written",
+            ) from exc
+        removed.append(path)
     written: list[Path] = []
     for mission in missions:
         stem = out / f"uav{mission.uav}"
@@ -157,7 +275,19 @@ def export_missions(missions: Sequence[Mission], out_dir: str | Path) -> list[Pa
         )
     summary = {"missions": [mission_summary(m) for m in missions]}
     written.append(_write(out / "missions.json", json.dumps(summary, indent=2) + "\n"))
-    return written
+    return ExportedFiles(tuple(written), tuple(removed))
+
+
+def read_qgc_waypoints(path: str | Path) -> tuple[MissionItem, tuple[MissionItem, ...]]:
+    """Read a ``.waypoints`` file as QGroundControl and Mission Planner do.
+
+    Returns the home (row 0) and the mission items (rows 1 on), numbered from 0 as the
+    ground station uploads them to PX4 (for ArduPilot it puts the home at seq 0 first).
+    """
+    rows = load_waypoints(path)
+    if not rows:
+        raise MissionConfigError("waypoints", f"{path} has no rows (row 0 must be the home)")
+    return rows[0], tuple(it.with_seq(i) for i, it in enumerate(rows[1:]))
 
 
 def load_waypoints(path: str | Path) -> tuple[MissionItem, ...]:

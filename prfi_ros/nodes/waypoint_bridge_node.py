@@ -17,8 +17,10 @@ it never starts them. ``uav<k>/mission_status`` (MissionStatus, latched) reports
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 import threading
+import time
 import traceback
 from dataclasses import dataclass, field
 
@@ -95,6 +97,12 @@ PARAMETERS = (
         value_range=(1.0, 500.0),
     ),
     ParamSpec("auto_upload", False, "upload each new plan's missions at once (never starts)"),
+    ParamSpec(
+        "export_wait_s",
+        5.0,
+        "export_missions waits this long for a requested plan_id it has not received yet, s",
+        value_range=(0.0, 60.0),
+    ),
     ParamSpec("frame_id", "map", "frame the plans must be in", read_only=True),
     ParamSpec(
         "connect_timeout_s",
@@ -120,6 +128,15 @@ PARAMETERS = (
 )
 
 
+#: Upload progress ("uploading 7/40") is published at most this often per UAV (s); a new
+#: phase (connecting, uploading, verifying) and the end are always published.
+PROGRESS_PERIOD_S = 0.5
+
+#: Advice at the end of a failed upload's message (``prfi demo`` replaces it once its nodes
+#: are stopped).
+RETRY_ADVICE = "retry with upload_missions"
+
+
 @dataclass
 class UavLink:
     """One relay: its autopilot connection, the mission built for it and its upload state."""
@@ -133,6 +150,9 @@ class UavLink:
     plan_id: int = 0
     last_good_plan_id: int = 0
     message: str = "no plan yet"
+    #: When (monotonic s) and in which state upload progress was last published.
+    progress_at: float = -math.inf
+    progress_state: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
 
@@ -166,7 +186,12 @@ class WaypointBridgeNode(Node):
             key = read_signing_key(self.values["signing_key_file"], "signing_key_file")
             self._signing = SigningConfig(key, require_signed=bool(self.values["require_signed"]))
         self._plan: RelayPlan | None = None
-        self._state_lock = threading.Lock()
+        #: plan_id of the latest relay_plan received (built or not) and why it built nothing.
+        self._received_plan_id = 0
+        self._received_error = ""
+        self._closed = False
+        # A condition, so export_missions can wait for a plan it was asked for.
+        self._state_lock = threading.Condition()
         self._status_pubs: dict[int, object] = {}
         plan_group = MutuallyExclusiveCallbackGroup()
         command_group = MutuallyExclusiveCallbackGroup()
@@ -242,6 +267,8 @@ class WaypointBridgeNode(Node):
             reason = str(exc) if isinstance(exc, PrfiError) else f"unexpected error: {exc!r}"
             with self._state_lock:
                 self._plan = None
+                self._received_plan_id, self._received_error = plan.plan_id, reason
+                self._state_lock.notify_all()
                 for link in self._links:
                     link.mission = None
                     link.plan_id = plan.plan_id
@@ -253,6 +280,8 @@ class WaypointBridgeNode(Node):
             return
         with self._state_lock:
             self._plan = plan
+            self._received_plan_id, self._received_error = plan.plan_id, ""
+            self._state_lock.notify_all()
             for mission in missions:
                 link = self._link(mission.uav)
                 link.mission = mission
@@ -310,7 +339,14 @@ class WaypointBridgeNode(Node):
                 if event.state in ("connecting", "uploading", "verifying"):
                     detail = f" ({event.sent}/{event.total})" if event.total else ""
                     link.message = f"{event.state}: {event.message}{detail}"
-                    self._publish_status(link)
+                    # Throttled: a latched message per item flooded every late joiner.
+                    now = time.monotonic()
+                    if (
+                        event.state != link.progress_state
+                        or now - link.progress_at >= PROGRESS_PERIOD_S
+                    ):
+                        link.progress_at, link.progress_state = now, event.state
+                        self._publish_status(link)
 
             mav = MavLink(
                 link.connection,
@@ -341,7 +377,7 @@ class WaypointBridgeNode(Node):
                     if link.last_good_plan_id
                     else ""
                 )
-                text = f"{err}{kept}; retry with upload_missions"
+                text = f"{err}{kept}; {RETRY_ADVICE}"
                 self._set(link, MissionStatus.STATE_FAILED, text)
                 results[link.uav] = text
                 return
@@ -421,13 +457,11 @@ class WaypointBridgeNode(Node):
             report = start_missions(
                 [self._uploader(link) for link in links], [link.mission for link in links]
             )
-        except PrfiError as err:
-            response.success, response.message = False, str(err)
-            self.get_logger().error(f"start_missions: {err}")
-            return response
-        except Exception as exc:  # a node never dies on a request
-            response.success, response.message = False, f"start failed unexpectedly: {exc!r}"
-            self.get_logger().error(response.message)
+        except Exception as exc:  # PrfiError, or anything else: a node never dies on a request
+            text = str(exc) if isinstance(exc, PrfiError) else f"start failed unexpectedly: {exc!r}"
+            response.success, response.message = False, text
+            self.get_logger().error(f"start_missions: {text}")
+            self._start_failed(links, exc, text)
             return response
         for link in links:
             self._set(link, MissionStatus.STATE_STARTED, f"mission of plan {link.plan_id} started")
@@ -439,23 +473,62 @@ class WaypointBridgeNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _start_failed(self, links: list[UavLink], exc: Exception, text: str) -> None:
+        """Each UAV's status after a failed start: STARTED for those flying, else FAILED."""
+        started = set(getattr(exc, "started", ()))
+        for link in links:
+            if link.uav in started:
+                self._set(
+                    link,
+                    MissionStatus.STATE_STARTED,
+                    f"mission of plan {link.plan_id} started, but the start failed for "
+                    f"others: take control if needed ({text})",
+                )
+            else:
+                self._set(
+                    link,
+                    MissionStatus.STATE_FAILED,
+                    f"start failed, not started; the vehicle holds plan "
+                    f"{link.last_good_plan_id}'s mission: {text}",
+                )
+
     # ------------------------------------------------------------------ export
     def _on_export(
         self, request: ExportMissions.Request, response: ExportMissions.Response
     ) -> ExportMissions.Response:
+        wanted = int(request.plan_id)
+        wait_s = float(self._param("export_wait_s"))
         with self._state_lock:
+            # Right after plan_relays the latched plan may still be on its way: wait for it.
+            self._state_lock.wait_for(
+                lambda: self._closed or wanted in (0, self._received_plan_id), timeout=wait_s
+            )
             plan = self._plan
+            received, why = self._received_plan_id, self._received_error
             missions = [link.mission for link in self._links if link.mission is not None]
+        response.plan_id = received if plan is None else plan.plan_id
+        if wanted and received != wanted:
+            response.error_code = ExportMissions.Response.NO_PLAN
+            held = f"holds plan {received}" if received else "has received no plan"
+            response.error_msg = (
+                f"plan_id: plan {wanted} did not reach the bridge within export_wait_s "
+                f"({wait_s:g} s); it {held}; nothing was written"
+            )
+            return response
         if plan is None or not missions:
             response.error_code = ExportMissions.Response.NO_PLAN
-            response.error_msg = "no missions to export: no relay_plan received, or it built none"
+            response.error_msg = (
+                f"no missions to export: plan {received} built none: {why}"
+                if received
+                else "no missions to export: no relay_plan received yet"
+            )
             return response
         if not request.directory:
             response.error_code = ExportMissions.Response.INVALID_ARGUMENT
             response.error_msg = "directory: give the folder to write the mission files to"
             return response
         try:
-            written = export_missions(missions, request.directory)
+            exported = export_missions(missions, request.directory)
         except PrfiError as err:
             response.error_code = int(ErrorCode.INVALID_ARGUMENT)
             response.error_msg = f"directory: {err.message}"
@@ -467,12 +540,17 @@ class WaypointBridgeNode(Node):
             return response
         response.error_code = ExportMissions.Response.SUCCESS
         response.plan_id = plan.plan_id
-        response.files = [str(path) for path in written]
-        self.get_logger().info(f"exported plan {plan.plan_id} to {request.directory}")
+        response.files = [str(path) for path in exported.written]
+        response.removed = [str(path) for path in exported.removed]
+        removed = f"; removed {len(exported.removed)} stale file(s)" if exported.removed else ""
+        self.get_logger().info(f"exported plan {plan.plan_id} to {request.directory}{removed}")
         return response
 
     def close(self) -> None:
-        """Close every autopilot connection."""
+        """Release export waits; close every autopilot connection."""
+        with self._state_lock:
+            self._closed = True
+            self._state_lock.notify_all()
         for link in self._links:
             if link.uploader is not None:
                 link.uploader.close()
