@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 
 import pytest
-from pymavlink import mavwp
+
+from prfi_ros.mission import read_qgc_waypoints
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -79,9 +80,8 @@ def test_demo_writes_every_output_and_leaves_no_process(tmp_path, domain):
         assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000, name
     summary = json.loads((out / "missions.json").read_text())
     for k in (1, 2):
-        loader = mavwp.MAVWPLoader()
-        count = loader.load(str(out / f"uav{k}.waypoints"))
-        assert count == summary["missions"][k - 1]["items"] > 3
+        _, items = read_qgc_waypoints(out / f"uav{k}.waypoints")  # row 0 is the home
+        assert len(items) == summary["missions"][k - 1]["items"] > 3
         qgc = json.loads((out / f"uav{k}.plan").read_text())
         assert qgc["fileType"] == "Plan"
     assert "connection time" in result.stdout and "all node processes stopped" in result.stdout
@@ -110,7 +110,7 @@ def test_bad_demo_arguments_exit_2_before_any_node_starts(tmp_path, capsys, args
 
 def test_demo_with_ue_inside_a_building_fails_clearly_and_cleans_up(tmp_path, domain):
     result = _run_demo(tmp_path, "--ue", "15,15,0", domain=domain)
-    assert result.returncode == 1
+    assert result.returncode == 2  # a UE the scene cannot take is bad input
     assert "INSIDE_OBSTACLE" in result.stderr and "ue" in result.stderr
     assert _node_processes_on_domain(domain) == []
 

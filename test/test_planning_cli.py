@@ -71,7 +71,7 @@ def test_plan_human_summary_and_failure_exit_code():
     bad = _prfi(
         "--scene", "paper_city", "--bs", "15,15,0", "--ue", "95,95,0", "--rate", "1e8", "--json"
     )
-    assert bad.returncode == 1
+    assert bad.returncode == 2  # a BS the scene cannot take is bad input
     d = json.loads(bad.stdout)
     assert d["error_name"] == "INSIDE_OBSTACLE" and d["field"] == "bs"
 
@@ -109,7 +109,7 @@ def test_batch_plans_every_line_in_order_and_survives_bad_lines(tmp_path):
     batch = tmp_path / "batch.jsonl"
     batch.write_text("\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines))
     out = _prfi("--scene", SCENE, "--batch", str(batch), "--json")
-    assert out.returncode == 1  # some lines failed
+    assert out.returncode == 2  # some lines were bad input
     results = [json.loads(x) for x in out.stdout.splitlines()]
     assert [r["line"] for r in results] == list(range(1, 8))
     names = [r["error_name"] for r in results]

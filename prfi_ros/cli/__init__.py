@@ -16,6 +16,8 @@ import re
 import sys
 from collections.abc import Iterator, Sequence
 
+from prfi_ros.cli.exit_codes import EXIT_CODES_HELP
+
 #: A value that starts like a negative number: "-30,-30,0", "-.5", "-1e3", "-35.36,149.16".
 _NEGATIVE_VALUE = re.compile(r"-\.?\d")
 
@@ -30,15 +32,53 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+#: Stands in an epilog for the bundled scenes and radio profiles, listed only when the help
+#: is shown (finding them imports the planning library, too slow for every start).
+BUNDLED_PLACEHOLDER = "{bundled configuration}"
+
+
+def bundled_listing() -> str:
+    """``bundled scenes: ...`` and ``bundled radio profiles: ...`` lines."""
+    from prfi_ros.planning.config_paths import bundled_names
+
+    return (
+        f"bundled scenes (--scene NAME): {', '.join(bundled_names('scenes')) or 'none'}\n"
+        f"bundled radio profiles (--radio NAME): {', '.join(bundled_names('radio')) or 'none'}"
+    )
+
+
+class PrfiParser(argparse.ArgumentParser):
+    """An ArgumentParser whose help lists the bundled configuration when it is shown."""
+
+    def format_help(self) -> str:
+        if self.epilog and BUNDLED_PLACEHOLDER in self.epilog:
+            self.epilog = self.epilog.replace(BUNDLED_PLACEHOLDER, bundled_listing())
+        return super().format_help()
+
+
+def _takes_configuration(parser: argparse.ArgumentParser) -> bool:
+    return any({"--scene", "--radio"} & set(a.option_strings) for a in parser._actions)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """Return the ``prfi`` argument parser with every subcommand registered."""
-    parser = argparse.ArgumentParser(
+    """Return the ``prfi`` argument parser with every subcommand registered.
+
+    Every command's ``--help`` ends with the exit-status table; those that take ``--scene``
+    or ``--radio`` (and ``prfi --help``) also list the bundled scenes and radio profiles.
+    """
+    parser = PrfiParser(
         prog="prfi",
         description="Plan and fly multi-hop UAV relay trajectories (PRFI).",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
+    for p in _parsers(parser):
+        own = f"{p.epilog}\n\n" if p.epilog else ""
+        listing = f"\n\n{BUNDLED_PLACEHOLDER}" if p is parser or _takes_configuration(p) else ""
+        p.epilog = own + EXIT_CODES_HELP + listing
+        if p.formatter_class is argparse.HelpFormatter:
+            p.formatter_class = argparse.RawDescriptionHelpFormatter
     return parser
 
 

@@ -10,11 +10,12 @@ build (and, with ``--autopilot``, upload) both missions, and writes to ``--out``
   rates evaluated on the tomographic channel;
 - ``logs/``: each node's output.
 
-Exit status: 0 on success, 1 if the plan or an upload failed, 2 on bad arguments or a node
-that would not start, 130 when interrupted (Ctrl-C, SIGTERM or SIGHUP). Every node process
-is stopped before it returns; a signal that arrives while they are being stopped does not
-cut that short (and should the demo itself be killed, the nodes get SIGTERM from the kernel:
-see :mod:`prfi_ros.nodes.processes`).
+Exit status (the table of every ``prfi`` command): 0 on success, 1 if the plan, an upload
+or a node failed, 2 on bad input (an argument, a scene or radio name, a node refusing its
+parameters, a BS/UE the scene cannot take), 130 when interrupted (Ctrl-C, SIGTERM or
+SIGHUP). Every node process is stopped before it returns; a signal that arrives while they
+are being stopped does not cut that short (and should the demo itself be killed, the nodes
+get SIGTERM from the kernel: see :mod:`prfi_ros.nodes.processes`).
 """
 
 from __future__ import annotations
@@ -29,15 +30,20 @@ import time
 from pathlib import Path
 from typing import Any, NoReturn
 
+from prfi_ros.cli.exit_codes import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    exit_code_for,
+)
+
 #: The bundled case: across the paper city, corner to corner, at the paper's 100 Mbit/s.
 DEFAULT_BS = "5,5,0"
 DEFAULT_UE = "95,95,0"
 DEFAULT_RATE_BPS = 100e6
 DEFAULT_ORIGIN = "47.397742,8.545594,488.0"
 
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+EXIT_USAGE = EXIT_BAD_INPUT
 
 #: Signals that end the demo early, like Ctrl-C: the node set is stopped first.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -101,6 +107,20 @@ def _point(text: str, name: str) -> list[float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         _usage(f"prfi demo: --{name} must be X,Y,Z in metres, got {text!r}")
     return values
+
+
+def _check_configuration(args: argparse.Namespace) -> None:
+    """Exit 2 naming the problem (and the bundled names) if --scene or --radio is unusable."""
+    from prfi_ros.planning import PrfiError, load_radio_profile, load_scene
+
+    for option, load, value in (
+        ("--scene", load_scene, args.scene),
+        ("--radio", load_radio_profile, args.radio),
+    ):
+        try:
+            load(value)
+        except PrfiError as err:
+            _usage(f"prfi demo: {option}: {err}")
 
 
 def _connections(specs: list[str], relays: int) -> list[str]:
@@ -243,12 +263,14 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.relays <= MAX_RELAYS:
         _usage(f"prfi demo: --relays must be in 1..{MAX_RELAYS}, got {args.relays}")
     connections = _connections(args.autopilot, args.relays)
+    _check_configuration(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
 
     from prfi_ros.nodes.node_set import NodeSet, NodeSetError, relay_mission_nodes
     from prfi_ros.nodes.processes import ros_environment
+    from prfi_ros.nodes.spin import EXIT_INVALID_CONFIG
 
     domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 50
     env = ros_environment(domain)
@@ -271,7 +293,8 @@ def run(args: argparse.Namespace) -> int:
                 node_set.start()
             except NodeSetError as err:
                 print(f"prfi demo: {err}", file=sys.stderr)
-                code = EXIT_USAGE
+                # A node that refused its parameters (exit 2) is bad input; else it failed.
+                code = EXIT_BAD_INPUT if err.exit_code == EXIT_INVALID_CONFIG else EXIT_FAILED
             else:
                 code = _mission(args, bs, ue, connections, out, started)
         except KeyboardInterrupt as exc:
@@ -336,24 +359,17 @@ def _mission(
                 f"prfi demo: the planner refused: [{plan['error_name']}] {response.error_msg}",
                 file=sys.stderr,
             )
-            return EXIT_FAILED
+            return exit_code_for(response.error_code)
 
-        export = ExportMissions.Request(directory=str(out.resolve()))
-        deadline = time.monotonic() + args.timeout
-        while True:  # the bridge builds the missions when the latched plan reaches it
-            exported = client.call(
-                ExportMissions, "export_missions", export, timeout_s=args.timeout
-            )
-            if exported.error_code != ExportMissions.Response.NO_PLAN or (
-                exported.plan_id == response.plan_id
-            ):
-                break
-            if time.monotonic() > deadline:
-                break
-            time.sleep(0.1)
+        # The bridge answers for this plan, waiting (export_wait_s) until the latched
+        # relay_plan has reached it.
+        export = ExportMissions.Request(directory=str(out.resolve()), plan_id=response.plan_id)
+        exported = client.call(ExportMissions, "export_missions", export, timeout_s=args.timeout)
         if exported.error_code != ExportMissions.Response.SUCCESS:
             print(f"prfi demo: the bridge could not export: {exported.error_msg}", file=sys.stderr)
             return EXIT_FAILED
+        for path in exported.removed:
+            print(f"prfi demo: removed {path} (a mission file of an earlier plan)")
         code = 0
         upload_note = "missions exported only (no --autopilot given)"
         if any(connections):
@@ -365,11 +381,28 @@ def _mission(
             upload_note = uploaded.message
             if not uploaded.success:
                 code = EXIT_FAILED
+                upload_note = _after_stop_advice(uploaded.message, args, out)
         pictures = _pictures(args, plan, out)
         _print_summary(plan, out, pictures, exported.files, upload_note, time.monotonic() - started)
         return code
     finally:
         client.close()
+
+
+def _after_stop_advice(message: str, args: argparse.Namespace, out: Path) -> str:
+    """The bridge's upload failure, with advice that still works once the demo's nodes
+    are stopped: ``prfi mission upload`` of the exported plan (the bridge's own advice,
+    calling its upload_missions service, does not)."""
+    from prfi_ros.nodes.waypoint_bridge_node import RETRY_ADVICE
+
+    uavs = " ".join(
+        f"--uav {k}={c}" for k, c in enumerate(_connections(args.autopilot, args.relays), 1) if c
+    )
+    return (
+        message.replace(f"; {RETRY_ADVICE}", "")
+        + f"; to retry: prfi mission upload {out / 'plan.json'} --origin={args.origin} "
+        f"--autopilot {args.autopilot_profile} {uavs}"
+    )
 
 
 def _print_summary(

@@ -12,6 +12,8 @@ import argparse
 import os
 import sys
 
+from prfi_ros.cli.exit_codes import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
+
 #: Default output directory (relative to the working directory).
 DEFAULT_OUT = "experiment-output"
 
@@ -146,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
         summary_path.write_text(summary, encoding="utf-8")
     except PrfiError as err:
         print(f"prfi experiment: error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         csv_path = output_paths(Path(args.out), args.figure)[0]
         print(
@@ -154,11 +156,11 @@ def run(args: argparse.Namespace) -> int:
             "Run the same command again to resume.",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_INTERRUPTED
     if not args.quiet:
         print(summary)
     files = [outcome.csv_path, outcome.sidecar_path, png, summary_path]
     if outcome.curves_path is not None:
         files.insert(1, outcome.curves_path)
     print("wrote " + ", ".join(str(f) for f in files))
-    return 0
+    return EXIT_OK

@@ -1,4 +1,8 @@
-"""``prfi info``: where the package, its bundled configuration and its ROS pieces are."""
+"""``prfi info``: where the package, its bundled configuration and its ROS pieces are.
+
+Lists the bundled scenes and radio profiles (the names ``--scene`` and ``--radio`` take)
+with the file each name finds.
+"""
 
 from __future__ import annotations
 
@@ -21,4 +25,13 @@ def run(args: argparse.Namespace) -> int:
     for module in ("rclpy", "prfi_interfaces.srv", "pymavlink"):
         found = importlib.util.find_spec(module.split(".")[0]) is not None
         print(f"  {module:22s} {'available' if found else 'missing'}")
+    from prfi_ros.planning.config_paths import bundled_names, resolve_config_file
+
+    for kind, title in (
+        ("scenes", "bundled scenes (--scene NAME)"),
+        ("radio", "bundled radio profiles (--radio NAME)"),
+    ):
+        print(f"{title}:")
+        for name in bundled_names(kind):
+            print(f"  {name:22s} {resolve_config_file(name, kind)}")
     return 0

@@ -8,12 +8,22 @@ frame, plus ``scene``, ``frame``, ``rate_bps``, ``r_cc_bps``, ``v_max_mps``, ``b
 On a scene with a geodetic origin, ``--bs-geo LAT,LON[,ALT]`` and ``--ue-geo LAT,LON[,ALT]``
 give the terminals in WGS-84 degrees instead (ALT: metres above the origin's altitude, the
 scene's z; default the ground), and the plan carries ``origin`` ``{lat, lon, alt}``.
-``--batch FILE.jsonl`` plans one request per line (``bs`` or ``bs_geo``, ``ue`` or ``ue_geo``,
-``rate``, optional ``seed``, ``planner``, ``relays``, ``r_cc``, ``v_max``, ``time_budget``)
-and prints one result per line, in order, reusing the per-scene preparation; a bad line
-gets its own error result.
-Exit status: 0 if every plan succeeded, 1 if any failed, 2 if the scene, the radio profile or
-an algorithm parameter (``--samples``, ``--neighbours``) is invalid.
+``--batch FILE.jsonl`` plans one request per line and prints one result per line, in
+order, reusing the per-scene preparation; a bad line gets its own error result (with
+``line``). A line is a JSON object with the keys of the ``--json`` output (the short names
+are accepted too)::
+
+    {"bs": [5, 5, 0], "ue": [95, 95, 0], "rate_bps": 1e8}
+    {"bs": "5,30,0", "ue": [95, 62, 0], "rate": 1.2e8, "seed": 2, "planner": "prm"}
+
+``bs`` or ``bs_geo``, ``ue`` or ``ue_geo`` (``[x, y, z]`` or ``"x,y,z"`` in m; geodetic
+``[lat, lon(, alt)]``) and ``rate_bps`` (or ``rate``, bit/s) are required; ``seed``,
+``planner``, ``relays``, ``r_cc_bps`` (``r_cc``), ``v_max_mps`` (``v_max``) and
+``time_budget_s`` (``time_budget``) are optional.
+Exit status: 0 if every plan succeeded, 1 if planning failed (e.g. UNREACHABLE_RATE,
+TIMEOUT), 2 on bad input: a missing or malformed option or batch line, a position the scene
+cannot take, an invalid scene, radio profile or algorithm parameter (``--samples``,
+``--neighbours``). A batch with both gives 2.
 """
 
 from __future__ import annotations
@@ -23,8 +33,23 @@ import json
 import sys
 from typing import Any
 
-_EXIT_FAILED = 1
-_EXIT_CONFIG = 2
+from prfi_ros.cli.exit_codes import EXIT_BAD_INPUT, exit_code_for, worst
+
+#: Batch-line keys: the ``--json`` output name of each request field, and its short name.
+BATCH_KEYS: dict[str, str] = {
+    "bs": "bs",
+    "ue": "ue",
+    "bs_geo": "bs_geo",
+    "ue_geo": "ue_geo",
+    "rate_bps": "rate",
+    "seed": "seed",
+    "planner": "planner",
+    "relays": "relays",
+    "r_cc_bps": "r_cc",
+    "v_max_mps": "v_max",
+    "time_budget_s": "time_budget",
+}
+_LONG_NAMES = {short: long for long, short in BATCH_KEYS.items()}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -60,7 +85,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--time-budget", type=float, default=None, help="planning budget, s")
     p.add_argument("--samples", type=int, default=500, help="sampled CPs C (default 500)")
     p.add_argument("--neighbours", type=int, default=50, help="roadmap neighbours (50)")
-    p.add_argument("--batch", help="JSON-lines file of requests (one object per line)")
+    p.add_argument(
+        "--batch",
+        metavar="FILE.jsonl",
+        help="plan one request per line: a JSON object with the --json output's keys, e.g. "
+        '{"bs": [5, 5, 0], "ue": [95, 95, 0], "rate_bps": 1e8, "seed": 1}; also accepted: '
+        "rate, r_cc, v_max, time_budget (the option names)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON (one object per plan)")
     p.set_defaults(func=run)
 
@@ -151,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         settings = PlannerSettings(n_samples=args.samples, neighbours=args.neighbours)
     except PrfiError as err:
         _emit(_error_dict(err.code, err.field, err.message), args.json)
-        return _EXIT_CONFIG
+        return EXIT_BAD_INPUT
     planner = Planner(scene, radio, settings)
 
     def request_from(entry: dict[str, Any]) -> PlanRequest:
@@ -188,20 +219,19 @@ def run(args: argparse.Namespace) -> int:
         problem = _missing_terminal(entry, "--", scene)
         if problem:
             _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, *problem), args.json)
-            return _EXIT_FAILED
+            return EXIT_BAD_INPUT
         result = planner.plan(request_from(entry)).to_json_dict()
         _emit(result, args.json)
-        return 0 if result["status"] == "success" else _EXIT_FAILED
+        return exit_code_for(result["error_code"])
 
     try:
         with open(args.batch) as handle:
             lines = handle.read().splitlines()
     except OSError as exc:
         _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, "batch", str(exc)), args.json)
-        return _EXIT_FAILED
-    status = 0
-    allowed = {"bs", "ue", "bs_geo", "ue_geo", "rate", "seed", "planner", "relays", "r_cc"}
-    allowed |= {"v_max", "time_budget"}
+        return EXIT_BAD_INPUT
+    codes: list[int] = []
+    allowed = set(BATCH_KEYS) | set(BATCH_KEYS.values())
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
@@ -212,10 +242,13 @@ def run(args: argparse.Namespace) -> int:
             unknown = set(entry) - allowed
             if unknown:
                 raise KeyError(sorted(unknown)[0])
+            entry = _short_keys(entry, number)
             problem = _missing_terminal(entry, "", scene)
             if problem:
+                field = _LONG_NAMES.get(problem[0], problem[0])
+                message = problem[1].replace(f"'{problem[0]}'", f"'{field}'")
                 result = _error_dict(
-                    ErrorCode.INVALID_ARGUMENT, problem[0], f"line {number}: {problem[1]}"
+                    ErrorCode.INVALID_ARGUMENT, field, f"line {number}: {message}"
                 )
             else:
                 result = planner.plan(request_from(entry)).to_json_dict()
@@ -223,15 +256,27 @@ def run(args: argparse.Namespace) -> int:
             result = _error_dict(
                 ErrorCode.INVALID_ARGUMENT,
                 str(exc.args[0]),
-                f"line {number}: unknown key {exc.args[0]!r} (allowed: {sorted(allowed)})",
+                f"line {number}: unknown key {exc.args[0]!r} (allowed: {', '.join(BATCH_KEYS)}; "
+                f"or the short names {', '.join(v for k, v in BATCH_KEYS.items() if k != v)})",
             )
         except (ValueError, TypeError) as exc:
             result = _error_dict(ErrorCode.INVALID_ARGUMENT, "batch", f"line {number}: {exc}")
         result["line"] = number
-        if result["status"] != "success":
-            status = _EXIT_FAILED
+        codes.append(exit_code_for(result["error_code"]))
         _emit(result, args.json)
-    return status
+    return worst(codes)
+
+
+def _short_keys(entry: dict[str, Any], number: int) -> dict[str, Any]:
+    """A batch line with every key under its short name; both names of one field: an error."""
+    out: dict[str, Any] = {}
+    for key, value in entry.items():
+        short = BATCH_KEYS.get(key, key)
+        if short in out:
+            long_name = next(k for k, v in BATCH_KEYS.items() if v == short)
+            raise ValueError(f"'{long_name}' and '{short}' name the same field: give one")
+        out[short] = value
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -30,12 +30,16 @@ BRIDGE_READY = "waiting for relay_plan"
 
 
 class NodeSetError(RuntimeError):
-    """A node of the set died or did not become ready; ``node`` and ``log`` say which, why."""
+    """A node of the set died or did not become ready; ``node`` and ``log`` say which, why.
 
-    def __init__(self, node: str, message: str, log: str) -> None:
+    ``exit_code`` is the dead node's exit status (``None`` if it did not exit).
+    """
+
+    def __init__(self, node: str, message: str, log: str, exit_code: int | None = None) -> None:
         super().__init__(f"{node}: {message}\n--- {node} log ---\n{log.rstrip()}\n---")
         self.node = node
         self.log = log
+        self.exit_code = exit_code
 
 
 @dataclass
@@ -180,7 +184,7 @@ class NodeSet:
         for name, proc in self.processes.items():
             if not proc.alive():
                 code = proc.process.returncode if proc.process else None
-                raise NodeSetError(name, f"died with exit code {code}", proc.output())
+                raise NodeSetError(name, f"died with exit code {code}", proc.output(), code)
 
     def dead(self) -> dict[str, str]:
         """Logs of the nodes that are no longer running, by name."""
