@@ -153,9 +153,7 @@ def test_bad_scene_load_is_rejected_naming_the_key_and_keeps_the_map(node_set, c
     node_set.check_alive()
 
 
-def test_load_scene_names_a_non_scene_file_and_never_echoes_its_content(
-    node_set, client, tmp_path
-):
+def test_load_scene_names_a_non_scene_file_and_never_echoes_its_content(node_set, client, tmp_path):
     """load_scene("/etc/passwd") answered "expected a mapping, got 'root:x:0:0:root:...'":
     any peer on the graph could read any file the node can read."""
     secret = "CANARY-7f3a9c"

@@ -144,7 +144,8 @@ def _error_dict(code: Any, field: str | None, message: str, **extra: Any) -> dic
 
 def _summary(d: dict[str, Any]) -> str:
     if d["status"] != "success":
-        return f"FAILED [{d.get('error_name')}] {d.get('message')}"
+        field = f" ({d['field']})" if d.get("field") else ""
+        return f"FAILED [{d.get('error_name')}]{field} {d.get('message')}"
     lines = [
         f"{d['planner']}: {d['relays']} relay(s), T_c = {d['connection_time_s']:.2f} s, "
         f"UE rate {d['ue_rate_bps'] / 1e6:.1f} Mbit/s (tomographic), "
