@@ -14,6 +14,8 @@ from prfi_ros.cli import build_parser, main
 from prfi_ros.planning.config_paths import bundled_names
 
 ROOT = Path(__file__).resolve().parents[1]
+SCENES = ", ".join(bundled_names("scenes"))
+RADIOS = ", ".join(bundled_names("radio"))
 OK_REQUEST = ["--scene", "paper_city", "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1e8"]
 
 
@@ -78,8 +80,8 @@ def test_info_lists_bundled_scenes_and_radio_profiles(capsys):
         (["--scene", "paper_city", "--bs", "1,2", "--ue", "95,95,0", "--rate", "1e8"], 2, "bs"),
         (["--scene", "paper_city", "--bs", "a,b,c", "--ue", "95,95,0", "--rate", "1e8"], 2, "bs"),
         ([*OK_REQUEST[:6], "--rate", "5e9"], 1, "UNREACHABLE_RATE"),
-        (["--scene", "nope", *OK_REQUEST[2:]], 2, "bundled: downtown, open_field, paper_city"),
-        ([*OK_REQUEST, "--radio", "nope"], 2, "bundled: paper, paper_literal"),
+        (["--scene", "nope", *OK_REQUEST[2:]], 2, f"bundled: {SCENES}"),
+        ([*OK_REQUEST, "--radio", "nope"], 2, f"bundled: {RADIOS}"),
     ],
 )
 def test_plan_exit_codes(args, code, words):
@@ -130,7 +132,7 @@ def test_demo_with_an_unknown_scene_exits_2_listing_the_bundled_ones(tmp_path, c
         main(["demo", "--scene", "nope", "--out", str(tmp_path / "out")])
     assert info.value.code == 2
     err = capsys.readouterr().err
-    assert "--scene" in err and "bundled: downtown, open_field, paper_city" in err
+    assert "--scene" in err and f"bundled: {SCENES}" in err
     assert not (tmp_path / "out").exists()  # no node was started
 
 
