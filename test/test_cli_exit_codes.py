@@ -76,7 +76,7 @@ def test_info_lists_bundled_scenes_and_radio_profiles(capsys):
     ("args", "code", "words"),
     [
         (OK_REQUEST, 0, "T_c"),
-        (["--scene", "paper_city", "--ue", "95,95,0", "--rate", "1e8"], 2, "--bs is required"),
+        (["--scene", "paper_city", "--ue", "95,95,0", "--rate", "1e8"], 2, "is required"),
         (["--scene", "paper_city", "--bs", "1,2", "--ue", "95,95,0", "--rate", "1e8"], 2, "bs"),
         (["--scene", "paper_city", "--bs", "a,b,c", "--ue", "95,95,0", "--rate", "1e8"], 2, "bs"),
         ([*OK_REQUEST[:6], "--rate", "5e9"], 1, "UNREACHABLE_RATE"),

@@ -248,9 +248,7 @@ def run(args: argparse.Namespace) -> int:
             if problem:
                 field = _LONG_NAMES.get(problem[0], problem[0])
                 message = problem[1].replace(f"'{problem[0]}'", f"'{field}'")
-                result = _error_dict(
-                    ErrorCode.INVALID_ARGUMENT, field, f"line {number}: {message}"
-                )
+                result = _error_dict(ErrorCode.INVALID_ARGUMENT, field, f"line {number}: {message}")
             else:
                 result = planner.plan(request_from(entry)).to_json_dict()
         except KeyError as exc:
