@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,6 +186,26 @@ def test_load_scene_names_a_non_scene_file_and_never_echoes_its_content(node_set
     response = client.call(LoadScene, "load_scene", LoadScene.Request(scene_file=str(broken)))
     assert "not valid YAML at line 1" in response.error_msg, response.error_msg
     assert plan(client).map_revision == 1
+    node_set.check_alive()
+
+
+def test_a_scene_whose_grid_cannot_fit_is_rejected_then_a_normal_one_plans(
+    node_set, client, tmp_path
+):
+    paper = (Path(__file__).resolve().parents[1] / "config/scenes/paper_city.yaml").read_text()
+    huge = tmp_path / "huge_grid.yaml"
+    huge.write_text(paper.replace("counts: [12, 12, 8]", "counts: [4000, 4000, 100]"))
+    response = client.call(LoadScene, "load_scene", LoadScene.Request(scene_file=str(huge)))
+    assert response.error_code == LoadScene.Response.INVALID_CONFIG, response.error_msg
+    assert "flight_grid" in response.error_msg and "need about" in response.error_msg
+    assert response.revision == 1
+    assert plan(client).map_revision == 1
+    open_field = tmp_path / "open_field.yaml"
+    open_field.write_text(OPEN_FIELD)
+    loaded = client.call(LoadScene, "load_scene", LoadScene.Request(scene_file=str(open_field)))
+    assert loaded.error_code == LoadScene.Response.SUCCESS, loaded.error_msg
+    after = plan_on_revision(client, 2)
+    assert after.error_code == 0, after.error_msg
     node_set.check_alive()
 
 

@@ -236,6 +236,20 @@ def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
     assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
 
 
+def test_a_grid_too_fine_for_memory_is_refused_with_the_estimate_then_plans_again(node_set, client):
+    # 2 cm spacing on the paper city: about 10^11 points; refused before any allocation.
+    fine = Parameter("grid_spacing_m", value=[0.02, 0.02, 0.02])
+    (result,) = _set_parameters(client, [fine])
+    assert result.successful, result.reason
+    response = call_plan(client, plan_request(), node_set)
+    assert response.error_code == Code.INVALID_CONFIG, response.error_msg
+    assert "grid_spacing" in response.error_msg and "need about" in response.error_msg
+    assert "memory_limit_mb" in response.error_msg and "MemoryError" not in response.error_msg
+    restore = Parameter("grid_spacing_m", value=[0.0] * 3)
+    assert all(r.successful for r in _set_parameters(client, [restore]))
+    assert_good_plan(call_plan(client, plan_request(), node_set), node_set)
+
+
 def test_a_plan_that_overruns_its_budget_is_answered_in_time(node_set, client):
     # With C = 10000 one roadmap stage takes seconds, longer than the budget; the node
     # answers TIMEOUT after time_budget_s + timeout_grace_s (1 s) and drops the plan.

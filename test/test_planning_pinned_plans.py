@@ -5,7 +5,8 @@ at 9c97b5f, whose preparation still built the all-pairs grid capacity matrix. Ea
 planned again here and every pinned field must be equal: status, code, message, T_c, costs,
 the UE rate, the deterministic diagnostics, and every trajectory's times and positions
 bit for bit (the random draws must happen in the same order over the same candidate sets),
-with the capacities computed in full, lazily with the row cache, or lazily without one.
+with the capacities computed in full, lazily with the row cache, or lazily without one (and
+the sampling CDFs in small chunks).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import json
 from pathlib import Path
 
 import pytest
+
+from prfi_ros.planning import sampling
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = json.loads((ROOT / "test/data/paper_city_plans.json").read_text())
@@ -53,7 +56,10 @@ MODES = {
 
 @pytest.mark.parametrize("mode", list(MODES))
 @pytest.mark.parametrize("case", FIXTURE["cases"], ids=[c["name"] for c in FIXTURE["cases"]])
-def test_plan_is_the_pinned_one(case, mode):
+def test_plan_is_the_pinned_one(case, mode, monkeypatch):
+    if mode == "lazy_no_cache":
+        # the sampling CDFs in chunks of a few rows, none kept (as on a large grid)
+        monkeypatch.setattr(sampling, "CDF_CHUNK_ENTRIES", 2000)
     got = PIN.plan_case({**case, "settings": {**case["settings"], **MODES[mode]}})
     want = case["expected"]
     for key in ("status", "error_name", "message", "diagnostics"):

@@ -47,6 +47,7 @@ from prfi_ros.nodes.spin import run_node
 from prfi_ros.nodes.visualization import capacity_cloud, capacity_points, scene_markers
 from prfi_ros.planning.channels import CHANNEL_NAMES, make_channel
 from prfi_ros.planning.errors import ConfigError, InvalidArgumentError, PrfiError
+from prfi_ros.planning.grid import check_grid_memory
 
 #: The scene served when no ``scene_file`` is given: the paper's city, bundled.
 DEFAULT_SCENE = "paper_city"
@@ -204,6 +205,7 @@ class ChannelMapNode(Node):
             return None
         try:
             model = ChannelMapModel.load(*key)
+            check_grid_memory(model.scene)  # the flight grid must fit before it is published
         except PrfiError as err:
             return str(err)
         self._pending = (key, model)

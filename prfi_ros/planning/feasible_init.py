@@ -21,6 +21,7 @@ import numpy as np
 
 from prfi_ros.planning.errors import NoValidTrajectoryError, UnreachableRateError
 from prfi_ros.planning.lazy_search import LazyGraph, lazy_shortest_path, shortest_path
+from prfi_ros.planning.memory_guard import BYTES_PER_EXTENDED_EDGE, check_memory
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext, limiting_hop_message
 
@@ -101,6 +102,7 @@ def _uav1_path(
     pts1 = grid.points[cols]
     pts2 = grid.points[q2]
     d2 = np.linalg.norm(np.diff(pts2, axis=0), axis=1)  # UAV-2's step n -> n+1
+    _check_extended_graph(ctx, member, src, dst)
     # within layer n: UAV-1 moves, UAV-2 waits
     ln, le = np.nonzero(member[:, src] & member[:, dst])
     u = [ln * g + src[le]]
@@ -132,6 +134,25 @@ def _uav1_path(
     if path is None:
         return None
     return [(node // g, int(cols[node % g])) for node in path]
+
+
+def _check_extended_graph(
+    ctx: RequestContext, member: np.ndarray, src: np.ndarray, dst: np.ndarray
+) -> None:
+    """Refuse (INVALID_CONFIG on ``flight_grid``) an extended graph that would not fit."""
+    edges = 0
+    for n in range(member.shape[0]):
+        row = member[n]
+        edges += int(np.count_nonzero(row[src] & row[dst]))
+        if n:
+            prev = member[n - 1]
+            edges += int(np.count_nonzero(prev[src] & row[dst]) + np.count_nonzero(prev & row))
+    check_memory(
+        "flight_grid",
+        edges * BYTES_PER_EXTENDED_EDGE,
+        f"UAV-1's extended graph ({member.shape[0]} layers, {edges:,} edges)",
+        ctx.prepared.memory_limit_bytes,
+    )
 
 
 def _lift_path(ctx: RequestContext, path: np.ndarray) -> np.ndarray:

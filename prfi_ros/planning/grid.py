@@ -13,6 +13,7 @@ straight segment between them crosses no obstacle or no-fly interior.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cached_property
 
 import numpy as np
@@ -20,7 +21,67 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from prfi_ros.planning.errors import ConfigError
+from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.scene import Scene
+
+#: ``memory_check(n_all, n_upper)``: raises before a grid of ``n_all`` slots (at most
+#: ``n_upper`` of them between the fly heights) is allocated if it would not fit.
+MemoryCheck = Callable[[int, int], None]
+
+
+def default_memory_check(n_all: int, n_upper: int) -> None:
+    """The grid alone against half the physical memory (field ``flight_grid``)."""
+    check_memory(
+        "flight_grid",
+        grid_bytes(n_all, n_upper, 0.0, 0),
+        f"up to {n_upper:,} flight-grid points",
+        memory_limit_bytes(None),
+    )
+
+
+def grid_layout(
+    scene: Scene,
+    counts: tuple[int, int, int] | None = None,
+    spacing: tuple[float, float, float] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Points per axis and step (m) of the grid from ``counts`` or ``spacing`` (scene's if none)."""
+    lo = np.asarray(scene.region_lo)
+    extent = np.asarray(scene.region_hi) - lo
+    if counts is None and spacing is None:
+        counts, spacing = scene.grid.counts, scene.grid.spacing
+    if counts is not None:
+        n = np.asarray(counts, dtype=int)
+        if n.shape != (3,) or np.any(n < 2):
+            raise ConfigError("flight_grid.counts", f"need 3 counts >= 2, got {counts}")
+        return n, extent / n
+    step = np.asarray(spacing, dtype=float)
+    if step.shape != (3,) or np.any(step <= 0):
+        raise ConfigError("flight_grid.spacing", f"need 3 positive metres, got {spacing}")
+    n = np.floor(extent / step + 1e-9).astype(int)
+    if np.any(n < 2):
+        raise ConfigError("flight_grid.spacing", f"spacing {spacing} too coarse")
+    return n, step
+
+
+def upper_point_count(scene: Scene, n: np.ndarray, step: np.ndarray) -> int:
+    """Grid points between the fly heights (columns × levels): the enabled ones at most."""
+    z0 = scene.region_lo[2]
+    first = max(0, int(np.ceil((scene.min_fly_height - z0) / step[2] - 1e-9)))
+    last = min(int(n[2]) - 1, int(np.floor((scene.max_fly_height - z0) / step[2] + 1e-9)))
+    return int(n[0]) * int(n[1]) * max(0, last - first + 1)
+
+
+def check_grid_memory(
+    scene: Scene,
+    counts: tuple[int, int, int] | None = None,
+    spacing: tuple[float, float, float] | None = None,
+    memory_check: MemoryCheck = default_memory_check,
+) -> int:
+    """Run ``memory_check`` on the grid a scene asks for, without building it; its size bound."""
+    n, step = grid_layout(scene, counts, spacing)
+    upper = upper_point_count(scene, n, step)
+    memory_check(int(np.prod(n.astype(float))), upper)
+    return upper
 
 
 class FlightGrid:
@@ -31,24 +92,15 @@ class FlightGrid:
         scene: Scene,
         counts: tuple[int, int, int] | None = None,
         spacing: tuple[float, float, float] | None = None,
+        memory_check: MemoryCheck | None = default_memory_check,
     ) -> None:
         self.scene = scene
         lo = np.asarray(scene.region_lo)
-        extent = np.asarray(scene.region_hi) - lo
-        if counts is None and spacing is None:
-            counts, spacing = scene.grid.counts, scene.grid.spacing
-        if counts is not None:
-            n = np.asarray(counts, dtype=int)
-            if n.shape != (3,) or np.any(n < 2):
-                raise ConfigError("flight_grid.counts", f"need 3 counts >= 2, got {counts}")
-            step = extent / n
-        else:
-            step = np.asarray(spacing, dtype=float)
-            if step.shape != (3,) or np.any(step <= 0):
-                raise ConfigError("flight_grid.spacing", f"need 3 positive metres, got {spacing}")
-            n = np.floor(extent / step + 1e-9).astype(int)
-            if np.any(n < 2):
-                raise ConfigError("flight_grid.spacing", f"spacing {spacing} too coarse")
+        n, step = grid_layout(scene, counts, spacing)
+        #: enabled points at most: the grid columns times the levels between the fly heights
+        self.n_upper = upper_point_count(scene, n, step)
+        if memory_check is not None:
+            memory_check(int(np.prod(n.astype(float))), self.n_upper)
         self.counts: tuple[int, int, int] = tuple(int(v) for v in n)  # type: ignore[assignment]
         self.spacing: tuple[float, float, float] = tuple(float(v) for v in step)  # type: ignore[assignment]
         self.axes = [lo[a] + step[a] * np.arange(n[a]) for a in range(3)]

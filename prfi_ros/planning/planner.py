@@ -28,6 +28,7 @@ from prfi_ros.planning.errors import (
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
 from prfi_ros.planning.prepared import (
     PreparedScene,
@@ -72,7 +73,12 @@ class Planner:
             if self._prepared is None:
                 t0 = time.perf_counter()
                 s = self.settings
-                grid = FlightGrid(self.scene, counts=s.grid_counts, spacing=s.grid_spacing)
+                grid = FlightGrid(
+                    self.scene,
+                    counts=s.grid_counts,
+                    spacing=s.grid_spacing,
+                    memory_check=self._memory_check,
+                )
                 self._prepared = PreparedScene(
                     self.scene,
                     self.planning_channel,
@@ -80,9 +86,28 @@ class Planner:
                     s.edge_check_spacing_m,
                     s.capacity_cache_mb,
                     s.dense_capacity_max_points,
+                    memory_limit_bytes(s.memory_limit_mb),
                 )
                 self.preparation_time_s = time.perf_counter() - t0
         return self.preparation_time_s
+
+    def _memory_check(self, n_all: int, n_upper: int) -> None:
+        """Refuse a grid whose preparation and plans would not fit (INVALID_CONFIG)."""
+        s = self.settings
+        field = (
+            "grid_counts"
+            if s.grid_counts is not None
+            else "grid_spacing"
+            if s.grid_spacing is not None
+            else "flight_grid"
+        )
+        check_memory(
+            field,
+            grid_bytes(n_all, n_upper, s.capacity_cache_mb, s.dense_capacity_max_points),
+            f"up to {n_upper:,} flight-grid points (their adjacency, capacity cache and a "
+            "plan's sets)",
+            memory_limit_bytes(s.memory_limit_mb),
+        )
 
     @property
     def prepared(self) -> PreparedScene:
@@ -133,7 +158,6 @@ class Planner:
     def plan(self, request: PlanRequest) -> PlanResult:
         """Plan one request; failures are results, never exceptions."""
         is_benchmark = isinstance(request.planner, str) and request.planner.startswith("benchmark")
-        prep_s = 0.0 if is_benchmark else self.prepare()
         t0 = time.perf_counter()
         result = PlanResult(
             status="failure",
@@ -145,9 +169,13 @@ class Planner:
             scene_path=self.scene.source,
             frame=self.scene.frame,
             origin=self.scene.origin,
-            preparation_time_s=prep_s if prep_s else self.preparation_time_s,
+            preparation_time_s=self.preparation_time_s,
         )
         try:
+            if not is_benchmark:
+                # a grid too fine for the memory limit is a failure result (INVALID_CONFIG)
+                result.preparation_time_s = self.prepare()
+                t0 = time.perf_counter()
             valid = self.validate(request)
             result.bs, result.ue = tuple(valid.bs.tolist()), tuple(valid.ue.tolist())
             result.rate_bps, result.r_cc_bps = valid.rate_bps, valid.r_cc_bps

@@ -23,6 +23,7 @@ from prfi_ros.planning.capacity_cache import (
 )
 from prfi_ros.planning.channels import Channel, FreeSpaceLosChannel
 from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.memory_guard import memory_limit_bytes as default_memory_limit
 from prfi_ros.planning.rates import hop_thresholds
 from prfi_ros.planning.scene import Scene
 
@@ -38,11 +39,16 @@ class PreparedScene:
         edge_check_spacing_m: float | None = None,
         cache_mb: float = DEFAULT_CACHE_MB,
         dense_max_points: int = DEFAULT_DENSE_MAX_POINTS,
+        memory_limit_bytes: float | None = None,
     ) -> None:
         t0 = time.perf_counter()
         self.scene = scene
         self.channel = channel
         self.grid = grid
+        #: per-plan allocations above this many bytes are refused (INVALID_CONFIG)
+        self.memory_limit_bytes = (
+            default_memory_limit(None) if memory_limit_bytes is None else memory_limit_bytes
+        )
         #: capacities between enabled grid points (inf from a point to itself)
         self.capacities = GridCapacities(
             channel, grid.points, grid.kdtree, cache_mb * 1e6, dense_max_points

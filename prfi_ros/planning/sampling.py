@@ -28,16 +28,54 @@ class SampleStats:
     set_sizes: list[int] = field(default_factory=list)
 
 
-def _weighted_draws(rng: np.random.Generator, weights: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """For each entry of ``rows``, a column drawn with probability ∝ ``weights[row]``."""
-    cdf = np.cumsum(weights, axis=1)
-    cdf /= cdf[:, -1:]
-    cdf[:, -1] = 1.0
-    n_rows, n_cols = cdf.shape
-    flat = (cdf + np.arange(n_rows)[:, None]).ravel()
-    u = rng.random(rows.size) + rows
-    col = np.searchsorted(flat, u, side="right") - rows * n_cols
-    return np.clip(col, 0, n_cols - 1)
+#: Entries (CPs × set points) of the inverse-distance CDFs held or computed at once.
+CDF_CHUNK_ENTRIES = 4_000_000
+
+
+class _InverseDistanceDraws:
+    """Draws from a set ∝ 1/‖q − c_i‖ for each centre c_i (the point itself excluded).
+
+    The cumulative weights of all centres are those of one (n_centres, |set|) matrix
+    flattened with row i offset by i, searched once per draw (inverse-CDF sampling). They
+    are computed in chunks of rows, and kept only if the whole matrix is small, so memory
+    stays bounded on a large grid; the draws are the same either way.
+    """
+
+    def __init__(self, set_points: np.ndarray, centres: np.ndarray) -> None:
+        self.set_points = set_points
+        self.centres = centres
+        self.n_cols = set_points.shape[0]
+        self.step = max(1, CDF_CHUNK_ENTRIES // max(self.n_cols, 1))
+        self.keep = centres.shape[0] * self.n_cols <= CDF_CHUNK_ENTRIES
+        self._chunks: dict[int, np.ndarray] = {}
+
+    def _flat(self, start: int) -> np.ndarray:
+        got = self._chunks.get(start)
+        if got is not None:
+            return got
+        stop = min(self.centres.shape[0], start + self.step)
+        d = np.linalg.norm(self.set_points[None, :, :] - self.centres[start:stop, None, :], axis=2)
+        with np.errstate(divide="ignore"):
+            w = np.where(d > 0, 1.0 / d, 0.0)
+        cdf = np.cumsum(w, axis=1)
+        cdf /= cdf[:, -1:]
+        cdf[:, -1] = 1.0
+        flat = (cdf + np.arange(start, stop)[:, None]).ravel()
+        if self.keep:
+            self._chunks[start] = flat
+        return flat
+
+    def draw(self, rng: np.random.Generator, rows: np.ndarray) -> np.ndarray:
+        """For each entry of ``rows``, a set index drawn ∝ 1/distance to ``centres[row]``."""
+        u = rng.random(rows.size) + rows
+        col = np.empty(rows.size, dtype=np.int64)
+        chunk_of = rows // self.step
+        for c in np.unique(chunk_of):
+            sel = np.nonzero(chunk_of == c)[0]
+            start = int(c) * self.step
+            pos = np.searchsorted(self._flat(start), u[sel], side="right")
+            col[sel] = pos + start * self.n_cols - rows[sel] * self.n_cols
+        return np.clip(col, 0, self.n_cols - 1)
 
 
 def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
@@ -66,16 +104,13 @@ def sample_around_path(
     if per_cp == 0 or any(s.size == 0 for s in sets):
         return np.zeros((0, k), dtype=np.int64), stats
     pts = ctx.grid.points
-    weights = []
+    weights: list[_InverseDistanceDraws | None] = []
     for j, s in enumerate(sets):
         if s.size <= 1:
             stats.single_element_uavs.append(j + 1)
             weights.append(None)
             continue
-        d = np.linalg.norm(pts[s][None, :, :] - configs[:, j, None, :], axis=2)  # (Ñ, |S|)
-        with np.errstate(divide="ignore"):
-            w = np.where(d > 0, 1.0 / d, 0.0)
-        weights.append(w)
+        weights.append(_InverseDistanceDraws(pts[s], configs[:, j, :]))
     need = np.full(n_tilde, per_cp, dtype=np.int64)
     out: list[np.ndarray] = []
     factor = 1.5
@@ -87,10 +122,8 @@ def sample_around_path(
         rows = np.repeat(np.arange(n_tilde), np.ceil(need * factor).astype(np.int64))
         cand = np.empty((rows.size, k), dtype=np.int64)
         for j, s in enumerate(sets):
-            if weights[j] is None:
-                cand[:, j] = s[0]
-            else:
-                cand[:, j] = s[_weighted_draws(rng, weights[j], rows)]
+            draws = weights[j]
+            cand[:, j] = s[0] if draws is None else s[draws.draw(rng, rows)]
         stats.draws += rows.size
         ok = np.ones(rows.size, dtype=bool)
         if k == 2:
