@@ -8,7 +8,8 @@ L-shaped footprints over 1 × 1.7 km, and the paper city (9 boxes). For each: th
 the scene into convex pieces (first query), then segments per second for line of sight,
 the tomographic absorption integral and the flight-segment check, on random links between
 points at fly heights (10–70 m, the planner's links) and ground-to-air links (BS/UE rows),
-and swept-link checks per second (two UAVs each moving 10 m).
+and swept-link checks per second (two UAVs each moving 10 m). Rates are per CPU second of
+this process (``time.process_time``), so that a busy shared machine disturbs them less.
 """
 
 from __future__ import annotations
@@ -88,25 +89,29 @@ def links(scene: Scene, n: int, rng: np.random.Generator, max_len: float):
 
 
 def rate(fn, n: int) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return n / (time.perf_counter() - t0)
+    """``n`` divided by the CPU time (s) of ``fn()``: best of 3."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return n / max(best, 1e-9)
 
 
 def run(scene: Scene, n: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     size = max(np.subtract(scene.region_hi, scene.region_lo)[:2])
     (pa, qa), (pg, qg) = links(scene, n, rng, max_len=min(300.0, size))
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     scene.line_of_sight(pa[:1], qa[:1])
     scene.absorption_db(pa[:1], qa[:1])
     scene.segments_blocked_flight(pa[:1], qa[:1])
-    build = time.perf_counter() - t0
+    build = time.process_time() - t0
     pieces = scene._radio_pieces
     print(
         f"{scene.name}: {len(scene.obstacles)} obstacles, "
         f"{'boxes' if pieces is None else f'{pieces.n_pieces} convex pieces'}, "
-        f"first query (cutting into pieces) {build:.2f} s"
+        f"first query (cutting into pieces) {build:.2f} CPU s"
     )
     for label, (p, q) in (("air-to-air <= 300 m", (pa, qa)), ("ground-to-air", (pg, qg))):
         los = rate(lambda p=p, q=q: scene.line_of_sight(p, q), n)
@@ -129,9 +134,17 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--segments", type=int, default=100_000)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument(
+        "--skip-box-city",
+        action="store_true",
+        help="skip Helsinki as bounding boxes (the box path's overlap decomposition of 446 "
+        "overlapping boxes takes about a minute)",
+    )
     args = ap.parse_args()
     helsinki = load_scene("helsinki")
     for scene in (helsinki, as_boxes(helsinki), synthetic_city(), load_scene("paper_city")):
+        if args.skip_box_city and "bounding boxes" in scene.name:
+            continue
         run(scene, args.segments, args.seed)
     return 0
 

@@ -37,7 +37,7 @@ MAX_PIECE_VERTICES = 8
 _CONVEX_TOL = 1e-9
 
 #: Grid cells visited per chunk of a query (bounds temporary memory).
-_CHUNK_SUBS = 200_000
+_CHUNK_SUBS = 50_000
 
 #: (i, j) corner pairs of a 4-corner hull: its 6 edges.
 _HULL_PAIRS = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
@@ -321,6 +321,20 @@ class ConvexPieces:
         if n == 0 or self.n_pieces == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
         r = np.zeros(n) if radius is None else np.asarray(radius, dtype=float).reshape(n)
+        # only the part of a segment between the lowest bottom and the highest top matters
+        zlo, zhi = self.bb_lo[:, 2].min() - r - 1e-9, self.bb_hi[:, 2].max() + r + 1e-9
+        pz, dz = p[:, 2], q[:, 2] - p[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (zlo - pz) / dz, (zhi - pz) / dz
+        flat = dz == 0
+        inside = (pz >= zlo) & (pz <= zhi)
+        t0 = np.where(flat, np.where(inside, 0.0, 1.0), np.clip(np.minimum(ta, tb), 0.0, 1.0))
+        t1 = np.where(flat, np.where(inside, 1.0, 0.0), np.clip(np.maximum(ta, tb), 0.0, 1.0))
+        live = np.nonzero(t1 >= t0)[0]
+        d = q[live] - p[live]
+        p, q = p[live] + t0[live, None] * d, p[live] + t1[live, None] * d
+        r = r[live]
+        n = live.size
         cost = np.sum(np.abs(q[:, :2] - p[:, :2]), axis=1) / self.cell + 2 * r / self.cell + 2
         ends = np.cumsum(cost)
         out_s, out_j = [], []
@@ -333,7 +347,10 @@ class ConvexPieces:
             out_s.append(s + start)
             out_j.append(j)
             start = stop
-        return np.concatenate(out_s), np.concatenate(out_j)
+        if not out_s:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        s, j = np.concatenate(out_s), np.concatenate(out_j)
+        return live[s], j
 
     def _pairs_chunk(
         self, p: np.ndarray, q: np.ndarray, r: np.ndarray
@@ -364,12 +381,20 @@ class ConvexPieces:
         grow = r[s_int, None] + 1e-9
         slo = np.minimum(e0, e1) - grow
         shi = np.maximum(e0, e1) + grow
-        i0, i1 = self._cell_range(slo[:, :2], shi[:, :2])
-        nx_ = i1[:, 0] - i0[:, 0] + 1
-        cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
-        rep = np.repeat(np.arange(s_int.size), cnt)
-        local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        cid = (i0[rep, 0] + local % nx_[rep]) * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
+        if not np.any(r):
+            # an interval lies in one cell: the one holding its midpoint (a piece met only
+            # where the interval touches a cell line meets it in a point: no chord)
+            i0, _ = self._cell_range(0.5 * (e0[:, :2] + e1[:, :2]), e0[:, :2])
+            rep = np.arange(s_int.size)
+            cid = i0[:, 0] * self.n_cells[1] + i0[:, 1]
+        else:
+            i0, i1 = self._cell_range(slo[:, :2], shi[:, :2])
+            nx_ = i1[:, 0] - i0[:, 0] + 1
+            cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
+            rep = np.repeat(np.arange(s_int.size), cnt)
+            local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            row = i0[rep, 0] + local % nx_[rep]
+            cid = row * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
         live = (slo[rep, 2] <= self.cell_zmax[cid]) & (shi[rep, 2] >= self.cell_zmin[cid])
         rep, cid = rep[live], cid[live]
         first = self.cell_start[cid]
