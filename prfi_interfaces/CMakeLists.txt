@@ -10,6 +10,7 @@ find_package(nav_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Box.msg"
   "msg/GeoPoint.msg"
+  "msg/Prism.msg"
   "msg/RadioProfile.msg"
   "msg/ChannelMap.msg"
   "msg/RelayPlan.msg"

@@ -2,6 +2,11 @@
 # the region, the flying limits, a 3-D absorption field on a regular voxel grid, which
 # voxels are obstacles or no-fly, and the link budget. Published latched by channel_map_node.
 #
+# Two kinds of map. A voxel map (box scenes): the voxel fields below describe every solid,
+# and `solids` is empty. An exact map (scenes with polygon footprints, e.g. imported from
+# OpenStreetMap): dims is (0, 0, 0), the voxel arrays are empty, and `solids` lists every
+# obstacle, absorber and no-fly zone exactly; planners rebuild the scene from them.
+#
 # Voxel (ix, iy, iz) covers [origin + i * voxel_size, origin + (i + 1) * voxel_size) on each
 # axis. Arrays are flattened in C order over (ix, iy, iz): index = (ix * ny + iy) * nz + iz.
 
@@ -29,6 +34,7 @@ uint8 FLAG_NO_FLY=2             # UAVs must not enter the voxel
 uint8[] cell_flags              # nx*ny*nz bit sets of the FLAG_* constants
 
 Box[] no_fly_zones              # the no-fly boxes as configured (also marked in cell_flags)
+Prism[] solids                  # exact map: every obstacle, absorber and no-fly zone
 RadioProfile radio              # link budget
 
 bool has_geo_origin             # whether the scene has a geodetic origin (geo_origin below)

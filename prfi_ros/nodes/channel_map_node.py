@@ -3,19 +3,21 @@
 Topics (all latched: KeepLast(1), RELIABLE, TRANSIENT_LOCAL):
 
 * ``channel_map`` (prfi_interfaces/ChannelMap): voxel absorption field, obstacle and no-fly
-  flags, flight grid and link budget; ``revision`` grows with every change.
+  flags, flight grid and link budget; ``revision`` grows with every change. A scene with
+  polygon prisms (e.g. ``helsinki``) is published exactly, as its solids, without voxels.
 * ``capacity_map`` (sensor_msgs/PointCloud2): fields x, y, z (m) and capacity (bit/s) from
   the ``capacity_source`` point to every flight-grid point, on ``capacity_channel``.
-* ``scene_markers`` (visualization_msgs/MarkerArray): obstacles, absorbers, no-fly zones.
+* ``scene_markers`` (visualization_msgs/MarkerArray): obstacles, absorbers, no-fly zones
+  (a CUBE per box, a TRIANGLE_LIST of the extruded footprint per polygon prism).
 
 Services: ``load_scene`` (prfi_interfaces/LoadScene) loads another scene and/or radio
 profile; ``set_absorption`` (prfi_interfaces/SetAbsorption) changes the absorption of a box
-of voxels (e.g. a collapsed building). Both republish. Setting the ``scene_file``,
-``radio_profile`` or ``voxel_size_m`` parameter at run time reloads the same way; a value
-that does not load is rejected with the reason. Without parameters the node serves the
-bundled paper city (``scene_file`` defaults to ``paper_city``) and says so in its log; an
-empty or invalid ``scene_file`` at start-up ends the node with exit code 2 and a message
-naming the key.
+of voxels (e.g. a collapsed building; on an exact map, of the whole solids inside the box).
+Both republish. Setting the ``scene_file``, ``radio_profile`` or ``voxel_size_m`` parameter
+at run time reloads the same way; a value that does not load is rejected with the reason.
+Without parameters the node serves the bundled paper city (``scene_file`` defaults to
+``paper_city``) and says so in its log; an empty or invalid ``scene_file`` at start-up ends
+the node with exit code 2 and a message naming the key.
 """
 
 from __future__ import annotations
@@ -149,9 +151,16 @@ class ChannelMapNode(Node):
         self.marker_pub.publish(scene_markers(self.model.scene, header))
         self.get_logger().info(
             f"published channel_map revision {self.revision}: {self.model.base_scene.name}, "
-            f"{self.model.voxels.dims} voxels of {self.model.voxel_size} m, "
-            f"radio {self.model.radio.name}"
+            f"{self._geometry()}, radio {self.model.radio.name}"
         )
+
+    def _geometry(self) -> str:
+        """How the published map holds the scene's solids (for the log)."""
+        if self.model.voxels is None:
+            scene = self.model.scene
+            n = len(scene.obstacles) + len(scene.absorbers) + len(scene.no_fly_zones)
+            return f"exact: {n} solids (polygon prisms and boxes, no voxels)"
+        return f"{self.model.voxels.dims} voxels of {self.model.voxel_size} m"
 
     def publish_capacity(self) -> None:
         """Publish the capacity cloud from ``capacity_source`` on ``capacity_channel``."""

@@ -1,9 +1,11 @@
 """The channel map a channel_map_node serves: a scene rasterised to voxels, plus a radio profile.
 
-No ROS here: the node wraps this model, and tests can drive it directly. The voxel field is
-the single source of truth once loaded; live updates (a collapsed building) change voxels,
-and the planning view of the scene is rebuilt from them, exactly as a planner rebuilds it
-from the published ``ChannelMap``.
+No ROS here: the node wraps this model, and tests can drive it directly. A box scene is
+rasterised: the voxel field is the single source of truth once loaded; live updates (a
+collapsed building) change voxels, and the planning view of the scene is rebuilt from them,
+exactly as a planner rebuilds it from the published ``ChannelMap``. A scene with polygon
+prisms (e.g. imported from OpenStreetMap) is an *exact* map: no voxels (they would be huge
+and lossy); the solids themselves are published, and live updates change whole solids.
 
 By default the voxel size is the largest one that puts every box face on a voxel boundary,
 so the rasterisation is exact (the planner sees the same geometry as the YAML file):
@@ -22,6 +24,7 @@ so the rasterisation is exact (the planner sees the same geometry as the YAML fi
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TypeVar
@@ -29,6 +32,7 @@ from typing import TypeVar
 import numpy as np
 
 from prfi_ros.planning.errors import ConfigError, InvalidArgumentError
+from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.radio import RadioProfile, load_radio_profile
 from prfi_ros.planning.scene import Scene
 from prfi_ros.planning.scene_loader import load_scene
@@ -41,6 +45,12 @@ ALIGNMENT_RESOLUTION_M = 0.01
 
 #: Default cap on the number of voxels of a published map (9 bytes each on the wire).
 DEFAULT_MAX_VOXELS = 1_000_000
+
+
+def has_prisms(scene: Scene) -> bool:
+    """Whether any obstacle, absorber or no-fly zone of ``scene`` is not a box."""
+    solids = scene.obstacles + scene.absorbers + scene.no_fly_zones
+    return any(not isinstance(s, Box) for s in solids)
 
 
 def aligned_voxel_size(
@@ -122,10 +132,12 @@ def _load_as(key: str, source: str | Path, loader: Callable[[str | Path], T]) ->
 
 
 class ChannelMapModel:
-    """A voxelised scene and its radio profile, with live absorption updates.
+    """A voxelised (or, with prisms, exact) scene and its radio profile, with live updates.
 
-    ``scene`` is the planning view rebuilt from the voxels (what a planner receiving this
-    map plans on); ``base_scene`` is the scene as loaded.
+    ``scene`` is the planning view (what a planner receiving this map plans on): rebuilt from
+    the voxels, or for an exact map (``exact``) the scene itself with its updates;
+    ``base_scene`` is the scene as loaded. An exact map has no ``voxels`` (None) and ignores
+    ``voxel_size_m``.
     """
 
     def __init__(
@@ -141,11 +153,17 @@ class ChannelMapModel:
         self.radio = radio
         self.source = source
         self.radio_source = radio_source
-        self.voxel_size = resolve_voxel_size(scene, voxel_size_m, max_voxels)
-        self.voxels: VoxelField = scene.to_voxels(self.voxel_size)
+        #: True for a scene with polygon prisms: published as its solids, without voxels
+        self.exact = has_prisms(scene)
+        self._scene: Scene | None = scene if self.exact else None
+        self.voxel_size: tuple[float, float, float] | None = None
+        self.voxels: VoxelField | None = None
         #: box faces that do not lie on a voxel boundary (0: the rasterisation is exact)
-        self.misaligned_faces = _misaligned_faces(scene, np.asarray(self.voxel_size))
-        self._scene: Scene | None = None
+        self.misaligned_faces = 0
+        if not self.exact:
+            self.voxel_size = resolve_voxel_size(scene, voxel_size_m, max_voxels)
+            self.voxels = scene.to_voxels(self.voxel_size)
+            self.misaligned_faces = _misaligned_faces(scene, np.asarray(self.voxel_size))
 
     @classmethod
     def load(
@@ -173,8 +191,9 @@ class ChannelMapModel:
 
     @property
     def scene(self) -> Scene:
-        """The scene rebuilt from the voxel field (what planners see)."""
+        """The scene rebuilt from the voxel field, or the exact scene (what planners see)."""
         if self._scene is None:
+            assert self.voxels is not None
             base = self.base_scene
             self._scene = Scene.from_voxels(
                 self.voxels,
@@ -190,7 +209,8 @@ class ChannelMapModel:
         return self._scene
 
     def voxel_centres(self) -> list[np.ndarray]:
-        """Voxel centre coordinates (m) along x, y and z."""
+        """Voxel centre coordinates (m) along x, y and z (a voxel map only)."""
+        assert self.voxels is not None
         return [
             o + s * (np.arange(n) + 0.5)
             for o, s, n in zip(
@@ -208,8 +228,11 @@ class ChannelMapModel:
         """Set every voxel whose centre lies in the closed box lo..hi (m); return the count changed.
 
         The voxels get ``absorption_db_per_m`` (dB/m, >= 0) and become obstacles or stop
-        being obstacles. :class:`InvalidArgumentError` (field ``region`` or
-        ``absorption_db_per_m``) for an empty box, one holding no voxel centre, or a bad value.
+        being obstacles. On an exact map the same applies to whole solids: every obstacle or
+        absorber whose bounding box lies in lo..hi (see :meth:`_set_solids`), and the count
+        is of solids. :class:`InvalidArgumentError` (field ``region`` or
+        ``absorption_db_per_m``) for an empty box, one holding no voxel centre (no solid), or
+        a bad value.
         """
         lo_a = np.asarray(lo, dtype=float).reshape(-1)
         hi_a = np.asarray(hi, dtype=float).reshape(-1)
@@ -224,6 +247,8 @@ class ChannelMapModel:
             raise InvalidArgumentError(
                 "absorption_db_per_m", f"must be finite and >= 0 dB/m, got {absorption_db_per_m}"
             )
+        if self.exact:
+            return self._set_solids(lo_a, hi_a, alpha, obstacle)
         slices = []
         for a, centres in enumerate(self.voxel_centres()):
             idx = np.nonzero((centres >= lo_a[a]) & (centres <= hi_a[a]))[0]
@@ -243,6 +268,40 @@ class ChannelMapModel:
             absorption[sl] = alpha
             obstacles[sl] = bool(obstacle)
             v = self.voxels
+            assert v is not None
             self.voxels = VoxelField(v.origin, v.voxel_size, absorption, obstacles, v.no_fly)
             self._scene = None
         return count
+
+    def _set_solids(self, lo: np.ndarray, hi: np.ndarray, alpha: float, obstacle: bool) -> int:
+        """Exact map: obstacles and absorbers inside lo..hi get ``alpha`` and the obstacle flag.
+
+        A solid is inside when its bounding box lies in the closed box (so a box around a
+        building selects it, not its neighbours). It moves between obstacles and absorbers
+        as ``obstacle`` says and keeps its footprint. Returns how many solids changed.
+        """
+        scene = self.scene
+        kept: dict[bool, list] = {True: [], False: []}
+        selected = changed = 0
+        for is_obstacle, solids in ((True, scene.obstacles), (False, scene.absorbers)):
+            for solid in solids:
+                inside = np.all(np.asarray(solid.lo) >= lo) and np.all(np.asarray(solid.hi) <= hi)
+                if not inside:
+                    kept[is_obstacle].append(solid)
+                    continue
+                selected += 1
+                if solid.absorption_db_per_m != alpha or is_obstacle != bool(obstacle):
+                    changed += 1
+                    solid = dataclasses.replace(solid, absorption_db_per_m=alpha)
+                kept[bool(obstacle)].append(solid)
+        if not selected:
+            raise InvalidArgumentError(
+                "region",
+                f"region {lo.tolist()}..{hi.tolist()} m holds no whole building or absorber "
+                f"of the exact map {scene.name} (its box must contain the solid's bounding box)",
+            )
+        if changed:
+            self._scene = dataclasses.replace(
+                scene, obstacles=tuple(kept[True]), absorbers=tuple(kept[False])
+            )
+        return changed

@@ -1,10 +1,16 @@
-"""RViz views of a channel map: a capacity point cloud and scene markers."""
+"""RViz views of a channel map: a capacity point cloud and scene markers.
+
+Boxes are CUBE markers; polygon prisms are TRIANGLE_LIST markers of their extruded
+footprints (walls and roof, see :mod:`prfi_ros.viz.prism_mesh`), one marker per solid.
+"""
 
 from __future__ import annotations
 
 import array
+from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Point
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -13,6 +19,7 @@ from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.scene import Scene
+from prfi_ros.viz.prism_mesh import solid_triangles
 
 #: Fields of the capacity cloud: float32 x, y, z (m) and capacity (bit/s).
 CAPACITY_FIELDS = ("x", "y", "z", "capacity")
@@ -79,8 +86,25 @@ def _cube(box: Box, ns: str, marker_id: int, header: Header) -> Marker:
     return m
 
 
+def _mesh(solid: Any, ns: str, marker_id: int, header: Header) -> Marker:
+    """A TRIANGLE_LIST marker of a prism's walls and roof (map frame, m)."""
+    m = Marker()
+    m.header = header
+    m.ns = ns
+    m.id = marker_id
+    m.type = Marker.TRIANGLE_LIST
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = 1.0
+    m.color = _COLOURS[ns]
+    m.points = [Point(x=x, y=y, z=z) for x, y, z in solid_triangles(solid).reshape(-1, 3).tolist()]
+    m.text = solid.name
+    return m
+
+
 def scene_markers(scene: Scene, header: Header) -> MarkerArray:
-    """Cubes for the scene's obstacles, absorbers and no-fly zones (namespaces by kind).
+    """Markers of the scene's obstacles, absorbers and no-fly zones (namespaces by kind):
+    a CUBE per box, a TRIANGLE_LIST of the extruded footprint per polygon prism.
 
     The first marker deletes all earlier ones, so a republished scene replaces the old.
     """
@@ -89,6 +113,7 @@ def scene_markers(scene: Scene, header: Header) -> MarkerArray:
     clear.action = Marker.DELETEALL
     markers = [clear]
     for ns in ("obstacles", "absorbers", "no_fly_zones"):
-        for i, box in enumerate(getattr(scene, ns)):
-            markers.append(_cube(box, ns, i, header))
+        for i, solid in enumerate(getattr(scene, ns)):
+            draw = _cube if isinstance(solid, Box) else _mesh
+            markers.append(draw(solid, ns, i, header))
     return MarkerArray(markers=markers)

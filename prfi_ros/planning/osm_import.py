@@ -454,7 +454,7 @@ def import_buildings(path: str | Path, options: ImportOptions | None = None) -> 
     else:
         lo_xy = xy.min(axis=0) - options.margin_m
         hi_xy = xy.max(axis=0) + options.margin_m
-    lo_xy = np.minimum(np.floor(lo_xy * 10) / 10, xy.min(axis=0))
+    lo_xy = np.minimum(np.floor(lo_xy * 10) / 10, xy.min(axis=0)) + 0.0  # no -0.0
     hi_xy = np.ceil(hi_xy * 10) / 10
     tallest = max(b["height"] for b in buildings)
     fly_top = float(max(options.max_fly_height_m, math.ceil(tallest + options.fly_margin_m)))
