@@ -43,6 +43,14 @@ DEFAULT_UE = "95,95,0"
 DEFAULT_RATE_BPS = 100e6
 DEFAULT_ORIGIN = "47.397742,8.545594,488.0"
 
+#: Per bundled scene: the demo's BS, UE (X,Y,Z m), rate (bit/s) and planning time budget (s;
+#: 0: the planner's own) when not given. Helsinki: a BS by the harbour to a UE in the streets
+#: 450 m south-east, at 60 Mbit/s, over 446 real buildings.
+SCENE_CASES: dict[str, tuple[str, str, float, float]] = {
+    "paper_city": (DEFAULT_BS, DEFAULT_UE, DEFAULT_RATE_BPS, 0.0),
+    "helsinki": ("300,1200,0", "700,1000,0", 60e6, 240.0),
+}
+
 EXIT_USAGE = EXIT_BAD_INPUT
 
 #: Signals that end the demo early, like Ctrl-C: the node set is stopped first.
@@ -59,11 +67,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "and write files and pictures."
         ),
     )
-    p.add_argument("--bs", default=DEFAULT_BS, help=f"BS position X,Y,Z in m ({DEFAULT_BS})")
-    p.add_argument("--ue", default=DEFAULT_UE, help=f"UE position X,Y,Z in m ({DEFAULT_UE})")
-    p.add_argument(
-        "--rate", type=float, default=DEFAULT_RATE_BPS, help="minimum UE rate, bit/s (100e6)"
-    )
+    cases = "; ".join(f"{k}: {b} -> {u}, {r:g}" for k, (b, u, r, _) in SCENE_CASES.items())
+    p.add_argument("--bs", help=f"BS position X,Y,Z in m (per bundled scene: {cases})")
+    p.add_argument("--ue", help="UE position X,Y,Z in m (per bundled scene, as --bs)")
+    p.add_argument("--rate", type=float, help="minimum UE rate, bit/s (per bundled scene)")
     p.add_argument("--scene", default="paper_city", help="scene YAML or bundled name")
     p.add_argument("--radio", default="paper", help="radio profile YAML or bundled name")
     p.add_argument("--planner", default="prfi", help="prfi | prm | benchmark1..3")
@@ -74,7 +81,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--v-max", type=float, default=2.5, help="maximum UAV speed, m/s (2.5)")
     p.add_argument("--out", default="demo-output", help="output folder (demo-output)")
-    p.add_argument("--origin", default=DEFAULT_ORIGIN, help="map origin LAT,LON,ALT (WGS-84)")
+    p.add_argument(
+        "--origin",
+        help=f"map origin LAT,LON,ALT (WGS-84; default: the scene's origin, else {DEFAULT_ORIGIN})",
+    )
     p.add_argument("--autopilot-profile", default="px4", choices=("px4", "ardupilot"), help="(px4)")
     p.add_argument(
         "--autopilot",
@@ -88,7 +98,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (a free one)")
-    p.add_argument("--timeout", type=float, default=60.0, help="bound on each wait, s (60)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        help="bound on each wait, s (60; the scene's planning budget + 30 s if larger)",
+    )
     p.set_defaults(func=run)
 
 
@@ -251,8 +265,31 @@ def _restore_handlers(previous: dict[int, Any]) -> None:
         signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
+def _fill_defaults(args: argparse.Namespace) -> None:
+    """BS, UE and rate of the scene's demo case (paper_city's for others); origin of the scene."""
+    bs, ue, rate, budget = SCENE_CASES.get(Path(args.scene).stem, SCENE_CASES["paper_city"])
+    args.time_budget = budget
+    if args.timeout is None:
+        args.timeout = max(60.0, budget + 30.0)
+    args.bs = args.bs if args.bs is not None else bs
+    args.ue = args.ue if args.ue is not None else ue
+    args.rate = args.rate if args.rate is not None else rate
+    if args.origin is None:
+        from prfi_ros.planning import PrfiError, load_scene
+
+        try:
+            origin = getattr(load_scene(args.scene), "origin", None)
+        except PrfiError as err:
+            _usage(f"prfi demo: --scene: {err}")
+        if origin is None:
+            args.origin = DEFAULT_ORIGIN
+        else:
+            args.origin = f"{origin.lat_deg:.9g},{origin.lon_deg:.9g},{origin.alt_m:.9g}"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo mission; see the module docstring."""
+    _fill_defaults(args)
     bs, ue = _point(args.bs, "bs"), _point(args.ue, "ue")
     if not (math.isfinite(args.rate) and args.rate > 0):
         _usage(f"prfi demo: --rate must be a positive bit/s value, got {args.rate}")
@@ -347,6 +384,7 @@ def _mission(
         request.seed = int(args.seed)
         request.cc_rate_bps = float(args.r_cc)
         request.max_speed_mps = float(args.v_max)
+        request.time_budget_s = float(args.time_budget)  # 0: the planner node's own
         print(
             f"prfi demo: plan_relays BS {tuple(bs)} -> UE {tuple(ue)} at "
             f"{args.rate / 1e6:g} Mbit/s ({args.planner}, {args.relays} relays) ..."

@@ -1,7 +1,9 @@
 """Pictures of one relay mission: a 3-D view, a top view, and rates against time.
 
 Pure matplotlib on the Agg backend (no screen needed); inputs are the planning library's
-scene, trajectories and evaluation, so a researcher can draw any plan without ROS.
+scene, trajectories and evaluation, so a researcher can draw any plan without ROS. Boxes are
+drawn as boxes; polygon prisms (e.g. buildings imported from OpenStreetMap) as their
+extruded footprints (walls and roof, holes kept) in 3-D and as filled footprints from above.
 """
 
 from __future__ import annotations
@@ -15,10 +17,16 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Rectangle
+from matplotlib.patches import PathPatch, Rectangle
+from matplotlib.path import Path as MplPath
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from prfi_ros.planning import Evaluation, Scene, Trajectory
+from prfi_ros.planning.geometry import Box
+from prfi_ros.viz.prism_mesh import footprint_rings, solid_footprint, solid_triangles
+
+#: Above this many solids the top view labels no heights (they would cover the map).
+MAX_HEIGHT_LABELS = 40
 
 #: One colour per UAV (UAV-1 first), then repeating.
 UAV_COLOURS = ("tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:cyan")
@@ -33,6 +41,34 @@ def _box_faces(lo: Sequence[float], hi: Sequence[float]) -> list[list[tuple[floa
     corners = [(x, y, z) for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)]
     faces = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
     return [[corners[i] for i in face] for face in faces]
+
+
+def _boxes(solids: Sequence) -> list[Box]:
+    return [s for s in solids if isinstance(s, Box)]
+
+
+def _prisms(solids: Sequence) -> list:
+    """The solids that are polygon prisms (not boxes)."""
+    return [s for s in solids if not isinstance(s, Box)]
+
+
+def _prism_mesh(scene: Scene, solids: Sequence) -> np.ndarray:
+    """Triangles (T, 3, 3) m of the prisms among ``solids``, clipped to the region's z."""
+    meshes = [solid_triangles(s) for s in _prisms(solids)]
+    if not meshes:
+        return np.zeros((0, 3, 3))
+    mesh = np.concatenate(meshes)
+    mesh[:, :, 2] = np.clip(mesh[:, :, 2], scene.region_lo[2], scene.region_hi[2])
+    return mesh
+
+
+def _footprint_patch(solid: object, **style: object) -> PathPatch:
+    """A filled footprint with its holes (top view)."""
+    vertices, codes = [], []
+    for ring in footprint_rings(solid_footprint(solid)):
+        vertices += [*ring.tolist(), ring[0].tolist()]
+        codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1) + [MplPath.CLOSEPOLY]
+    return PathPatch(MplPath(vertices, codes), **style)
 
 
 def _ground_clip(scene: Scene, lo: Sequence[float], hi: Sequence[float]) -> tuple[list, list]:
@@ -55,18 +91,30 @@ def plot_3d_view(
     """Save a 3-D view of buildings, no-fly zones, BS, UE and every UAV's trajectory (PNG)."""
     fig = plt.figure(figsize=(9, 7.5))
     ax = fig.add_subplot(projection="3d")
-    for box in scene.obstacles:
+    for box in _boxes(scene.obstacles):
         lo, hi = _ground_clip(scene, box.lo, box.hi)
         ax.add_collection3d(
             Poly3DCollection(
                 _box_faces(lo, hi), facecolor="tab:red", edgecolor="darkred", alpha=0.25
             )
         )
-    for box in scene.no_fly_zones:
+    for box in _boxes(scene.no_fly_zones):
         lo, hi = _ground_clip(scene, box.lo, box.hi)
         ax.add_collection3d(
             Poly3DCollection(_box_faces(lo, hi), facecolor="tab:blue", edgecolor="navy", alpha=0.1)
         )
+    for solids, face, edge, alpha in (
+        (scene.obstacles, "tab:red", "darkred", 0.35),
+        (scene.no_fly_zones, "tab:blue", "navy", 0.1),
+    ):
+        mesh = _prism_mesh(scene, solids)
+        if len(mesh):
+            ax.add_collection3d(
+                Poly3DCollection(mesh, facecolor=face, edgecolor=edge, linewidths=0.1, alpha=alpha)
+            )
+    extent = np.asarray(scene.region_hi) - np.asarray(scene.region_lo)
+    if max(extent[:2]) > 4 * extent[2]:  # a district: keep x and y true to scale
+        ax.set_box_aspect((extent[0], extent[1], max(extent[2], 0.25 * max(extent[:2]))))
     for k, traj in enumerate(trajectories):
         p = np.asarray(traj.positions)
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(k), lw=2, label=f"UAV-{k + 1}")
@@ -82,6 +130,7 @@ def plot_3d_view(
     ax.view_init(elev=28, azim=-60)
     ax.legend(loc="upper left")
     ax.set_title(title or f"Relay trajectories: {scene.name}")
+    _attribute(fig, scene)
     return _save(fig, path)
 
 
@@ -95,15 +144,27 @@ def plot_top_view(
 ) -> Path:
     """Save a top view (x-y) with buildings, no-fly zones, BS, UE and trajectories (PNG)."""
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
-    for box in scene.obstacles:
+    label = len(scene.obstacles) <= MAX_HEIGHT_LABELS
+    for box in _boxes(scene.obstacles):
         lo, hi = _ground_clip(scene, box.lo, box.hi)
         ax.add_patch(
             Rectangle(
                 (lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fc="tab:red", ec="darkred", alpha=0.3
             )
         )
-        ax.text((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, f"{hi[2]:.0f} m", ha="center", fontsize=7)
-    for box in scene.no_fly_zones:
+        if label:
+            x, y = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
+            ax.text(x, y, f"{hi[2]:.0f} m", ha="center", fontsize=7)
+    for solid in _prisms(scene.obstacles):
+        ax.add_patch(_footprint_patch(solid, fc="tab:red", ec="darkred", alpha=0.3, lw=0.5))
+        if label:
+            at = solid_footprint(solid).representative_point()
+            ax.text(at.x, at.y, f"{solid.hi[2]:.0f} m", ha="center", fontsize=7)
+    for solid in _prisms(scene.no_fly_zones):
+        ax.add_patch(
+            _footprint_patch(solid, fc="tab:blue", ec="navy", alpha=0.15, hatch="//", lw=0.5)
+        )
+    for box in _boxes(scene.no_fly_zones):
         lo, hi = _ground_clip(scene, box.lo, box.hi)
         ax.add_patch(
             Rectangle(
@@ -129,7 +190,9 @@ def plot_top_view(
     ax.set_ylabel("y north (m)")
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
-    ax.set_title(title or f"Top view: {scene.name} (labels: building heights)")
+    heights = " (labels: building heights)" if label else ""
+    ax.set_title(title or f"Top view: {scene.name}{heights}")
+    _attribute(fig, scene)
     return _save(fig, path)
 
 
@@ -164,6 +227,19 @@ def plot_rates(
     ax.legend(loc="upper right")
     ax.set_title(title or "Rates along the trajectory (tomographic channel)")
     return _save(fig, path)
+
+
+def _attribute(fig: plt.Figure, scene: Scene) -> None:
+    """Credit the map data where the scene came from OpenStreetMap (ODbL)."""
+    if "OpenStreetMap" in scene.description:
+        fig.text(
+            0.99,
+            0.01,
+            "Map data © OpenStreetMap contributors (ODbL)",
+            ha="right",
+            fontsize=7,
+            color="0.3",
+        )
 
 
 def _save(fig: plt.Figure, path: str | Path) -> Path:
