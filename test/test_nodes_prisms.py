@@ -18,6 +18,7 @@ import pytest
 import shapely
 import yaml
 from ros_client import RosClient
+from test_nodes_channel_map import Latest
 from test_osm_import import helsinki_pbf
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -26,7 +27,6 @@ from prfi_interfaces.msg import Prism as PrismMsg
 from prfi_interfaces.srv import PlanRelays, SetAbsorption
 from prfi_ros.nodes.map_codec import map_from_message
 from prfi_ros.nodes.node_set import NodeSet, default_nodes
-from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.scene_loader import load_scene
 from prfi_ros.viz.prism_mesh import solid_footprint
@@ -54,17 +54,6 @@ no_fly_zones:
     footprint: [[10, 60], [25, 55], [35, 70], [20, 85], [8, 75]]
     height: 70
 """
-
-
-class Latest:
-    """The last message seen on a latched topic."""
-
-    def __init__(self, client: RosClient, msg_type, topic: str) -> None:
-        self.msg = None
-        client.node.create_subscription(msg_type, topic, self._on_msg, LATCHED_QOS)
-
-    def _on_msg(self, msg) -> None:
-        self.msg = msg
 
 
 def start_nodes(ros_env, log_dir, scene_file: str) -> NodeSet:

@@ -69,36 +69,33 @@ def cloud_arrays(msg: PointCloud2) -> dict[str, np.ndarray]:
     return out
 
 
-def _cube(box: Box, ns: str, marker_id: int, header: Header) -> Marker:
-    lo, hi = np.asarray(box.lo), np.asarray(box.hi)
-    centre, size = (lo + hi) / 2.0, hi - lo
+def _marker(solid: Any, ns: str, marker_id: int, header: Header, kind: int) -> Marker:
+    """An ADD marker of type ``kind`` for ``solid`` in namespace ``ns``, identity pose."""
     m = Marker()
     m.header = header
     m.ns = ns
     m.id = marker_id
-    m.type = Marker.CUBE
+    m.type = kind
     m.action = Marker.ADD
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in centre)
     m.pose.orientation.w = 1.0
-    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in size)
     m.color = _COLOURS[ns]
-    m.text = box.name
+    m.text = solid.name
+    return m
+
+
+def _cube(box: Box, ns: str, marker_id: int, header: Header) -> Marker:
+    lo, hi = np.asarray(box.lo), np.asarray(box.hi)
+    m = _marker(box, ns, marker_id, header, Marker.CUBE)
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in (lo + hi) / 2)
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in hi - lo)
     return m
 
 
 def _mesh(solid: Any, ns: str, marker_id: int, header: Header) -> Marker:
     """A TRIANGLE_LIST marker of a prism's walls and roof (map frame, m)."""
-    m = Marker()
-    m.header = header
-    m.ns = ns
-    m.id = marker_id
-    m.type = Marker.TRIANGLE_LIST
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
+    m = _marker(solid, ns, marker_id, header, Marker.TRIANGLE_LIST)
     m.scale.x = m.scale.y = m.scale.z = 1.0
-    m.color = _COLOURS[ns]
     m.points = [Point(x=x, y=y, z=z) for x, y, z in solid_triangles(solid).reshape(-1, 3).tolist()]
-    m.text = solid.name
     return m
 
 
