@@ -56,6 +56,15 @@ no_fly_zones:
 """
 
 
+def ours(channel_map, markers, scene_name: str) -> bool:
+    """Both latched messages arrived and are this test's scene's (its name, not the default
+    paper city's, e.g. from a node of a run that drew the same ROS_DOMAIN_ID)."""
+    if channel_map is None or markers is None or channel_map.scene_name != scene_name:
+        return False
+    names = {m.text for m in markers.markers if m.action == Marker.ADD}
+    return names == {s.name for s in channel_map.solids}
+
+
 def start_nodes(ros_env, log_dir, scene_file: str) -> NodeSet:
     return NodeSet(default_nodes({"scene_file": scene_file}), env=ros_env, log_dir=log_dir).start()
 
@@ -115,7 +124,9 @@ def test_polygon_scene_is_published_exactly_and_planned_on(city, client):
     nodes, scene_file = city
     channel_map = Latest(client, ChannelMap, "channel_map")
     markers = Latest(client, MarkerArray, "scene_markers")
-    client.wait_for(lambda: channel_map.msg and markers.msg, 20.0, "channel_map and markers")
+    client.wait_for(
+        lambda: ours(channel_map.msg, markers.msg, "polygon_city"), 20.0, "channel_map, markers"
+    )
     msg = channel_map.msg
     assert tuple(msg.dims) == (0, 0, 0) and len(msg.absorption_db_per_m) == 0
     kinds = sorted((s.name, s.kind, s.is_box) for s in msg.solids)
@@ -253,7 +264,9 @@ def test_helsinki_district_imported_published_and_planned_through_the_nodes(
     try:
         channel_map = Latest(client, ChannelMap, "channel_map")
         markers = Latest(client, MarkerArray, "scene_markers")
-        client.wait_for(lambda: channel_map.msg and markers.msg, 30.0, "map and markers")
+        client.wait_for(
+            lambda: ours(channel_map.msg, markers.msg, "helsinki_district"), 30.0, "map, markers"
+        )
         assert tuple(channel_map.msg.dims) == (0, 0, 0)
         assert len(channel_map.msg.solids) == len(scene.obstacles)
         meshes = [m for m in markers.msg.markers if m.type == Marker.TRIANGLE_LIST]
