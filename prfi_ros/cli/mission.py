@@ -7,7 +7,9 @@
 - ``prfi mission upload PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...``
   uploads UAV K's mission over CONNECTION and verifies it by downloading it back.
 - ``prfi mission start PLAN.json --origin ... --autopilot ... --uav K=CONNECTION ...
-  --confirm`` checks every UAV holds its mission, arms them and starts them together.
+  --confirm`` checks every UAV holds its mission, waits until each is ready, arms them,
+  takes them off to the safe height and releases them together (``--timed``: then flies
+  them on the plan's clock, streaming their planned velocities).
 - ``prfi mission signing-setup --uav K=CONNECTION --signing-key FILE --confirm`` gives the
   vehicles the signing key (SETUP_SIGNING) over a link the operator trusts (USB, a cable).
 
@@ -60,6 +62,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     _links(start)
     start.add_argument(
         "--no-arm", action="store_true", help="the vehicles are armed already; only start"
+    )
+    start.add_argument(
+        "--timed",
+        action="store_true",
+        help="fly on the plan's clock: after the take-off and hold, stream each relay's "
+        "planned velocity (GUIDED / OFFBOARD) until the plan ends, the uploaded missions "
+        "as the fallback; blocks for the flight",
+    )
+    start.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="wait this long for each vehicle to be ready to arm (GPS fix, EKF, pre-arm)",
     )
     start.add_argument(
         "--confirm",
@@ -213,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
             )
         if args.action == "upload":
             return _upload(args, missions, links, sysids)
-        return _start(args, missions, links, sysids)
+        return _start(args, plan, missions, links, sysids)
     except (PlanFileError, MissionConfigError) as err:
         print(f"prfi mission {args.action}: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -377,9 +393,14 @@ def _upload(
 
 
 def _start(
-    args: argparse.Namespace, missions: list[Any], links: dict[int, str], sysids: dict[int, int]
+    args: argparse.Namespace,
+    plan: Any,
+    missions: list[Any],
+    links: dict[int, str],
+    sysids: dict[int, int],
 ) -> int:
     from prfi_ros.mission import MissionConfigError, start_missions
+    from prfi_ros.mission.timed import TimedOptions, fly_timed
 
     missing = [m.uav for m in missions if m.uav not in links]
     if missing:
@@ -388,25 +409,50 @@ def _start(
             f"the relays start together: give --uav for every UAV (missing: "
             f"{', '.join(map(str, missing))})",
         )
-    plan = ", ".join(f"UAV {m.uav} at +{m.start_delay_s:.2f} s" for m in missions)
+    schedule = ", ".join(f"UAV {m.uav} at +{m.start_delay_s:.2f} s" for m in missions)
     if not args.confirm:
         print(
-            f"would check each mission, {'arm and ' if not args.no_arm else ''}start: {plan}."
+            f"would check each mission, {'arm and ' if not args.no_arm else ''}start: "
+            f"{schedule}."
             " Add --confirm to do it."
         )
         return EXIT_OK  # a dry run that worked
+    if not args.ready_timeout > 0:
+        raise MissionConfigError("ready_timeout", "must be positive seconds")
     uploaders = _uploaders(args, links, sysids)
+    say = lambda uav, text: print(f"UAV {uav}: {text}", flush=True)  # noqa: E731
     try:
+        if args.timed:
+            flown = fly_timed(
+                [uploaders[m.uav] for m in missions],
+                missions,
+                plan.trajectories,
+                options=TimedOptions(speed_limit_mps=plan.extra.get("v_max_mps")),
+                on_status=say,
+                ready_timeout_s=args.ready_timeout,
+            )
+            print(
+                "timed flight done; every relay holds its final position (AUTO)"
+                + (
+                    f"; fell back to the mission: UAV {sorted(flown.fallbacks)}"
+                    if flown.fallbacks
+                    else ""
+                )
+            )
+            return 0
         report = start_missions(
             [uploaders[m.uav] for m in missions],
             missions,
             arm=not args.no_arm,
             command_timeout_s=args.timeout,
             retries=args.retries,
-            on_status=lambda uav, text: print(f"UAV {uav}: {text}"),
+            on_status=say,
+            ready_timeout_s=args.ready_timeout,
         )
     finally:
         for up in uploaders.values():
             up.close()
-    print(f"all missions started (latest start {report.lateness_s * 1000:.0f} ms behind schedule)")
+    print(
+        f"all missions started (latest release {report.lateness_s * 1000:.0f} ms behind schedule)"
+    )
     return 0

@@ -14,6 +14,7 @@ the mission *commands*; tests compare it with the plan.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ from prfi_ros.mission.items import (
     MAV_CMD_NAV_LOITER_UNLIM,
     MAV_CMD_NAV_WAYPOINT,
     Mission,
+    MissionItem,
     command_name,
 )
 from prfi_ros.mission.plan_file import Trajectory
@@ -47,6 +49,18 @@ class Track:
         return np.stack([np.interp(times, self.t, self.xyz[:, k]) for k in range(3)], axis=1)
 
 
+def item_positions(mission: Mission, items: Sequence[MissionItem]) -> np.ndarray:
+    """ENU positions (m, shape ``(len(items), 3)``) of position items of ``mission``."""
+    x, y, z = global_to_enu(
+        [it.x for it in items],
+        [it.y for it in items],
+        [it.z for it in items],
+        mission.origin,
+        mission.ground_z_m,
+    )
+    return np.stack([x, y, z], axis=1).reshape(-1, 3)
+
+
 def replay_mission(mission: Mission) -> Track:
     """The point-mass flight of ``mission`` from the release (time 0) on."""
     profile = get_profile(mission.profile)
@@ -55,14 +69,7 @@ def replay_mission(mission: Mission) -> Track:
     if hold is None:
         raise MissionConfigError("hold_seq", "the mission has no hold to be released from")
     flown = [it for it in mission.items[hold:] if it.command != MAV_CMD_DO_CHANGE_SPEED]
-    x, y, z = global_to_enu(
-        [it.x for it in flown],
-        [it.y for it in flown],
-        [it.z for it in flown],
-        mission.origin,
-        mission.ground_z_m,
-    )
-    targets = iter(np.stack([x, y, z], axis=1))
+    targets = iter(item_positions(mission, flown))
     here = next(targets)  # the hold point
     now = float(mission.start_delay_s)
     times, points = [now], [here]

@@ -6,6 +6,8 @@ can be, and the plan's clock starts only once every relay is in the air:
 1. *check*: each autopilot's mission is downloaded and compared with the one built from the
    plan (or, with ``verify=False``, the uploader's :attr:`last_good` must be that mission);
    any difference and nothing is armed;
+   then the vehicle parameters the flight depends on are read and, where the flight needs
+   it, set (:func:`~prfi_ros.mission.params.prepare_vehicle`: climb/descent speeds...);
 2. *ready*: wait, bounded (``ready_timeout_s``), until each vehicle reports a GPS fix, a
    good estimator and passing pre-arm checks (:mod:`~prfi_ros.mission.readiness`);
 3. *arm* (unless ``arm=False``): ``MAV_CMD_COMPONENT_ARM_DISARM`` to every UAV, retried
@@ -33,6 +35,7 @@ from typing import Any
 
 from prfi_ros.mission.errors import MissionError, StartError
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START, Mission
+from prfi_ros.mission.params import prepare_vehicle
 from prfi_ros.mission.readiness import wait_ready
 from prfi_ros.mission.results import command_result_name
 from prfi_ros.mission.uploader import MissionUploader
@@ -132,10 +135,14 @@ def start_missions(
     on_status: Callable[[int, str], None] | None = None,
     ready_timeout_s: float = 60.0,
     hold_timeout_s: float = 60.0,
+    release: bool = True,
+    timed: bool = False,
 ) -> StartReport:
     """Check, arm, take off and release all missions together; ``uploaders[i]`` flies
     ``missions[i]``. Waits: ``ready_timeout_s`` for every vehicle to be ready to arm,
-    ``hold_timeout_s`` for every one to hold at its safe take-off height."""
+    ``hold_timeout_s`` for every one to hold at its safe take-off height. With
+    ``release=False`` it returns once all hold (the timed mode releases them itself;
+    ``timed`` sets the vehicle parameters for it)."""
     if len(uploaders) != len(missions):
         raise StartError("uav", f"{len(uploaders)} autopilots for {len(missions)} missions")
     links = {id(up.link): up.link for up in uploaders}
@@ -152,6 +159,8 @@ def start_missions(
             on_status,
             ready_timeout_s,
             hold_timeout_s,
+            release,
+            timed,
         )
 
 
@@ -165,6 +174,8 @@ def _start_locked(
     on_status: Callable[[int, str], None] | None,
     ready_timeout_s: float,
     hold_timeout_s: float,
+    release: bool = True,
+    timed: bool = False,
 ) -> StartReport:
     say = on_status or (lambda uav, text: None)
     pairs = list(zip(uploaders, missions, strict=True))
@@ -195,7 +206,23 @@ def _start_locked(
                 f"uav{uav}", f"cannot check UAV {uav}: {exc.message}. Nothing was armed."
             ) from exc
         say(uav, "mission verified")
-    # 2. ready, 3. arm
+    # 2. the parameters the flight depends on (ArduPilot, PX4)
+    for up, mission in pairs:
+        uav = _uav(up, mission)
+        kind = up.autopilot.autopilot if up.autopilot is not None else 0
+        try:
+            checks = prepare_vehicle(up.link, up.target_system, kind, mission, timed=timed)
+        except StartError:
+            raise
+        except MissionError as exc:
+            raise StartError(
+                f"uav{uav}",
+                f"cannot read or set UAV {uav}'s flight parameters: {exc.message}. "
+                "Nothing was armed.",
+            ) from exc
+        if checks:
+            say(uav, "parameters: " + "; ".join(c.describe() for c in checks))
+    # 3. ready, 4. arm
     if arm:
         deadline = time.monotonic() + ready_timeout_s
         states = wait_ready([(up.link, up.target_system) for up, _ in pairs], ready_timeout_s)
@@ -234,7 +261,7 @@ def _start_locked(
     failure = _start_all(pairs, started, delays, command_timeout_s, retries, say)
     if failure is None and timed_by_hold:
         failure = _wait_holding(pairs, report, hold_timeout_s, say)
-        if failure is None:
+        if failure is None and release:
             failure = _release(pairs, report, command_timeout_s, retries, say)
     elif failure is None:
         report.scheduled_s, report.sent_at_s = started.scheduled_s, started.sent_at_s

@@ -198,6 +198,11 @@ class PeerScript:
       ``MISSION_CURRENT`` 10 times a second, at the first item, and after ``takeoff_s`` at
       the first ``NAV_LOITER_UNLIM`` (the hold); ``MISSION_SET_CURRENT`` moves it on
       (``None``: it never reaches the hold).
+    - ``params``: parameters it holds (name -> value, float32 like ArduPilot), answered to
+      ``PARAM_REQUEST_READ`` and changed by ``PARAM_SET`` with a ``PARAM_VALUE`` echo.
+    - ``mode_result``: ``MAV_RESULT`` for ``MAV_CMD_DO_SET_MODE``; after an accepted mode
+      change it sends ``GLOBAL_POSITION_INT`` 20 times a second for ``position_for_s`` (then
+      falls silent, as over a lost link); :attr:`ScriptedPeer.modes` lists the modes set.
     - ``in_progress_every_s``: after answering a command with ``MAV_RESULT_IN_PROGRESS``
       (5), keep repeating that answer this often and never finish (``None``: answer once).
     - ``accept_setup_signing``: take the key of a ``SETUP_SIGNING`` message and from then on
@@ -223,6 +228,9 @@ class PeerScript:
     refusal_text: str | None = None
     takeoff_s: float | None = 0.2
     accept_setup_signing: bool = False
+    params: dict[str, float] = field(default_factory=dict)
+    mode_result: int | None = 0
+    position_for_s: float = 0.0
 
 
 class ScriptedPeer:
@@ -290,6 +298,11 @@ class ScriptedPeer:
         self._current: int | None = None
         self._started_at: float | None = None
         self._last_current = 0.0
+        self.params = dict(self.script.params)
+        #: ``(monotonic time, custom mode, sub mode)`` of every accepted DO_SET_MODE.
+        self.modes: list[tuple[float, float, float]] = []
+        self._positions_until = 0.0
+        self._last_position = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
@@ -336,6 +349,15 @@ class ScriptedPeer:
         if kind == "COMMAND_LONG":
             self._command(msg)
             return
+        if kind in ("PARAM_REQUEST_READ", "PARAM_SET"):
+            name = str(msg.param_id).rstrip("\x00")
+            if name in self.params:
+                if kind == "PARAM_SET":
+                    self.params[name] = float(msg.param_value)
+                self.conn.mav.param_value_send(
+                    name.encode(), self.params[name], 9, len(self.params), 0
+                )
+            return
         if kind == "MISSION_SET_CURRENT":
             self.set_current.append((time.monotonic(), msg.seq))
             self._current = msg.seq
@@ -361,8 +383,15 @@ class ScriptedPeer:
         if handler is not None:
             handler(msg)
 
+    def _report_position(self) -> None:
+        now = time.monotonic()
+        if now < self._positions_until and now - self._last_position >= 0.05:
+            self._last_position = now
+            self.conn.mav.global_position_int_send(0, 473977420, 85455940, 493000, 5000, 0, 0, 0, 0)
+
     def _report_current(self) -> None:
         """While flying a started mission, send MISSION_CURRENT every 0.1 s."""
+        self._report_position()
         if self._current is None or time.monotonic() - self._last_current < 0.1:
             return
         takeoff = self.script.takeoff_s
@@ -460,6 +489,14 @@ class ScriptedPeer:
             result = self.script.arm_result if msg.param1 == 1 else 0
             if result == 0:
                 self.armed = msg.param1 == 1
+            elif self.script.refusal_text is not None:
+                self.conn.mav.statustext_send(3, self.script.refusal_text.encode())
+        elif msg.command == 176:  # MAV_CMD_DO_SET_MODE
+            result = self.script.mode_result
+            if result == 0:
+                self.modes.append((time.monotonic(), msg.param2, msg.param3))
+                if len(self.modes) == 1:
+                    self._positions_until = time.monotonic() + self.script.position_for_s
             elif self.script.refusal_text is not None:
                 self.conn.mav.statustext_send(3, self.script.refusal_text.encode())
         elif msg.command == MAV_CMD_MISSION_START:

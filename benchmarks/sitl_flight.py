@@ -1,0 +1,184 @@
+"""Fly the demo plan on two real SITL vehicles per autopilot and say how on time they were.
+
+    python benchmarks/sitl_flight.py [--autopilot ardupilot|px4|both] [--sitl DIR]
+        [--instances N,M] [--takeoff-alt M] [--resample S] [--json FILE]
+
+The demo plan: paper city, BS 5,5,0, UE 90,92,0, 100 Mbit/s, seed 1, 2 relays (PRFI). Two
+vehicles per autopilot are started with ``run-copter`` / ``run-px4`` from ``--sitl``
+(default ``../shared/sitl`` beside the repository) at the plan's take-off point, the
+missions are uploaded and started exactly as ``prfi mission start --confirm`` does
+(readiness, parameters, arm, take-off to the safe height, hold, synchronised release), the
+positions are recorded at 10 Hz from the release (t = 0) and evaluated with the planning
+library's tomographic channel. Printed per autopilot:
+
+- flown T_c (the UE gets its rate from then on) vs the planned T_c;
+- per relay, the largest distance from the flown path (the plan raised to the safe
+  take-off height) at the same time, and when;
+- per relay and plan leg, the largest 3-D speed flown vs the plan's speed limit;
+- how long the start took from the command to the release.
+
+Targets (issue "Fly on time"): T_c within 2 s, each relay within 3 m, never above the limit.
+SITL runs in real time (about 2 minutes per autopilot); run it un-niced on a quiet machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from prfi_ros.experiments.flown import flown_report
+from prfi_ros.mission import MissionOptions, parse_origin, parse_plan
+from prfi_ros.mission.flight_path import flight_path
+from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.planning import Planner, PlanRequest, load_radio_profile, load_scene, make_channel
+
+ORIGIN = "-35.363261,149.165230,584"
+BS, UE, RATE, SEED = (5.0, 5.0, 0.0), (90.0, 92.0, 0.0), 1e8, 1
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _plan() -> tuple[dict, object]:
+    scene, radio = load_scene("paper_city"), load_radio_profile("paper")
+    result = Planner(scene, radio).plan(PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=SEED))
+    doc = result.to_json_dict()
+    if doc["status"] != "success":
+        raise SystemExit(f"the demo plan failed: {doc['message']}")
+    return doc, make_channel("tomographic", scene, radio)
+
+
+def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) -> dict:
+    plan = parse_plan(doc)
+    origin = parse_origin(ORIGIN)
+    options = MissionOptions(resample_s=args.resample, takeoff_alt_m=args.takeoff_alt)
+    homes = home_of(plan, origin)
+    vehicles, links = [], []
+    with tempfile.TemporaryDirectory(prefix=f"sitl-{autopilot}-") as tmp:
+        try:
+            taken: list[int] = []
+            for k, home in enumerate(homes):
+                if args.instances:
+                    n = args.instances[k]
+                else:
+                    n = free_instance(autopilot, range(8, 40), taken)
+                taken.append(n)
+                vehicles.append(start_vehicle(args.sitl, autopilot, n, home, Path(tmp) / str(n)))
+            links = [open_link(v) for v in vehicles]
+            flight = fly(
+                links,
+                [v.system_id for v in vehicles],
+                plan,
+                origin,
+                autopilot,
+                options=options,
+                timed=args.timed,
+                on_status=lambda uav, text: print(f"  [{autopilot}] UAV {uav}: {text}"),
+            )
+        finally:
+            for link in links:
+                link.close()
+            for v in vehicles:
+                v.stop()
+    if args.json is not None:  # the raw recordings beside the figures
+        arrays = {}
+        for k, rec in enumerate(flight.recordings, start=1):
+            arrays |= {f"t{k}": rec.t, f"xyz{k}": rec.xyz, f"v{k}": rec.velocity}
+        np.savez(args.json.with_suffix(f".{autopilot}.npz"), **arrays)
+    paths = [flight_path(t, args.takeoff_alt) for t in plan.trajectories]
+    report = flown_report(
+        paths,
+        flight.recordings,
+        doc["v_max_mps"],
+        channel=channel,
+        bs=BS,
+        ue=UE,
+        rate_bps=RATE,
+        r_cc_bps=doc["r_cc_bps"],
+    )
+    return {
+        "autopilot": autopilot,
+        "mode": "timed" if args.timed else "mission",
+        "planned_tc_s": doc["connection_time_s"],
+        "flown_tc_s": report.connection_time_s,
+        "max_distance_m": report.max_distance_m,
+        "max_distance_at_s": report.max_distance_at_s,
+        "leg_max_speed_mps": report.leg_max_speed_mps,
+        "speed_limit_mps": report.speed_limit_mps,
+        "start_command_to_release_s": flight.start_command_to_release_s,
+        "holding_s": flight.start.holding_s,
+        "release_lateness_s": flight.start.lateness_s,
+        "samples": [len(r.t) for r in flight.recordings],
+    }
+
+
+def _print(row: dict) -> None:
+    tc = row["flown_tc_s"]
+    print(f"{row['autopilot']} ({row['mode']}):")
+    flown = "never" if tc is None else f"{tc:.1f} s"
+    diff = "" if tc is None else f" ({tc - row['planned_tc_s']:+.1f} s)"
+    print(f"  T_c flown {flown} vs planned {row['planned_tc_s']:.1f} s{diff}")
+    pairs = zip(row["max_distance_m"], row["max_distance_at_s"], strict=True)
+    for k, (d, at) in enumerate(pairs, start=1):
+        legs = ", ".join(f"{v:.2f}" for v in row["leg_max_speed_mps"][k - 1])
+        print(
+            f"  UAV {k}: max distance to the plan at the same time {d:.2f} m (t = {at:.1f} s); "
+            f"max speed per leg {legs} m/s (limit {row['speed_limit_mps']:.2f})"
+        )
+    print(
+        f"  start command -> release {row['start_command_to_release_s']:.1f} s "
+        f"(holding after {', '.join(f'{v:.1f}' for v in row['holding_s'].values())} s), "
+        f"release {row['release_lateness_s'] * 1000:.0f} ms behind schedule; "
+        f"{row['samples']} position samples"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--autopilot", choices=("ardupilot", "px4", "both"), default="both")
+    parser.add_argument("--sitl", type=Path, default=REPO.parent / "shared" / "sitl")
+    parser.add_argument(
+        "--instances",
+        type=lambda s: [int(x) for x in s.split(",")],
+        default=None,
+        help="SITL instance numbers of the two vehicles (default: free ones from 10 up)",
+    )
+    parser.add_argument("--takeoff-alt", type=float, default=5.0)
+    parser.add_argument("--resample", type=float, default=0.0)
+    parser.add_argument(
+        "--timed",
+        action="store_true",
+        help="fly in the timed mode (streamed position + velocity) instead of missions alone",
+    )
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = parser.parse_args(argv)
+    if not (args.sitl / "run-copter").exists():
+        print(f"no SITL builds in {args.sitl}", file=sys.stderr)
+        return 2
+    doc, channel = _plan()
+    rows = []
+    for autopilot in ("ardupilot", "px4") if args.autopilot == "both" else (args.autopilot,):
+        row = run(autopilot, args, doc, channel)
+        _print(row)
+        rows.append(row)
+    if args.json is not None:
+        args.json.write_text(json.dumps(rows, indent=2, default=float))
+    ok = all(
+        r["flown_tc_s"] is not None
+        and abs(r["flown_tc_s"] - r["planned_tc_s"]) <= 2.0
+        and max(r["max_distance_m"]) <= 3.0
+        and max(np.concatenate([np.asarray(v) for v in r["leg_max_speed_mps"]]))
+        <= r["speed_limit_mps"]
+        for r in rows
+    )
+    print(
+        "targets (T_c within 2 s, within 3 m, never above the limit):", "met" if ok else "NOT met"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

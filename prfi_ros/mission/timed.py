@@ -1,0 +1,362 @@
+"""Timed flight: stream each relay's planned position and velocity, so it keeps the clock.
+
+A mission has no clock: a vehicle that falls behind (accelerating, passing a corner) stays
+behind. Measured on ArduCopter SITL with the corner-waypoint missions: the demo plan's UE
+served 2.5 s late and relays up to 9 m behind the plan. The timed mode instead sends every
+relay, ``rate_hz`` times a second, where the plan is *now* and how fast it moves
+(``SET_POSITION_TARGET_GLOBAL_INT``, position + velocity feed-forward), in ArduCopter's
+GUIDED or PX4's OFFBOARD mode; the autopilot's position controller closes the gap.
+
+1. :func:`~prfi_ros.mission.start.start_missions` with ``release=False``: check, parameters,
+   readiness, arm, take-off to the safe height with the uploaded missions, hold (each
+   vehicle's mission stays on board as the fallback);
+2. every relay is sent its hold point for ``settle_s`` and switched to GUIDED / OFFBOARD
+   (a refusal: the autopilot's STATUSTEXT reason, every relay put back on its mission's hold);
+3. the release (plan time 0) is common; then the path of each relay
+   (:func:`~prfi_ros.mission.flight_path.flight_path`) is streamed until it ends plus
+   ``after_end_s``, while ``GLOBAL_POSITION_INT`` is recorded;
+4. at the end each relay is handed back to its mission's final ``NAV_LOITER_UNLIM`` (AUTO):
+   it holds the final relay position.
+
+Link loss: a relay whose position reports stop for ``link_loss_s`` is put back on its
+mission (AUTO, ``MISSION_SET_CURRENT`` to the next corner, ``DO_CHANGE_SPEED`` to the
+leg's horizontal speed), sent again every second until it reports again or the flight
+ends. If the link is down for good, the vehicle's own failsafe acts (ArduCopter GUIDED holds
+the last target; PX4 OFFBOARD without setpoints for ``COM_OF_LOSS_T`` runs
+``COM_OBL_RC_ACT``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from prfi_ros.mission.errors import StartError
+from prfi_ros.mission.flight_path import flight_path, velocity_at
+from prfi_ros.mission.geodesy import global_to_enu
+from prfi_ros.mission.items import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LOITER_UNLIM,
+    MAV_CMD_NAV_WAYPOINT,
+    Mission,
+)
+from prfi_ros.mission.plan_file import Trajectory
+from prfi_ros.mission.replay import item_positions
+from prfi_ros.mission.start import MAV_RESULT_ACCEPTED, StartReport, _command, start_missions
+from prfi_ros.mission.telemetry import (
+    Recording,
+    position_row,
+    recording_from_rows,
+    request_position,
+)
+from prfi_ros.mission.uploader import MissionUploader
+
+MAV_CMD_DO_SET_MODE = 176
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_FRAME_LOCAL_NED = 1
+#: SET_POSITION_TARGET type mask: use the velocity only; ignore position, acceleration, yaw
+#: and yaw rate.
+VELOCITY_MASK = 1 | 2 | 4 | 64 | 128 | 256 | 1024 | 2048
+#: (custom mode params 2, 3) per autopilot: the streamed mode and the mission mode.
+MODES = {
+    3: {"timed": (4.0, 0.0), "mission": (3.0, 0.0), "timed_name": "GUIDED"},
+    12: {"timed": (6.0, 0.0), "mission": (4.0, 4.0), "timed_name": "OFFBOARD"},
+}
+
+
+@dataclass(frozen=True)
+class TimedOptions:
+    """Timed-mode settings: setpoint and telemetry rate (Hz), the hold-point settling before
+    the mode switch, streaming after the path ends, silence that counts as link loss (s),
+    the position gain (1/s) and the speed cap (m/s; default: each relay's fastest leg),
+    commanded ``speed_margin_mps`` below it (the vehicles overshoot a commanded speed by a
+    few cm/s: measured on ArduCopter SITL, 2.55 m/s flown for 2.50 commanded)."""
+
+    rate_hz: float = 20.0
+    settle_s: float = 1.0
+    after_end_s: float = 5.0
+    link_loss_s: float = 1.5
+    gain_per_s: float = 1.0
+    speed_limit_mps: float | None = None
+    speed_margin_mps: float = 0.1
+    cap_gain_per_s: float = 0.5
+
+
+@dataclass
+class TimedReport:
+    """What the timed flight did: the start up to the hold, the recordings (t = 0 at the
+    release), when each relay fell back to its mission (s, plan time) and how late the
+    setpoints went out at worst (s)."""
+
+    start: StartReport
+    recordings: list[Recording]
+    release_monotonic: float
+    fallbacks: dict[int, list[float]] = field(default_factory=dict)
+    worst_send_lag_s: float = 0.0
+
+
+def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[int | None, str]:
+    kind = up.autopilot.autopilot if up.autopilot is not None else 0
+    main, sub = MODES.get(kind, MODES[3])[which]
+    since = time.monotonic()
+    result = _command(
+        up,
+        MAV_CMD_DO_SET_MODE,
+        [MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub],
+        timeout_s=timeout_s,
+        retries=2,
+    )
+    texts = up.link.texts_since(up.target_system, since)
+    return result, " / ".join(dict.fromkeys(texts[-3:]))
+
+
+def velocity_command(
+    plan_xyz: np.ndarray,
+    plan_velocity: np.ndarray,
+    vehicle_xyz: np.ndarray | None,
+    gain_per_s: float,
+    limit_mps: float,
+) -> np.ndarray:
+    """The velocity (m/s, ENU) to command: the plan's velocity plus ``gain_per_s`` times the
+    distance to where the plan is now, capped at ``limit_mps`` (3-D).
+
+    >>> velocity_command(np.zeros(3), np.array([1.0, 0, 0]), np.array([-2.0, 0, 0]), 1.0, 2.5)
+    array([2.5, 0. , 0. ])
+    """
+    v = np.asarray(plan_velocity, dtype=float).copy()
+    if vehicle_xyz is not None:
+        v += gain_per_s * (np.asarray(plan_xyz, dtype=float) - vehicle_xyz)
+    speed = float(np.linalg.norm(v))
+    if speed > limit_mps:
+        v *= limit_mps / speed
+    return v
+
+
+def _send_velocity(up: MissionUploader, v: np.ndarray, boot_ms: int) -> None:
+    up.link.mav.set_position_target_local_ned_send(
+        boot_ms & 0xFFFFFFFF,
+        up.target_system,
+        up.target_component,
+        MAV_FRAME_LOCAL_NED,
+        VELOCITY_MASK,
+        0.0,
+        0.0,
+        0.0,
+        float(v[1]),  # north
+        float(v[0]),  # east
+        float(-v[2]),  # down
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+
+
+def _mission_points(mission: Mission) -> tuple[list[int], np.ndarray]:
+    """Seq and ENU position (m) of each position item after the hold."""
+    hold = mission.hold_seq or 0
+    items = [
+        it
+        for it in mission.items[hold + 1 :]
+        if it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_UNLIM)
+    ]
+    return [it.seq for it in items], item_positions(mission, items)
+
+
+def _fall_back(up: MissionUploader, mission: Mission, path: Trajectory, t: float) -> None:
+    """Put the relay back on its mission at the next corner after plan time ``t``."""
+    seqs, points = _mission_points(mission)
+    later = path.t[path.t > t]
+    target = path.position_at(later[0] if later.size else path.t[-1])[0]
+    seq = seqs[int(np.argmin(np.linalg.norm(points - target, axis=1)))]
+    speed = float(np.hypot(*velocity_at(path, t)[0][:2]))
+    if speed > 0:
+        up.link.mav.command_long_send(
+            up.target_system, up.target_component, MAV_CMD_DO_CHANGE_SPEED, 0, 1, speed, -1,
+            0, 0, 0, 0,
+        )  # fmt: skip
+    up.link.mav.mission_set_current_send(up.target_system, up.target_component, seq)
+    kind = up.autopilot.autopilot if up.autopilot is not None else 0
+    main, sub = MODES.get(kind, MODES[3])["mission"]
+    up.link.mav.command_long_send(
+        up.target_system, up.target_component, MAV_CMD_DO_SET_MODE, 0,
+        MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, 0, 0, 0, 0,
+    )  # fmt: skip
+
+
+def _hand_back(up: MissionUploader, mission: Mission) -> None:
+    """End: the mission's final loiter, in AUTO (the relay holds its final position)."""
+    seqs, _ = _mission_points(mission)
+    up.link.mav.mission_set_current_send(up.target_system, up.target_component, seqs[-1])
+    _set_mode(up, "mission")
+
+
+def fly_timed(
+    uploaders: Sequence[MissionUploader],
+    missions: Sequence[Mission],
+    trajectories: Sequence[Trajectory],
+    *,
+    options: TimedOptions | None = None,
+    on_status: Callable[[int, str], None] | None = None,
+    ready_timeout_s: float = 60.0,
+    hold_timeout_s: float = 60.0,
+) -> TimedReport:
+    """Fly ``trajectories[i]`` with ``uploaders[i]``'s vehicle on the plan's clock.
+
+    ``missions[i]`` must be uploaded (it is checked, flies the take-off and hold, and is the
+    fallback). Blocks until the last path ends plus ``options.after_end_s``.
+    """
+    opts = options or TimedOptions()
+    say = on_status or (lambda uav, text: None)
+    start = start_missions(
+        uploaders,
+        missions,
+        on_status=on_status,
+        ready_timeout_s=ready_timeout_s,
+        hold_timeout_s=hold_timeout_s,
+        release=False,
+        timed=True,
+    )
+    paths = [
+        flight_path(traj, m.takeoff_alt_m, m.ground_z_m)
+        for traj, m in zip(trajectories, missions, strict=True)
+    ]
+    trio = list(zip(uploaders, missions, paths, strict=True))
+    followers = [_Follower(up, m, p, opts) for up, m, p in trio]
+    for f in followers:
+        request_position(f.up.link, f.up.target_system, opts.rate_hz)
+    # Hold first (the plan's start, which is the hold point), then the streamed mode: the
+    # autopilots need setpoints before they take it.
+    settle = time.monotonic() + opts.settle_s
+    while time.monotonic() < settle:
+        _step(followers, -1.0, time.monotonic(), 0.0, time.monotonic() + 1.0 / opts.rate_hz)
+    for k, f in enumerate(followers):
+        f.command(-1.0)
+        result, reason = _set_mode(f.up, "timed")
+        if result != MAV_RESULT_ACCEPTED:
+            for back in followers[: k + 1]:
+                _set_mode(back.up, "mission")  # back to the hold in AUTO
+            why = "no answer" if result is None else f"MAV_RESULT {result}"
+            raise StartError(
+                f"uav{f.mission.uav}",
+                f"UAV {f.mission.uav} refused {f.mode_name} mode ({why}"
+                + (f": the autopilot says {reason}" if reason else "")
+                + "). Every relay is holding at its safe take-off height in its mission "
+                "(AUTO): land them or start the missions.",
+                started=[m.uav for m in missions],
+            )
+        say(f.mission.uav, f"{f.mode_name} mode")
+    t0 = time.monotonic()
+    end = t0 + max(float(p.t[-1]) for p in paths) + opts.after_end_s
+    for f in followers:
+        f.rows.clear()
+        f.last_heard = t0
+    tick, worst_lag = t0, 0.0
+    while time.monotonic() < end:
+        worst_lag = max(worst_lag, time.monotonic() - tick)
+        tick += 1.0 / opts.rate_hz
+        _step(followers, time.monotonic() - t0, time.monotonic(), t0, min(tick, end), say)
+    for f in followers:
+        _hand_back(f.up, f.mission)
+    recordings = [
+        recording_from_rows(f.rows, f.mission.origin, f.mission.ground_z_m) for f in followers
+    ]
+    fallbacks = {f.mission.uav: f.fallbacks for f in followers if f.fallbacks}
+    return TimedReport(start, recordings, t0, fallbacks, worst_lag)
+
+
+class _Follower:
+    """One relay in the timed flight: its latest reported position and what to command."""
+
+    def __init__(
+        self, up: MissionUploader, mission: Mission, path: Trajectory, opts: TimedOptions
+    ) -> None:
+        self.up, self.mission, self.path, self.opts = up, mission, path, opts
+        limit = opts.speed_limit_mps or mission.speed_limit_mps
+        #: The speed the relay may fly (m/s); ``cap`` is the speed commanded at most, which
+        #: adapts while saturated so the *flown* speed comes to the limit (PX4 SITL flies
+        #: about 0.2 m/s below a commanded speed, ArduCopter a few cm/s above it).
+        self.target = max(limit - opts.speed_margin_mps, 0.5 * limit)
+        self.cap_bounds = (0.5 * limit, limit + 0.3)
+        self.cap = self.target
+        self._saturated_s = 0.0
+        self._last_command = time.monotonic()
+        kind = up.autopilot.autopilot if up.autopilot is not None else 3
+        self.mode_name = str(MODES.get(kind, MODES[3])["timed_name"])
+        self.rows: list[tuple[float, ...]] = []
+        self.last_heard = time.monotonic()
+        self.last_fallback = -1e9
+        self.fallbacks: list[float] = []
+        self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
+
+    def heard(self, msg: object, t0: float) -> None:
+        now = time.monotonic()
+        self.last_heard = now
+        row = position_row(msg, now - t0)
+        self.rows.append(row)
+        x, y, z = global_to_enu(
+            [row[1]], [row[2]], [row[3]], self.mission.origin, self.mission.ground_z_m
+        )
+        self._where = (now, np.array([x[0], y[0], z[0]]), np.array([row[5], row[4], -row[6]]))
+
+    def command(self, t: float) -> None:
+        """Send the velocity for plan time ``t`` (before 0: hold the start)."""
+        at = max(t, 0.0)
+        plan_xyz = self.path.position_at(at)[0]
+        plan_v = velocity_at(self.path, t)[0] if t >= 0 else np.zeros(3)
+        vehicle = None
+        now = time.monotonic()
+        dt, self._last_command = min(now - self._last_command, 0.2), now
+        if self._where is not None:  # where it is now, from its last report
+            when, xyz, flown = self._where
+            vehicle = xyz + flown * min(now - when, 0.5)
+            wanted = velocity_command(plan_xyz, plan_v, vehicle, self.opts.gain_per_s, 1e9)
+            speed = float(np.linalg.norm(flown))
+            low, high = self.cap_bounds
+            if float(np.linalg.norm(wanted)) <= self.cap:
+                self._saturated_s = 0.0  # free: drift back to the target speed
+                self.cap += (self.target - self.cap) * min(1.0, self.opts.cap_gain_per_s * dt)
+            else:
+                self._saturated_s += dt
+                # Steer the flown speed only once it has settled near the cap (not while
+                # accelerating from a hover or a corner: that would wind the cap up).
+                if self._saturated_s > 1.0 and abs(speed - self.cap) < 0.4:
+                    error = self.target - speed
+                    self.cap += self.opts.cap_gain_per_s * error * dt
+            self.cap = min(max(self.cap, low), high)
+        v = velocity_command(plan_xyz, plan_v, vehicle, self.opts.gain_per_s, self.cap)
+        _send_velocity(self.up, v, int(at * 1000))
+
+
+def _step(
+    followers: Sequence[_Follower],
+    t: float,
+    now: float,
+    t0: float,
+    until: float,
+    say: Callable[[int, str], None] | None = None,
+) -> None:
+    """One control period: command every relay for plan time ``t``, fall back where the
+    link is silent, then read position reports until ``until``."""
+    for f in followers:
+        f.command(t)
+        silent = now - f.last_heard
+        if t >= 0 and silent > f.opts.link_loss_s and now - f.last_fallback > 1.0:
+            _fall_back(f.up, f.mission, f.path, t)
+            f.last_fallback = now
+            f.fallbacks.append(t)
+            if say is not None:
+                say(f.mission.uav, f"no position for {silent:.1f} s: back on its mission")
+    while time.monotonic() < until:
+        for f in followers:
+            msg = f.up.link.recv(
+                ["GLOBAL_POSITION_INT"],
+                min(until, time.monotonic() + 0.002),
+                lambda m, s=f.up.target_system: m.get_srcSystem() == s,
+            )
+            if msg is not None:
+                f.heard(msg, t0)

@@ -1,0 +1,157 @@
+"""Against the real autopilots: ArduCopter and PX4 SITL fly a short two-relay plan on time.
+
+The vehicles are ArduPilot's and PX4's own flight code in software-in-the-loop builds,
+started with ``../shared/sitl/run-copter`` and ``run-px4`` (beside the repository; the
+tests skip, saying so, where that folder is absent). Two vehicles per autopilot boot
+together (about 40 s to a GPS fix and a good EKF), take the missions through the same
+upload and start as ``prfi mission start --confirm`` (readiness, parameters, arm, take-off
+to the safe height, hold, synchronised release), and their positions, recorded at 10 Hz
+from the release, are compared with the flown path at the same time. Every wait is
+bounded; the vehicles are killed in the fixture's teardown; each has a fresh work folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from prfi_ros.mission import (
+    MissionOptions,
+    MissionRejectedError,
+    Origin,
+    StartError,
+    parse_plan,
+)
+from prfi_ros.mission.flight_path import flight_path
+from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.mission.uploader import MissionUploader
+
+SITL = Path(__file__).resolve().parents[1].parent / "shared" / "sitl"
+ORIGIN = Origin(-35.363261, 149.165230, 584.0)
+#: A short two-relay plan from one take-off point (5, 5, 0): UAV 1 climbs and goes north,
+#: UAV 2 climbs higher and goes east then north-east; 2 m/s at most; about 22 s.
+PLAN = {
+    "status": "success",
+    "error_code": 0,
+    "message": "short SITL plan",
+    "trajectories": [
+        [
+            {"t": 0.0, "x": 5, "y": 5, "z": 0},
+            {"t": 6.0, "x": 5, "y": 10, "z": 10},
+            {"t": 16.0, "x": 5, "y": 28, "z": 10},
+        ],
+        [
+            {"t": 0.0, "x": 5, "y": 5, "z": 0},
+            {"t": 8.0, "x": 12, "y": 5, "z": 14},
+            {"t": 14.0, "x": 23, "y": 5, "z": 14},
+            {"t": 22.0, "x": 33, "y": 15, "z": 14},
+        ],
+    ],
+}
+
+pytestmark = pytest.mark.skipif(
+    not (SITL / "run-copter").exists() or not (SITL / "run-px4").exists(),
+    reason=f"no SITL autopilots beside the repository ({SITL} has no run-copter/run-px4)",
+)
+
+
+@pytest.fixture(scope="module")
+def vehicles(tmp_path_factory):
+    """Two ArduCopter and two PX4 vehicles, booting together; killed at the end."""
+    plan = parse_plan(PLAN)
+    started = {"ardupilot": [], "px4": []}
+    try:
+        for autopilot in started:
+            taken: list[int] = []
+            for home in home_of(plan, ORIGIN):
+                n = free_instance(autopilot, range(8, 40), taken)
+                taken.append(n)
+                work = tmp_path_factory.mktemp(f"{autopilot}{n}")
+                started[autopilot].append(start_vehicle(SITL, autopilot, n, home, work))
+        yield started
+    finally:
+        for group in started.values():
+            for v in group:
+                v.stop()
+
+
+def _fly(vehicles, autopilot):
+    links = [open_link(v) for v in vehicles[autopilot]]
+    try:
+        plan = parse_plan(PLAN)
+        flight = fly(
+            links,
+            [v.system_id for v in vehicles[autopilot]],
+            plan,
+            ORIGIN,
+            autopilot,
+            options=MissionOptions(takeoff_alt_m=5.0),
+            after_end_s=4.0,
+            ready_timeout_s=120.0,
+            timed=True,
+        )
+    finally:
+        for link in links:
+            link.close()
+    return plan, flight
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_real_autopilots_fly_the_plan_on_time_in_the_timed_mode(vehicles, autopilot):
+    plan, flight = _fly(vehicles, autopilot)
+    assert sorted(flight.start.holding_s) == [1, 2]  # both held at 5 m before the release
+    for traj, rec in zip(plan.trajectories, flight.recordings, strict=True):
+        path = flight_path(traj, 5.0)
+        assert len(rec.t) > 10 * path.t[-1] * 0.8  # recorded at about 10 Hz
+        gap = np.linalg.norm(path.position_at(rec.t) - rec.xyz, axis=1)
+        worst = int(np.argmax(gap))
+        # Within a few metres of where the plan is at the same time, throughout (the
+        # vehicles accelerate; the plan's speed changes are instantaneous).
+        assert gap[worst] < 5.0, f"UAV {traj.uav}: {gap[worst]:.2f} m off at {rec.t[worst]:.1f} s"
+        # And it got there: at the end it holds the plan's final position.
+        np.testing.assert_allclose(rec.xyz[-1], path.xyz[-1], atol=1.5)
+        # Never much faster than the plan's fastest leg (the timed mode caps the speed).
+        fastest = flight.missions[traj.uav - 1].speed_limit_mps
+        speed = np.linalg.norm(rec.velocity, axis=1)
+        assert speed.max() < fastest + 0.3, f"UAV {traj.uav} flew {speed.max():.2f} m/s"
+
+
+def test_a_refused_arm_says_the_autopilot_s_reason(tmp_path):
+    """Right after boot ArduCopter refuses to arm (no GPS fix / EKF yet): the start fails,
+    naming the reason the autopilot gave in its STATUSTEXT, and nothing flies."""
+    plan = parse_plan(PLAN)
+    n = free_instance("ardupilot", range(8, 40))
+    vehicle = start_vehicle(SITL, "ardupilot", n, home_of(plan, ORIGIN)[0], tmp_path)
+    link = None
+    try:
+        link = open_link(vehicle)
+        from prfi_ros.mission import build_missions, start_missions
+
+        mission = build_missions(plan, ORIGIN, "ardupilot")[0]
+        up = MissionUploader(link, vehicle.system_id, uav=1)
+        # Just booted, ArduCopter refuses missions for a few seconds (NO_SPACE): retry.
+        deadline = time.monotonic() + 25.0
+        while True:
+            try:
+                up.upload(mission)
+                break
+            except MissionRejectedError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(1.0)
+        t0 = time.monotonic()
+        with pytest.raises(StartError) as err:
+            start_missions([up], [mission], ready_timeout_s=3.0)
+        assert time.monotonic() - t0 < 30.0
+        assert "refused to arm" in err.value.message
+        assert "the autopilot says" in err.value.message or "not ready" in err.value.message
+        assert err.value.started == ()
+    finally:
+        if link is not None:
+            with contextlib.suppress(Exception):
+                link.close()
+        vehicle.stop()

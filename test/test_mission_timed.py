@@ -1,0 +1,159 @@
+"""The timed mode and the flight parameters, against scripted stand-in peers.
+
+The stand-ins (prfi_ros.mission.testing.ScriptedPeer) hold parameters, accept or refuse
+mode changes and report positions for a while and then fall silent (a lost link): no real
+part does these on demand. The timed mode against real autopilots is in
+test_mission_sitl.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prfi_ros.mission import (
+    MavLink,
+    MissionUploader,
+    Origin,
+    ProtocolSettings,
+    StartError,
+    build_mission,
+    trajectory_from_arrays,
+)
+from prfi_ros.mission.params import prepare_vehicle, read_param, set_param
+from prfi_ros.mission.testing import PeerScript, ScriptedPeer
+from prfi_ros.mission.timed import TimedOptions, fly_timed, velocity_command
+
+ORIGIN = Origin(47.397742, 8.545594, 488.0)
+FAST = ProtocolSettings(count_timeout_s=0.2, item_timeout_s=0.1, request_timeout_s=0.5)
+PX4_PARAMS = {
+    "MPC_Z_V_AUTO_UP": 3.0,
+    "MPC_Z_V_AUTO_DN": 1.5,
+    "MPC_XY_VEL_MAX": 12.0,
+    "MPC_XY_CRUISE": 5.0,
+    "MPC_TKO_SPEED": 1.5,
+    "COM_DISARM_PRFLT": 10.0,
+    "MIS_TAKEOFF_ALT": 2.5,
+}
+
+
+def _trajectory(uav=1, end=3.0):
+    return trajectory_from_arrays(uav, [0.0, end], [[5, 5, 8], [5, 5 + 2 * end, 10]])
+
+
+def test_parameters_are_read_set_and_echoed():
+    with ScriptedPeer(PeerScript(params={"WPNAV_SPEED_UP": 250.0})) as peer:
+        link = MavLink(peer.connection)
+        try:
+            assert read_param(link, 1, "WPNAV_SPEED_UP").value == 250.0
+            assert set_param(link, 1, "WPNAV_SPEED_UP", 310.0).value == pytest.approx(310.0)
+            assert peer.params["WPNAV_SPEED_UP"] == pytest.approx(310.0)
+        finally:
+            link.close()
+
+
+def test_px4_gets_the_mission_s_vertical_speeds_and_a_low_take_off_is_refused():
+    mission = build_mission(_trajectory(), ORIGIN, "px4")
+    with ScriptedPeer(PeerScript(autopilot=12, params=dict(PX4_PARAMS))) as peer:
+        link = MavLink(peer.connection)
+        try:
+            checks = {c.name: c for c in prepare_vehicle(link, 1, 12, mission)}
+            assert peer.params["MPC_Z_V_AUTO_UP"] == pytest.approx(mission.climb_speed_mps)
+            assert checks["MPC_Z_V_AUTO_UP"].before == 3.0
+            assert checks["MPC_XY_VEL_MAX"].after == 12.0  # high enough: kept
+            assert "kept" in checks["MPC_XY_CRUISE"].describe()
+            peer.params["MIS_TAKEOFF_ALT"] = 9.0  # above the 8 m hold
+            with pytest.raises(StartError) as err:
+                prepare_vehicle(link, 1, 12, mission)
+            assert err.value.field == "takeoff_alt_m"
+            assert "MIS_TAKEOFF_ALT 9 m" in err.value.message
+        finally:
+            link.close()
+
+
+def test_ardupilot_climb_speed_is_raised_when_too_low():
+    traj = trajectory_from_arrays(1, [0.0, 10.0], [[0, 0, 5], [0, 0, 35]])  # 3 m/s up
+    mission = build_mission(traj, ORIGIN, "ardupilot")
+    params = {
+        "WPNAV_SPEED_UP": 250.0,
+        "WPNAV_SPEED_DN": 150.0,
+        "WPNAV_SPEED": 500.0,
+        "WPNAV_ACCEL": 250.0,
+        "WPNAV_JERK": 1.0,
+    }
+    with ScriptedPeer(PeerScript(autopilot=3, params=params)) as peer:
+        link = MavLink(peer.connection)
+        try:
+            prepare_vehicle(link, 1, 3, mission)
+            assert peer.params["WPNAV_SPEED_UP"] == pytest.approx(300.0, abs=0.1)
+            assert peer.params["WPNAV_SPEED_DN"] == 150.0  # enough: kept
+        finally:
+            link.close()
+
+
+def test_the_velocity_command_closes_the_gap_and_never_exceeds_the_cap():
+    plan_v = np.array([2.0, 0.0, 0.0])
+    behind = velocity_command(np.zeros(3), plan_v, np.array([-1.0, 0, 0]), 1.0, 10.0)
+    np.testing.assert_allclose(behind, [3.0, 0, 0])
+    capped = velocity_command(np.zeros(3), plan_v, np.array([-5.0, -5, 0]), 1.0, 2.4)
+    assert np.linalg.norm(capped) == pytest.approx(2.4)
+    np.testing.assert_allclose(velocity_command(np.zeros(3), plan_v, None, 1.0, 2.4), plan_v)
+
+
+def _fleet(scripts):
+    peers = [ScriptedPeer(s, system_id=k) for k, s in enumerate(scripts, start=1)]
+    ups = [
+        MissionUploader(p.connection, p.system_id, uav=k, settings=FAST)
+        for k, p in enumerate(peers, start=1)
+    ]
+    trajs = [_trajectory(k) for k in (1, 2)]
+    missions = [build_mission(t, ORIGIN, "ardupilot") for t in trajs]
+    for up, m in zip(ups, missions, strict=True):
+        up.upload(m)
+    return peers, ups, trajs, missions
+
+
+def _close(peers, ups):
+    for up in ups:
+        up.close()
+    for p in peers:
+        p.close()
+
+
+def test_a_silent_relay_falls_back_to_its_mission():
+    """UAV 2 reports its position for 0.5 s after the switch, then falls silent: it is put
+    back on its mission (MISSION_SET_CURRENT to the next corner, AUTO); UAV 1 keeps
+    reporting and stays in the timed mode until the end, then both are handed to AUTO."""
+    scripts = [PeerScript(position_for_s=30.0), PeerScript(position_for_s=0.5)]
+    peers, ups, trajs, missions = _fleet(scripts)
+    try:
+        report = fly_timed(ups, missions, trajs, options=TimedOptions(after_end_s=1.0))
+        assert sorted(report.fallbacks) == [2]
+        assert report.fallbacks[2][0] > 1.0  # plan time when UAV 2 fell back
+        modes = [[m[1] for m in p.modes] for p in peers]
+        assert modes[0] == [4.0, 3.0]  # GUIDED for the flight, then AUTO at the end
+        assert modes[1][0] == 4.0 and modes[1].count(3.0) >= 2  # fell back, then the end
+        last = missions[1].count - 1  # the final loiter: the next corner after the release
+        assert peers[1].set_current[0][1] == last
+        assert len(report.recordings[0].t) > 20  # UAV 1 reported about 20 times a second
+        assert report.worst_send_lag_s < 0.2
+    finally:
+        _close(peers, ups)
+
+
+def test_a_refused_mode_change_says_why_and_puts_every_relay_back_on_its_hold():
+    scripts = [
+        PeerScript(),
+        PeerScript(mode_result=4, refusal_text="Mode change to GUIDED failed: requires position"),
+    ]
+    peers, ups, trajs, missions = _fleet(scripts)
+    try:
+        with pytest.raises(StartError) as err:
+            fly_timed(ups, missions, trajs)
+        assert err.value.field == "uav2"
+        assert "refused GUIDED mode" in err.value.message
+        assert "Mode change to GUIDED failed: requires position" in err.value.message
+        assert err.value.started == (1, 2)
+        assert [m[1] for m in peers[0].modes] == [4.0, 3.0]  # GUIDED, then back to AUTO
+    finally:
+        _close(peers, ups)
