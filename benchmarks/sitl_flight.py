@@ -64,7 +64,8 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
                 if args.instances:
                     n = args.instances[k]
                 else:
-                    n = free_instance(autopilot, range(8, 40), taken)
+                    candidates = range(6, 10) if autopilot == "px4" else range(8, 40)
+                    n = free_instance(autopilot, candidates, taken)
                 taken.append(n)
                 vehicles.append(start_vehicle(args.sitl, autopilot, n, home, Path(tmp) / str(n)))
             links = [open_link(v) for v in vehicles]
@@ -144,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         "--instances",
         type=lambda s: [int(x) for x in s.split(",")],
         default=None,
-        help="SITL instance numbers of the two vehicles (default: free ones from 10 up)",
+        help="SITL instance numbers of the two vehicles (default: free ones, ArduCopter 8..39, "
+        "PX4 6..9: PX4 knows 0..9 only)",
     )
     parser.add_argument("--takeoff-alt", type=float, default=5.0)
     parser.add_argument("--resample", type=float, default=0.0)

@@ -68,7 +68,9 @@ def vehicles(tmp_path_factory):
         for autopilot in started:
             taken: list[int] = []
             for home in home_of(plan, ORIGIN):
-                n = free_instance(autopilot, range(8, 40), taken)
+                # PX4 knows instances 0..9 only (0-5 are used by hand on this machine)
+                candidates = range(6, 10) if autopilot == "px4" else range(8, 40)
+                n = free_instance(autopilot, candidates, taken)
                 taken.append(n)
                 work = tmp_path_factory.mktemp(f"{autopilot}{n}")
                 started[autopilot].append(start_vehicle(SITL, autopilot, n, home, work))

@@ -75,13 +75,10 @@ def _free(kind: int, port: int) -> bool:
 def free_instance(autopilot: str, candidates: Iterable[int], taken: Iterable[int] = ()) -> int:
     """The first instance number of ``candidates`` (not in ``taken``) whose ports are free.
 
-    Keep PX4 instances below 40: vehicle n sends to 14540 + n, which for n >= 40 is the
-    port vehicle n - 40 binds."""
+    PX4 instances must be 0..9: from 10 on, PX4 sends to 14549 whatever the instance."""
     skip = set(taken)
     for n in candidates:
         if n not in skip and all(_free(kind, port) for kind, port in _ports(autopilot, n)):
-            if autopilot == "px4" and Path(f"/tmp/px4-sock-{n}").exists():
-                continue  # another PX4 of this instance number may be running
             return n
     raise RuntimeError(f"no free {autopilot} SITL instance among the candidates")
 
@@ -165,6 +162,8 @@ def fly(
     ]
     # A vehicle that has just booted refuses missions (ArduCopter: NO_SPACE) and arming:
     # wait (bounded) until every one is ready, as an operator would, then upload.
+    for up in uploaders:  # a vehicle still booting sends no heartbeat yet
+        up.connect(timeout_s=ready_timeout_s)
     wait_ready(list(zip(links, systems, strict=True)), ready_timeout_s)
     for up, mission in zip(uploaders, missions, strict=True):
         up.upload(mission)
