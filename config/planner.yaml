@@ -4,7 +4,7 @@ planner_node:
   ros__parameters:
     map_wait_s: 2.0                 # s a request waits for a first channel_map (then NO_MAP)
     frame_id: ""                    # empty: the map's frame
-    planner: prfi                   # prfi | prm | benchmark1 | benchmark2 | benchmark3
+    planner: prfi                   # prfi | prfi_plus | prm | benchmark1 | benchmark2 | benchmark3
     relays: 2                       # K
     min_ue_rate_bps: 100.0e+6       # r_UE^min, bit/s
     cc_rate_bps: 1000.0             # r_CC, bit/s

@@ -73,7 +73,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--rate", type=float, help="minimum UE rate, bit/s (per bundled scene)")
     p.add_argument("--scene", default="paper_city", help="scene YAML or bundled name")
     p.add_argument("--radio", default="paper", help="radio profile YAML or bundled name")
-    p.add_argument("--planner", default="prfi", help="prfi | prm | benchmark1..3")
+    p.add_argument("--planner", default="prfi", help="prfi | prfi_plus | prm | benchmark1..3")
     p.add_argument("--relays", type=int, default=2, help="number of relay UAVs (2)")
     p.add_argument("--seed", type=int, default=1, help="planner seed (1)")
     p.add_argument(

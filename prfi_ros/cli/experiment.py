@@ -66,7 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--methods",
         nargs="+",
         metavar="NAME",
-        help="methods to run (default: prfi benchmark1 benchmark2 benchmark3 prm)",
+        help="methods to run (default: prfi prfi_plus benchmark1 benchmark2 benchmark3 prm)",
     )
     parser.add_argument("--scene", default="paper_city", help="scene name or YAML path")
     parser.add_argument("--radio", default="paper", help="radio profile name or YAML path")
@@ -118,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from prfi_ros.experiments import output_paths, run_experiment, summary_markdown, write_figure
+    from prfi_ros.experiments.report import write_gap_figure
     from prfi_ros.planning import PrfiError
 
     def progress(total: int, done: int):
@@ -143,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
             progress=None if args.quiet else progress,
         )
         png = write_figure(outcome)
+        gap_png = write_gap_figure(outcome)
         summary = summary_markdown(outcome)
         summary_path = Path(args.out) / f"{config.figure}_summary.md"
         summary_path.write_text(summary, encoding="utf-8")
@@ -160,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(summary)
     files = [outcome.csv_path, outcome.sidecar_path, png, summary_path]
+    if gap_png is not None:
+        files.insert(3, gap_png)
     if outcome.curves_path is not None:
         files.insert(1, outcome.curves_path)
     print("wrote " + ", ".join(str(f) for f in files))

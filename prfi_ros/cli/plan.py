@@ -74,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--planner",
         default="prfi",
-        help="prfi, prm, benchmark1, benchmark2 or benchmark3 (default prfi)",
+        help="prfi, prfi_plus, prm, benchmark1, benchmark2 or benchmark3 (default prfi)",
     )
     p.add_argument(
         "--relays", type=int, default=None, help="number of relays K (default 2; 1 for benchmark1)"

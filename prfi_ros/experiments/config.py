@@ -29,7 +29,7 @@ from prfi_ros.experiments.figures import FIGURES, METHODS, FigureSpec
 from prfi_ros.planning import InvalidArgumentError, PlannerSettings
 
 #: Version of the CSV / sidecar layout; bumped when the columns change.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 #: Codes of the draw kinds in the seed derivation (never renumber: it changes every draw).
 DRAW_CODES: dict[str, int] = {"below_rate": 1, "at_distance": 2}
@@ -66,6 +66,8 @@ class ExperimentConfig:
     ``rate_mbps`` is the fixed required rate of a distance sweep (Fig. 5). ``scene`` and
     ``radio`` are bundled names or YAML paths. ``time_budget_s`` bounds each plan;
     ``curve_dt_s`` is the time step (s) of the recorded UE rate vs time (Fig. 3).
+    ``bound_lattice_m`` is the lattice spacing (m) of the per-realization lower bound on
+    T_c (:mod:`prfi_ros.planning.bound`).
     """
 
     figure: str
@@ -80,6 +82,7 @@ class ExperimentConfig:
     time_budget_s: float | None = 120.0
     curve_dt_s: float = 0.5
     padding_m: float = DEFAULT_PADDING_M
+    bound_lattice_m: float = 2.0
 
     def __post_init__(self) -> None:
         if self.figure not in FIGURES:
@@ -121,6 +124,8 @@ class ExperimentConfig:
             raise InvalidArgumentError("curve_dt_s", "the curve time step must be > 0 s")
         if not (math.isfinite(self.padding_m) and self.padding_m >= 0):
             raise InvalidArgumentError("padding_m", "the padding must be >= 0 m")
+        if not (math.isfinite(self.bound_lattice_m) and self.bound_lattice_m > 0):
+            raise InvalidArgumentError("bound_lattice_m", "the bound's lattice must be > 0 m")
 
     @property
     def spec(self) -> FigureSpec:
@@ -164,6 +169,7 @@ class ExperimentConfig:
             "time_budget_s": self.time_budget_s,
             "curve_dt_s": self.curve_dt_s,
             "padding_m": self.padding_m,
+            "bound_lattice_m": self.bound_lattice_m,
             "code_sha256": code_fingerprint(),
         }
 

@@ -13,11 +13,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 #: Methods run on every realization, in the order of the CSV and the legends.
-METHODS: tuple[str, ...] = ("prfi", "benchmark1", "benchmark2", "benchmark3", "prm")
+METHODS: tuple[str, ...] = (
+    "prfi",
+    "prfi_plus",
+    "benchmark1",
+    "benchmark2",
+    "benchmark3",
+    "prm",
+)
 
 #: Relays each method flies (the paper's settings).
 METHOD_RELAYS: dict[str, int] = {
     "prfi": 2,
+    "prfi_plus": 2,
     "benchmark1": 1,
     "benchmark2": 2,
     "benchmark3": 2,
@@ -27,6 +35,7 @@ METHOD_RELAYS: dict[str, int] = {
 #: Legend labels.
 METHOD_LABELS: dict[str, str] = {
     "prfi": "PRFI",
+    "prfi_plus": "PRFI+ (refined)",
     "benchmark1": "Benchmark 1",
     "benchmark2": "Benchmark 2",
     "benchmark3": "Benchmark 3",

@@ -1,6 +1,8 @@
 """The figures, in the paper's form, drawn with matplotlib's Agg canvas (no display needed).
 
 * Fig. 3: E[r_UE(t)] (Mbit/s) vs t (s), one curve per method, the required rate dashed.
+* The optimality gap of Figs. 4 and 5: E[T_c] / E[T_lb] per method against the swept
+  value (log scale), T_lb the per-realization reachability bound.
 * Figs. 4 and 5: two panels sharing the x axis (the required rate in Mbit/s, or the BS–UE
   distance in m): E[T_c | T_c < ∞] (s) on top, the failure probability below.
 """
@@ -13,11 +15,12 @@ from pathlib import Path
 import numpy as np
 
 from prfi_ros.experiments.figures import METHOD_LABELS, METHODS
-from prfi_ros.experiments.summary import MeanCurve, PointSummary
+from prfi_ros.experiments.summary import GapSummary, MeanCurve, PointSummary
 
 #: Line style per method: (colour, marker, line style).
 STYLES: dict[str, tuple[str, str, str]] = {
     "prfi": ("tab:red", "o", "-"),
+    "prfi_plus": ("tab:orange", "D", "-"),
     "benchmark1": ("tab:blue", "s", "--"),
     "benchmark2": ("tab:green", "^", "-."),
     "benchmark3": ("tab:purple", "v", ":"),
@@ -92,6 +95,37 @@ def plot_sweep(summaries: Sequence[PointSummary], xlabel: str, title: str, path:
     steps = np.diff(points)
     if 1 < points.size <= 16 and np.allclose(steps, steps[0]):
         ax_p.set_xticks(points)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
+def plot_gap(gaps: Sequence[GapSummary], xlabel: str, title: str, path: Path) -> Path:
+    """The optimality gap: E[T_c] / E[T_lb] (same successful realizations) vs the swept value."""
+    fig = _figure(4.4)
+    ax = fig.add_subplot(1, 1, 1)
+    for method in METHODS:
+        gs = sorted((g for g in gaps if g.method == method), key=lambda g: g.point)
+        gs = [g for g in gs if np.isfinite(g.ratio)]
+        if not gs:
+            continue
+        colour, marker, style = STYLES[method]
+        ax.plot(
+            [g.point for g in gs],
+            [g.ratio for g in gs],
+            style,
+            color=colour,
+            marker=marker,
+            label=METHOD_LABELS[method],
+        )
+    ax.axhline(1.0, color="black", linewidth=0.8, linestyle="--", label="lower bound")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("E[$T_c$] / E[$T_{lb}$]")
+    ax.set_yscale("log")
+    ax.set_title(f"{title}: optimality gap (reachability bound)", fontsize=10)
+    ax.grid(True, alpha=0.3, which="both")
+    ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from prfi_ros.experiments.figures import METHOD_LABELS
-from prfi_ros.experiments.plots import plot_rate_vs_time, plot_sweep
+from prfi_ros.experiments.plots import plot_gap, plot_rate_vs_time, plot_sweep
 from prfi_ros.experiments.runner import (
     COLUMNS,
     CURVE_COLUMNS,
@@ -14,8 +14,10 @@ from prfi_ros.experiments.runner import (
 )
 from prfi_ros.experiments.store import rows_digest
 from prfi_ros.experiments.summary import (
+    gap_table,
     markdown_table,
     mean_rate_curves,
+    optimality_gaps,
     paired_table,
     paired_with_prfi,
     planning_time_table,
@@ -45,6 +47,19 @@ def write_figure(outcome: RunOutcome, path: Path | None = None) -> Path:
     return plot_sweep(summarize(outcome.rows), xlabel, cfg.spec.title, path)
 
 
+def write_gap_figure(outcome: RunOutcome, path: Path | None = None) -> Path | None:
+    """Plot E[T_c] / E[T_lb] per method (sweeps only); default ``DIR/<fig>_gap.png``."""
+    cfg = outcome.config
+    if cfg.spec.curves:
+        return None
+    path = Path(path) if path is not None else outcome.csv_path.with_name(f"{cfg.figure}_gap.png")
+    if cfg.spec.sweep == "rate":
+        xlabel = "required UE rate $r_{UE}^{min}$ (Mbit/s)"
+    else:
+        xlabel = f"BS–UE distance (m), $r_{{UE}}^{{min}}$ = {cfg.rate_mbps:g} Mbit/s"
+    return plot_gap(optimality_gaps(outcome.rows), xlabel, cfg.spec.title, path)
+
+
 def summary_markdown(outcome: RunOutcome) -> str:
     """Tables of the run: failure probability and E[T_c | success], then planning times."""
     cfg = outcome.config
@@ -68,6 +83,11 @@ def summary_markdown(outcome: RunOutcome) -> str:
             "slower)):\n",
             paired_table(paired_with_prfi(outcome.rows), head),
         ]
+    parts += [
+        "Optimality gap: E[T_c] / E[T_lb] over each method's successes, T_lb the "
+        "reachability lower bound of the same realizations (`lower_bound_s`):\n",
+        gap_table(optimality_gaps(outcome.rows), head),
+    ]
     if cfg.spec.curves:
         curves = mean_rate_curves(outcome.curves, outcome.rows, cfg.curve_dt_s, cfg.methods)
         lines = [

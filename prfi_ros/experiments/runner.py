@@ -44,6 +44,8 @@ from prfi_ros.experiments.store import (
     write_sidecar,
 )
 from prfi_ros.planning import ConfigError, Planner, PlanRequest, PlanResult
+from prfi_ros.planning.bound import ReachabilityBound
+from prfi_ros.planning.validation import launch_point
 
 #: Columns of ``DIR/<fig>.csv``: one row per realization and method.
 COLUMNS: tuple[str, ...] = (
@@ -70,6 +72,7 @@ COLUMNS: tuple[str, ...] = (
     "ue_rate_end_bps",
     "planning_time_s",
     "planned_cost_s",
+    "lower_bound_s",
     "message",
 )
 
@@ -130,6 +133,17 @@ class Worker:
         self.planner = Planner(scene, radio, config.settings)
         self.planner.prepare()
         self.channel = self.planner.evaluation_channel
+        self._bound: ReachabilityBound | None = None
+
+    def lower_bound_s(self, d: Draw, relays: int, rate_bps: float) -> float:
+        """The reachability lower bound on T_c (s) of this draw on the evaluation channel."""
+        if self._bound is None:
+            self._bound = ReachabilityBound(
+                self.planner.scene, self.channel, self.config.bound_lattice_m
+            )
+        s = self.config.settings
+        launch = launch_point(d.bs, self.planner.scene)
+        return self._bound.bound_s(d.bs, d.ue, launch, relays, rate_bps, s.r_cc_bps, s.v_max_mps)
 
     def draw(self, point: float, realization: int) -> tuple[int, Draw]:
         """The realization seed and BS–UE draw of ``(point, realization)``."""
@@ -149,7 +163,11 @@ class Worker:
         p_seed = planner_seed(seed)
         rate = cfg.rate_bps(task.point)
         out = TaskOutput(rows=[])
+        bounds: dict[int, float] = {}
         for method in task.methods:
+            k = METHOD_RELAYS[method]
+            if k not in bounds:
+                bounds[k] = self.lower_bound_s(d, k, rate)
             result = self.planner.plan(
                 PlanRequest(
                     bs=tuple(d.bs.tolist()),
@@ -161,7 +179,9 @@ class Worker:
                     time_budget_s=cfg.time_budget_s,
                 )
             )
-            out.rows.append(self._row(task, seed, p_seed, d, method, rate, result))
+            row = self._row(task, seed, p_seed, d, method, rate, result)
+            row["lower_bound_s"] = _num(bounds[k])
+            out.rows.append(row)
             if cfg.spec.curves and result.trajectories:
                 out.curves += self._curve(task, method, d, result)
         return out

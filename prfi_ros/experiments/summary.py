@@ -241,3 +241,73 @@ def planning_time_table(summaries: Sequence[PointSummary], point_header: str) ->
             )
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class GapSummary:
+    """T_c against the per-realization lower bound, over one method's successes at a point."""
+
+    point: float
+    method: str
+    n: int  # successful realizations with a finite bound
+    mean_connection_time_s: float
+    mean_bound_s: float
+    below_bound: int  # realizations where T_c < the bound (0 if the bound holds)
+
+    @property
+    def ratio(self) -> float:
+        """E[T_c] / E[T_lb] on the same realizations (NaN when the bound's mean is 0)."""
+        if self.n == 0 or self.mean_bound_s <= 0:
+            return math.nan
+        return self.mean_connection_time_s / self.mean_bound_s
+
+
+def optimality_gaps(rows: Iterable[Row]) -> list[GapSummary]:
+    """Per (point, method): mean T_c and mean lower bound over the successes with a bound."""
+    groups: dict[tuple[float, str], list[tuple[float, float]]] = defaultdict(list)
+    seen: set[tuple[float, str]] = set()
+    for r in rows:
+        key = (float(r["point"]), r["method"])
+        seen.add(key)
+        lb = _float(r.get("lower_bound_s", ""))
+        if r["status"] == "success" and math.isfinite(lb):
+            groups[key].append((_float(r["connection_time_s"]), lb))
+    out = []
+    for key in seen:
+        pairs = groups.get(key, [])
+        tc = np.array([p[0] for p in pairs])
+        lb = np.array([p[1] for p in pairs])
+        out.append(
+            GapSummary(
+                point=key[0],
+                method=key[1],
+                n=len(pairs),
+                mean_connection_time_s=float(tc.mean()) if pairs else math.nan,
+                mean_bound_s=float(lb.mean()) if pairs else math.nan,
+                below_bound=int(np.sum(tc < lb - 1e-9)),
+            )
+        )
+    order = {m: i for i, m in enumerate(METHODS)}
+    out.sort(key=lambda s: (s.point, order.get(s.method, len(order))))
+    return out
+
+
+def gap_table(gaps: Sequence[GapSummary], point_header: str) -> str:
+    """A Markdown table: per swept value, mean bound and E[T_c] / E[T_lb] per method."""
+    methods = [m for m in METHODS if any(g.method == m for g in gaps)]
+    by = {(g.point, g.method): g for g in gaps}
+    points = sorted({g.point for g in gaps})
+    head = [point_header, "E[T_lb] (s)"] + [f"{METHOD_LABELS[m]} T_c / T_lb" for m in methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        ref = by.get((p, "prfi")) or next((g for g in gaps if g.point == p), None)
+        cells = [f"{p:g}", _fmt(ref.mean_bound_s, 1) if ref else ""]
+        for m in methods:
+            g = by.get((p, m))
+            if g is None:
+                cells.append("")
+            else:
+                flag = f" ({g.below_bound} below!)" if g.below_bound else ""
+                cells.append(f"{_fmt(g.ratio)}{flag}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

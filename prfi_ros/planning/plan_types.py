@@ -16,7 +16,7 @@ from prfi_ros.planning.errors import ConfigError, ErrorCode, PlanningTimeoutErro
 from prfi_ros.planning.trajectory import Trajectory
 
 #: Planner names accepted by :class:`PlanRequest`.
-PLANNER_NAMES = ("prfi", "prm", "benchmark1", "benchmark2", "benchmark3")
+PLANNER_NAMES = ("prfi", "prfi_plus", "prm", "benchmark1", "benchmark2", "benchmark3")
 
 #: Largest relay count any planner accepts (Q-space has 3K dimensions; beyond 6 relays the
 #: nearest-neighbour roadmap no longer covers it with a few hundred samples).
@@ -26,9 +26,11 @@ MAX_RELAYS = 6
 #: feasible initialisation plans UAV-2, then UAV-1 to serve it); with one relay the same
 #: steps apply to the single UAV. Plain PR works for any K. Benchmark 1 is one UAV,
 #: benchmark 2 spreads K UAVs evenly on the BS–UE line (K = 2 is the paper's), benchmark 3
-#: is the paper's two-UAV construction of Proposition 1.
+#: is the paper's two-UAV construction of Proposition 1. PRFI+ is PRFI followed by the
+#: continuous-time refinement of :mod:`prfi_ros.planning.refine`.
 SUPPORTED_RELAYS: dict[str, tuple[int, ...]] = {
     "prfi": (1, 2),
+    "prfi_plus": (1, 2),
     "prm": tuple(range(1, MAX_RELAYS + 1)),
     "benchmark1": (1,),
     "benchmark2": tuple(range(1, MAX_RELAYS + 1)),
@@ -57,6 +59,10 @@ class PlannerSettings:
     capacity_cache_mb: float = 256.0  # bound of the per-scene cache of grid capacity rows
     dense_capacity_max_points: int = 2000  # grids up to this size compute all pairs at once
     memory_limit_mb: float | None = None  # refuse larger preparations; default: half the RAM
+    refine_rounds: int = 12  # prfi_plus: shortcut rounds (each applies the best of a batch)
+    refine_batch: int = 32  # prfi_plus: random candidate shortcuts per round
+    refine_starts: int = 4  # prfi_plus: waypoints a direct step towards the UE may start from
+    refine_channel: str = "evaluation"  # prfi_plus judges r_UE on: "evaluation" | "planning"
 
     def __post_init__(self) -> None:
         """Reject a bad setting at construction, naming it (:class:`ConfigError`)."""
@@ -66,6 +72,9 @@ class PlannerSettings:
         _check_int(self.neighbours, "neighbours", minimum=1)
         _check_int(self.max_lazy_iterations, "max_lazy_iterations", minimum=1)
         _check_int(self.max_sampling_rounds, "max_sampling_rounds", minimum=1)
+        _check_int(self.refine_rounds, "refine_rounds", minimum=0)
+        _check_int(self.refine_batch, "refine_batch", minimum=1)
+        _check_int(self.refine_starts, "refine_starts", minimum=0)
         _check_number(self.eval_dt_s, "eval_dt_s", positive=True)
         _check_number(self.capacity_cache_mb, "capacity_cache_mb", minimum=0.0)
         _check_int(self.dense_capacity_max_points, "dense_capacity_max_points", minimum=0)
@@ -79,6 +88,7 @@ class PlannerSettings:
             ("planning_channel", CHANNEL_NAMES),
             ("evaluation_channel", CHANNEL_NAMES),
             ("extended_graph_weights", EXTENDED_GRAPH_WEIGHTS),
+            ("refine_channel", ("evaluation", "planning")),
         ):
             value = getattr(self, key)
             if value not in choices:

@@ -37,6 +37,14 @@ from prfi_ros.planning.prepared import (
     path_cost_s,
 )
 from prfi_ros.planning.radio import RadioProfile
+from prfi_ros.planning.refine import (
+    ball_targets,
+    direct_flights,
+    grid_targets,
+    path_times,
+    settle,
+    shortcut,
+)
 from prfi_ros.planning.roadmap import roadmap_shortest_path
 from prfi_ros.planning.sampling import sample_around_path, sample_uniform
 from prfi_ros.planning.scene import Scene
@@ -233,7 +241,7 @@ class Planner:
             result.planned_cost_s = result.initial_cost_s = 0.0
             diag["direct_link"] = True
         else:
-            if valid.planner == "prfi":
+            if valid.planner in ("prfi", "prfi_plus"):
                 init = feasible_initialization(
                     ctx, deadline, s.extended_graph_weights, s.max_lazy_iterations
                 )
@@ -267,7 +275,12 @@ class Planner:
             )
             diag.update(roadmap_nodes=rm.n_nodes, roadmap_edges=rm.n_edges)
             result.planned_cost_s = rm.cost_s
-            trajs = trajectories_from_configs(rm.configs, valid.v_max_mps)
+            configs = rm.configs
+            if valid.planner == "prfi_plus":
+                configs = self._refine(ctx, configs, ctx.positions(nodes), rng, deadline)
+                result.planned_cost_s = path_cost_s(configs, valid.v_max_mps)
+                diag.update(roadmap_cost_s=rm.cost_s, refined_cps=int(configs.shape[0]))
+            trajs = trajectories_from_configs(configs, valid.v_max_mps)
         diag["edges_checked"] = ctx.edges_checked
         deadline.check("evaluation")
         ev = self._finish(result, trajs, valid)
@@ -280,6 +293,45 @@ class Planner:
         result.message = (
             f"{valid.planner}: {k} relay(s), connection after {ev.connection_time_s:.2f} s"
         )
+
+    def _refine(
+        self,
+        ctx: RequestContext,
+        configs: np.ndarray,
+        nodes: np.ndarray,
+        rng: np.random.Generator,
+        deadline: Deadline,
+    ) -> np.ndarray:
+        """PRFI+: the roadmap path shortcut and cut at its earliest connection, or a
+        direct step towards a roadmap CP if that connects sooner (:mod:`.refine`)."""
+        s = self.settings
+        judge = self.evaluation_channel if s.refine_channel == "evaluation" else None
+        dt = s.eval_dt_s
+        best = shortcut(ctx, configs, rng, deadline, s.refine_rounds, s.refine_batch, dt, judge)
+        start = configs[0]
+        if best.t_end > 0:
+            radius = ctx.v_max_mps * best.t_end
+            targets = np.concatenate(
+                [
+                    nodes,
+                    grid_targets(ctx, start, judge),
+                    ball_targets(ctx, start, radius, judge),
+                ],
+                axis=0,
+            )
+            # one straight step from the take-off, or from a waypoint of the best path
+            path = best.configs
+            times = path_times(path, ctx.v_max_mps)
+            for n in range(min(path.shape[0] - 1, s.refine_starts)):
+                t0 = float(times[n])
+                rel = (best.t_c - t0, best.t_end - t0)
+                direct = direct_flights(ctx, path[n], targets, rel, dt, judge)
+                if direct is None:
+                    continue
+                new = settle(ctx, np.concatenate([path[:n], direct], axis=0), dt, judge)
+                if new.key() < best.key():
+                    best = new
+        return best.configs
 
     def _plan_benchmark(self, valid: ValidRequest, result: PlanResult) -> None:
         trajs = benchmark_trajectories(
