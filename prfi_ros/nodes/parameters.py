@@ -1,8 +1,9 @@
 """Declared node parameters with descriptors, ranges and checks that name the key.
 
 Each node lists its parameters as :class:`ParamSpec` values. :func:`declare` declares them
-with a ``ParameterDescriptor`` (description, range, read-only) and turns a bad start-up
-value into a :class:`~prfi_ros.planning.errors.ConfigError` naming the key;
+with a ``ParameterDescriptor`` (description, range, read-only), turns a bad start-up
+value into a :class:`~prfi_ros.planning.errors.ConfigError` naming the key, and takes an
+integer for a float parameter as a float, at start-up and at run time alike;
 :func:`parameter_validator` gives the ``add_on_set_parameters_callback`` callback that
 rejects a bad run-time update with a reason. rclpy checks a declared type and a scalar
 range itself; the specs add choices, element-wise ranges of arrays and cross-key checks.
@@ -107,26 +108,53 @@ def check_value(spec: ParamSpec, value: Any) -> str | None:
     return None
 
 
+def as_declared_type(spec: ParamSpec, value: Any) -> Any:
+    """An integer (or integer list) given for a float (or float list) parameter, as floats
+    (``3`` for ``3.0``, as a YAML file or ``ros2 param set`` writes it); ``None`` otherwise."""
+
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if isinstance(spec.default, float) and is_int(value):
+        return float(value)
+    if (
+        isinstance(spec.default, list)
+        and spec.default
+        and isinstance(spec.default[0], float)
+        and isinstance(value, Sequence)  # a list, or the array.array a service gives
+        and not isinstance(value, str)
+        and len(value) > 0
+        and all(is_int(v) for v in value)
+    ):
+        return [float(v) for v in value]
+    return None
+
+
 def _coerced_override(node: Node, spec: ParamSpec) -> Any:
     """An integer start-up override of a float parameter, as a float (``3`` for ``3.0``)."""
     overrides = getattr(node, "_parameter_overrides", {})
     if spec.name in overrides:
-        value = overrides[spec.name].value
-        if (
-            isinstance(spec.default, float)
-            and isinstance(value, int)
-            and not isinstance(value, bool)
-        ):
-            return float(value)
-        if (
-            isinstance(spec.default, list)
-            and spec.default
-            and isinstance(spec.default[0], float)
-            and isinstance(value, list | tuple)
-            and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
-        ):
-            return [float(v) for v in value]
+        return as_declared_type(spec, overrides[spec.name].value)
     return None
+
+
+def integers_as_floats(
+    specs: Sequence[ParamSpec],
+) -> Callable[[list[Parameter]], list[Parameter]]:
+    """A pre-set-parameters callback: run-time updates with an integer for a float parameter
+    (``ros2 param set /planner_node max_speed_mps 3``) become floats, as at start-up; rclpy
+    refused them ("Wrong parameter type")."""
+    by_name = {s.name: s for s in specs}
+
+    def coerce(params: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in params:
+            spec = by_name.get(p.name)
+            value = as_declared_type(spec, p.value) if spec is not None else None
+            out.append(p if value is None else Parameter(p.name, value=value))
+        return out
+
+    return coerce
 
 
 def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
@@ -157,6 +185,7 @@ def declare(node: Node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
         reason = check_value(spec, values[spec.name])
         if reason:
             raise ConfigError(spec.name, reason)
+    node.add_pre_set_parameters_callback(integers_as_floats(specs))
     return values
 
 
