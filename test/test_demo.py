@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -112,6 +113,19 @@ def test_demo_with_ue_inside_a_building_fails_clearly_and_cleans_up(tmp_path, do
     result = _run_demo(tmp_path, "--ue", "15,15,0", domain=domain)
     assert result.returncode == 2  # a UE the scene cannot take is bad input
     assert "INSIDE_OBSTACLE" in result.stderr and "ue" in result.stderr
+    assert _node_processes_on_domain(domain) == []
+
+
+def test_demo_picks_a_free_domain_in_the_recommended_range(tmp_path):
+    """It picked 150..199, outside the 0..101 ROS 2 recommends on Linux."""
+    command = [c for c in _demo_command(tmp_path, 0, "--ue", "15,15,0") if c != "0"]
+    command.remove("--domain-id")
+    result = subprocess.run(command, capture_output=True, text=True, timeout=240, check=False)
+    assert result.returncode == 2, result.stdout + result.stderr  # UE inside a building
+    found = re.search(r"ROS_DOMAIN_ID (\d+)", result.stdout)
+    assert found, result.stdout
+    domain = int(found.group(1))
+    assert 1 <= domain <= 101
     assert _node_processes_on_domain(domain) == []
 
 

@@ -97,7 +97,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "(or K=CONNECTION for UAV K), e.g. udpin:0.0.0.0:14540"
         ),
     )
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (a free one)")
+    p.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID, 0..232 (default: a free one in 1..101, the range ROS 2 "
+        "recommends on Linux: no DDS participant of this machine on it, no other prfi "
+        "process holding it)",
+    )
     p.add_argument(
         "--timeout",
         type=float,
@@ -121,6 +128,28 @@ def _point(text: str, name: str) -> list[float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         _usage(f"prfi demo: --{name} must be X,Y,Z in metres, got {text!r}")
     return values
+
+
+def _domain_lease(domain_id: int | None) -> Any:
+    """A lease on a free domain in 1..101, or ``None`` for ``--domain-id`` (checked: out of
+    range exits 2; one with other participants on it is used, with a warning)."""
+    from prfi_ros.nodes.domains import domain_in_use, pick_free_domain
+
+    if domain_id is None:
+        try:
+            return pick_free_domain()
+        except RuntimeError as err:
+            print(f"prfi demo: {err}", file=sys.stderr)
+            raise SystemExit(EXIT_FAILED) from err
+    if not 0 <= domain_id <= 232:
+        _usage(f"prfi demo: --domain-id must be in 0..232, got {domain_id}")
+    if domain_in_use(domain_id):
+        print(
+            f"prfi demo: warning: ROS_DOMAIN_ID {domain_id} has other DDS participants on "
+            "this machine; their nodes and ours will see each other",
+            file=sys.stderr,
+        )
+    return None
 
 
 def _check_configuration(args: argparse.Namespace) -> None:
@@ -309,7 +338,8 @@ def run(args: argparse.Namespace) -> int:
     from prfi_ros.nodes.processes import ros_environment
     from prfi_ros.nodes.spin import EXIT_INVALID_CONFIG
 
-    domain = args.domain_id if args.domain_id is not None else 150 + os.getpid() % 50
+    lease = _domain_lease(args.domain_id)
+    domain = lease.domain_id if lease is not None else args.domain_id
     env = ros_environment(domain)
     os.environ.update(env)  # this process's own client joins the same domain
     bridge_params: dict[str, object] = {
@@ -346,6 +376,8 @@ def run(args: argparse.Namespace) -> int:
             codes = node_set.stop()
     finally:
         _restore_handlers(previous)
+        if lease is not None:
+            lease.release()
     alive = [name for name, proc in node_set.processes.items() if proc.alive()]
     if alive:
         print(f"prfi demo: processes still running: {', '.join(alive)}", file=sys.stderr)
