@@ -4,6 +4,8 @@ Pure matplotlib on the Agg backend (no screen needed); inputs are the planning l
 scene, trajectories and evaluation, so a researcher can draw any plan without ROS. Boxes are
 drawn as boxes; polygon prisms (e.g. buildings imported from OpenStreetMap) as their
 extruded footprints (walls and roof, holes kept) in 3-D and as filled footprints from above.
+Legends sit outside the axes (they never cover data); hop rates that coincide are drawn
+with their own widths and dashes and named in a note (:mod:`prfi_ros.viz.overlap`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from prfi_ros.planning import Evaluation, Scene, Trajectory
 from prfi_ros.planning.geometry import Box
+from prfi_ros.viz.overlap import coincidence_note, coinciding_groups, legend_below, style_of
 from prfi_ros.viz.prism_mesh import footprint_rings, solid_footprint, solid_triangles
 
 #: Above this many solids the top view labels no heights (they would cover the map).
@@ -89,6 +92,17 @@ def plot_3d_view(
     title: str = "",
 ) -> Path:
     """Save a 3-D view of buildings, no-fly zones, BS, UE and every UAV's trajectory (PNG)."""
+    return _save(view_3d_figure(scene, bs, ue, trajectories, title), path)
+
+
+def view_3d_figure(
+    scene: Scene,
+    bs: Sequence[float],
+    ue: Sequence[float],
+    trajectories: Sequence[Trajectory],
+    title: str = "",
+) -> plt.Figure:
+    """The figure :func:`plot_3d_view` saves."""
     fig = plt.figure(figsize=(9, 7.5))
     ax = fig.add_subplot(projection="3d")
     for box in _boxes(scene.obstacles):
@@ -128,10 +142,10 @@ def plot_3d_view(
     ax.set_ylabel("y north (m)")
     ax.set_zlabel("z up (m)")
     ax.view_init(elev=28, azim=-60)
-    ax.legend(loc="upper left")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 0.95))  # beside the axes, off the data
     ax.set_title(title or f"Relay trajectories: {scene.name}")
     _attribute(fig, scene)
-    return _save(fig, path)
+    return fig
 
 
 def plot_top_view(
@@ -143,6 +157,17 @@ def plot_top_view(
     title: str = "",
 ) -> Path:
     """Save a top view (x-y) with buildings, no-fly zones, BS, UE and trajectories (PNG)."""
+    return _save(top_view_figure(scene, bs, ue, trajectories, title), path)
+
+
+def top_view_figure(
+    scene: Scene,
+    bs: Sequence[float],
+    ue: Sequence[float],
+    trajectories: Sequence[Trajectory],
+    title: str = "",
+) -> plt.Figure:
+    """The figure :func:`plot_top_view` saves."""
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
     label = len(scene.obstacles) <= MAX_HEIGHT_LABELS
     for box in _boxes(scene.obstacles):
@@ -189,27 +214,26 @@ def plot_top_view(
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the axes, off the data
     heights = " (labels: building heights)" if label else ""
     ax.set_title(title or f"Top view: {scene.name}{heights}")
     _attribute(fig, scene)
-    return _save(fig, path)
+    return fig
 
 
-def plot_rates(
-    evaluation: Evaluation,
-    rate_bps: float,
-    path: str | Path,
-    title: str = "",
-) -> Path:
-    """Save the UE rate and each hop's rate r_k(t) against time, required rate marked (PNG)."""
-    fig, ax = plt.subplots(figsize=(9, 5))
+def rates_figure(evaluation: Evaluation, rate_bps: float, title: str = "") -> plt.Figure:
+    """The UE rate and each hop's rate r_k(t) against time, the required rate marked.
+
+    Hop rates are drawn first-widest with their own dashes, so one lying on another (the
+    demo's r_1 and r_2, both hops of the same length) stays visible; a note names them.
+    """
+    fig, ax = plt.subplots(figsize=(9, 5.4))
     t = evaluation.times
     mbps = 1e-6
-    for k in range(evaluation.relay_rates_bps.shape[1]):
-        ax.plot(
-            t, evaluation.relay_rates_bps[:, k] * mbps, color=_colour(k), lw=1.5, label=f"r_{k + 1}"
-        )
+    hops = evaluation.relay_rates_bps.shape[1]
+    curves = {f"r_{k + 1}": (t, evaluation.relay_rates_bps[:, k] * mbps) for k in range(hops)}
+    for k, (label, (_, rate)) in enumerate(curves.items()):
+        ax.plot(t, rate, color=_colour(k), label=label, **style_of(k, hops, base_width=1.5))
     ax.plot(t, evaluation.ue_rate_bps * mbps, color="black", lw=2.5, label="r_UE")
     ax.axhline(rate_bps * mbps, color="tab:red", ls="--", label="required r_UE^min")
     if np.isfinite(evaluation.connection_time_s):
@@ -220,13 +244,26 @@ def plot_rates(
             textcoords="offset points",
             xytext=(6, 8),
         )
+    note = coincidence_note(coinciding_groups(curves, rtol=0.02), " (one drawn over the other)")
+    if note:
+        ax.text(0.99, 0.98, note, transform=ax.transAxes, ha="right", va="top", fontsize=8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("rate (Mbit/s)")
-    ax.set_ylim(bottom=0)
+    ax.set_ylim(bottom=0, top=ax.get_ylim()[1] * (1.12 if note else 1.0))
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right")
+    legend_below(ax, ncol=hops + 2)
     ax.set_title(title or "Rates along the trajectory (tomographic channel)")
-    return _save(fig, path)
+    return fig
+
+
+def plot_rates(
+    evaluation: Evaluation,
+    rate_bps: float,
+    path: str | Path,
+    title: str = "",
+) -> Path:
+    """Save :func:`rates_figure` as a PNG."""
+    return _save(rates_figure(evaluation, rate_bps, title), path)
 
 
 def _attribute(fig: plt.Figure, scene: Scene) -> None:
@@ -246,6 +283,6 @@ def _save(fig: plt.Figure, path: str | Path) -> Path:
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=110, bbox_inches="tight")  # keeps the legends outside the axes
     plt.close(fig)
     return out
