@@ -141,3 +141,40 @@ def test_paired_comparison_uses_realizations_where_both_succeed():
     assert pair.both_succeed == 2
     assert (pair.prfi_mean_s, pair.other_mean_s, pair.prfi_slower) == (2.5, 4.5, 1)
     assert "| 10 | 2: 2.5 / 4.5 (1) |" in paired_table([pair], "rate")
+
+
+def test_the_python_example_of_reproduction_md_writes_what_the_cli_writes(tmp_path, capsys):
+    """docs/REPRODUCTION.md's script, made small (1 point, 1 realization, 1 worker): the
+    same files as `prfi experiment`, and the same results (digest) in the same summary."""
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "REPRODUCTION.md").read_text()
+    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    small = (
+        code.replace("points=(20, 30, 40)", "points=(30,)")
+        .replace("mc=10", "mc=1")
+        .replace("jobs=2", "jobs=1")
+        .replace('Path("experiment-output")', f"Path({str(tmp_path / 'api')!r})")
+    )
+    assert small.count("tmp") == 1 and "mc=1," in small, small
+    exec(compile(small, "REPRODUCTION.md", "exec"), {"__name__": "__main__"})
+    printed = capsys.readouterr().out
+    api = tmp_path / "api"
+    assert sorted(p.name for p in api.iterdir()) == [
+        "fig5.csv",
+        "fig5.json",
+        "fig5.png",
+        "fig5_summary.md",
+    ]
+    argv = ["experiment", "fig5", "--mc", "1", "--distances", "30", "--jobs", "1", "--quiet"]
+    argv += ["--methods", "prfi", "benchmark3", "--out", str(tmp_path / "cli")]
+    assert main(argv) == 0
+    api_text = (api / "fig5_summary.md").read_text()
+    cli_text = (tmp_path / "cli" / "fig5_summary.md").read_text()
+
+    def digest(text: str) -> str:
+        return re.search(r"equal results\): `([0-9a-f]+)`", text).group(1)
+
+    assert digest(api_text) == digest(cli_text)
+    assert digest(api_text) in printed  # the script printed the summary
+    assert api_text.count("|") == cli_text.count("|")  # the same tables

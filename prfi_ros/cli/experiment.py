@@ -117,7 +117,12 @@ def run(args: argparse.Namespace) -> int:
     """Run the experiment, write its files and print where they are and its tables."""
     from pathlib import Path
 
-    from prfi_ros.experiments import output_paths, run_experiment, summary_markdown, write_figure
+    from prfi_ros.experiments import (
+        output_paths,
+        run_experiment,
+        write_figure,
+        write_summary,
+    )
     from prfi_ros.experiments.report import write_gap_figure
     from prfi_ros.planning import PrfiError
 
@@ -145,9 +150,8 @@ def run(args: argparse.Namespace) -> int:
         )
         png = write_figure(outcome)
         gap_png = write_gap_figure(outcome)
-        summary = summary_markdown(outcome)
-        summary_path = Path(args.out) / f"{config.figure}_summary.md"
-        summary_path.write_text(summary, encoding="utf-8")
+        summary_path = write_summary(outcome)
+        summary = summary_path.read_text(encoding="utf-8")
     except PrfiError as err:
         print(f"prfi experiment: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT

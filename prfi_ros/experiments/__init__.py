@@ -11,8 +11,9 @@ Public API:
     columns :data:`COLUMNS`), in parallel worker processes, resuming from what is there
     if the settings sidecar ``DIR/<fig>.json`` matches; Fig. 3 also records r_UE(t) in
     ``DIR/fig3_rates.csv``. Returns a :class:`RunOutcome`.
-:func:`write_figure`, :func:`summary_markdown`
-    The PNG in the paper's form and the Markdown tables of a run.
+:func:`write_figure`, :func:`summary_markdown`, :func:`write_summary`
+    The PNG in the paper's form and the Markdown tables of a run (``write_summary`` puts
+    them in ``DIR/<fig>_summary.md``, as ``prfi experiment`` does).
 :func:`draw_below_rate`, :func:`draw_at_distance`
     The Monte Carlo draws of BS–UE pairs (Figs. 3–4 and Fig. 5).
 :func:`draw_ground_points`
@@ -25,7 +26,7 @@ Public API:
 from prfi_ros.experiments.config import ExperimentConfig, realization_seed
 from prfi_ros.experiments.draws import Draw, draw_at_distance, draw_below_rate, draw_ground_points
 from prfi_ros.experiments.figures import FIGURES, METHOD_LABELS, METHOD_RELAYS, METHODS
-from prfi_ros.experiments.report import summary_markdown, write_figure
+from prfi_ros.experiments.report import summary_markdown, write_figure, write_summary
 from prfi_ros.experiments.runner import (
     COLUMNS,
     CURVE_COLUMNS,
@@ -68,4 +69,5 @@ __all__ = [
     "summarize",
     "summary_markdown",
     "write_figure",
+    "write_summary",
 ]

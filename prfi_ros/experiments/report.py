@@ -60,6 +60,18 @@ def write_gap_figure(outcome: RunOutcome, path: Path | None = None) -> Path | No
     return plot_gap(optimality_gaps(outcome.rows), xlabel, cfg.spec.title, path)
 
 
+def write_summary(outcome: RunOutcome, path: Path | None = None) -> Path:
+    """Write :func:`summary_markdown` to ``path`` (default ``DIR/<fig>_summary.md``, where
+    ``prfi experiment`` writes it) and return the path."""
+    path = (
+        Path(path)
+        if path is not None
+        else outcome.csv_path.with_name(f"{outcome.config.figure}_summary.md")
+    )
+    path.write_text(summary_markdown(outcome), encoding="utf-8")
+    return path
+
+
 def summary_markdown(outcome: RunOutcome) -> str:
     """Tables of the run: failure probability and E[T_c | success], then planning times."""
     cfg = outcome.config
