@@ -42,6 +42,9 @@ from prfi_ros.planning.rates import hop_capacities
 #: Relative slack for "shorter": a shortcut must save more than this fraction of a second.
 _MIN_SAVING_S = 1e-6
 
+#: Candidate shortcuts (those saving most time) settled per round: bounds the work.
+_SETTLED_PER_ROUND = 16
+
 
 def path_times(configs: np.ndarray, v_max_mps: float) -> np.ndarray:
     """Eq. (5) arrival times (s) at each of the (N, K, 3) CPs."""
@@ -267,7 +270,7 @@ def _served_pairs(
 
 
 def grid_targets(
-    ctx: RequestContext, start: np.ndarray, channel: Channel | None = None, nearest: int = 32
+    ctx: RequestContext, start: np.ndarray, channel: Channel | None = None, nearest: int = 16
 ) -> np.ndarray:
     """Target CPs for :func:`direct_flights` from the flight grid (:func:`_served_pairs`)."""
     return _served_pairs(ctx, ctx.grid.points, start[0], start.shape[0], channel, nearest)
@@ -279,7 +282,7 @@ def ball_targets(
     radius_m: float,
     channel: Channel | None = None,
     lattice_m: float = 2.0,
-    nearest: int = 48,
+    nearest: int = 24,
 ) -> np.ndarray:
     """Served CPs in F̄ with every UAV within ``radius_m`` of the take-off (K = 1, 2).
 
@@ -373,21 +376,22 @@ def shortcut(
         found = False
         if np.any(keep):
             idx = np.nonzero(keep)[0]
+            idx = idx[np.argsort(-saving[idx], kind="stable")[:_SETTLED_PER_ROUND]]
             trials = []
             for i in idx:
-                new = settle(
-                    ctx, _dedupe(_splice(q, times, ta[i], a[i], tb[i], b[i])), dt_s, channel
-                )
+                spliced = _dedupe(_splice(q, times, ta[i], a[i], tb[i], b[i]))
+                # ranked without bisection (the sampled end); the winner is bisected below
+                new = settle(ctx, spliced, dt_s, channel, bisections=0)
                 if new.key() < cur.key() and (
                     new.t_c < cur.t_c - 1e-9 or new.t_end < cur.t_end - 1e-6
                 ):
-                    trials.append((new.key(), int(i), new))
+                    trials.append((new.key(), int(i), spliced))
             trials.sort(key=lambda x: x[:2])
             if trials:
                 order = np.array([i for _, i, _ in trials])
                 ok = ctx.edges_feasible(a[order], b[order])
                 if np.any(ok):
-                    cur = trials[int(np.argmax(ok))][2]
+                    cur = settle(ctx, trials[int(np.argmax(ok))][2], dt_s, channel)
                     found = True
         idle = 0 if found else idle + 1
         if idle >= 2:
