@@ -24,7 +24,8 @@ Planning
     errors; ``plan(request) -> PlanResult`` never raises), :class:`PlanRequest`,
     :class:`PlanResult` (``to_json_dict()`` is the ``prfi plan --json`` object),
     :class:`PlannerSettings`. Planners (``PLANNER_NAMES``) and relay counts
-    (``SUPPORTED_RELAYS``): prfi 1–2 (the paper's algorithm is K = 2), prm 1–6,
+    (``SUPPORTED_RELAYS``): prfi 1–2 (the paper's algorithm is K = 2), prfi_plus 1–2
+    (PRFI refined, :mod:`prfi_ros.planning.refine`), prm 1–6,
     benchmark1 1, benchmark2 1–6, benchmark3 2.
 Evaluation
     :func:`evaluate` -> :class:`Evaluation`: r_k(t), r_UE(t) on a uniform time grid, T_c,
