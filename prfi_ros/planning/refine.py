@@ -184,6 +184,49 @@ def _line_times(
     return t_c, t_end
 
 
+def sampled_keys(
+    ctx: RequestContext, paths: list[np.ndarray], dt_s: float, channel: Channel | None = None
+) -> list[tuple[float, float]]:
+    """(T_c, end) of each path as :func:`settle` without bisection finds them, batched.
+
+    One capacity evaluation for the samples of all paths (the per-call cost of a channel
+    dominates small batches).
+    """
+    if not paths:
+        return []
+    v = ctx.v_max_mps
+    samples, spans, totals = [], [], []
+    for q in paths:
+        times = path_times(q, v)
+        total = float(times[-1])
+        ts = np.unique(np.concatenate([np.arange(0.0, total, dt_s), times]))
+        samples.append(configs_at(q, times, ts))
+        spans.append(ts)
+        totals.append(total)
+    at = np.concatenate(samples, axis=0)
+    met_all = connected_configs(ctx, at, channel)
+    fbar_all = np.zeros(at.shape[0], dtype=bool)
+    if np.any(met_all):
+        fbar_all[met_all] = _in_fbar(ctx, at[met_all])
+    keys = []
+    start = 0
+    for ts, total in zip(spans, totals, strict=True):
+        met = met_all[start : start + ts.size]
+        done = met & fbar_all[start : start + ts.size]
+        start += ts.size
+        if not np.any(met):
+            keys.append((math.inf, total))
+            continue
+        first = int(np.argmax(met))
+        done[:first] = False
+        if not np.any(done):
+            keys.append((float(ts[first]), total))
+            continue
+        g = int(np.argmax(done))
+        keys.append((0.0, 0.0) if g == 0 else (float(ts[first]), float(ts[g])))
+    return keys
+
+
 def direct_flights(
     ctx: RequestContext,
     start: np.ndarray,
@@ -378,14 +421,13 @@ def shortcut(
             idx = np.nonzero(keep)[0]
             idx = idx[np.argsort(-saving[idx], kind="stable")[:_SETTLED_PER_ROUND]]
             trials = []
-            for i in idx:
-                spliced = _dedupe(_splice(q, times, ta[i], a[i], tb[i], b[i]))
-                # ranked without bisection (the sampled end); the winner is bisected below
-                new = settle(ctx, spliced, dt_s, channel, bisections=0)
-                if new.key() < cur.key() and (
-                    new.t_c < cur.t_c - 1e-9 or new.t_end < cur.t_end - 1e-6
-                ):
-                    trials.append((new.key(), int(i), spliced))
+            spliced = [_dedupe(_splice(q, times, ta[i], a[i], tb[i], b[i])) for i in idx]
+            # ranked without bisection (the sampled end); the winner is bisected below
+            for i, path, key in zip(
+                idx, spliced, sampled_keys(ctx, spliced, dt_s, channel), strict=True
+            ):
+                if key < cur.key() and (key[0] < cur.t_c - 1e-9 or key[1] < cur.t_end - 1e-6):
+                    trials.append((key, int(i), path))
             trials.sort(key=lambda x: x[:2])
             if trials:
                 order = np.array([i for _, i, _ in trials])
