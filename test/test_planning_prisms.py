@@ -168,6 +168,17 @@ def test_boxes_as_prisms_answer_like_boxes():
         a.swept_line_of_sight(p0, p1, q0, q1), b.swept_line_of_sight(p0, p1, q0, q1)
     )
     assert a.smallest_feature_m == pytest.approx(b.smallest_feature_m, rel=0.02)
+    # the hull test on its own, corners in any order (boxes' test as the reference)
+    corners = rng.uniform(-5, 105, (3000, 4, 3))
+    corners[:1000, :, 2] = rng.uniform(0, 60, (1000, 1))  # flat hulls
+    corners[1000:1500, 1:] = corners[1000:1500, :1] + rng.normal(0, 3, (500, 3, 3))
+    for perm in ([0, 1, 2, 3], [3, 0, 2, 1]):
+        box_hit, prism_hit = (
+            a.los_solids.hulls_hit(corners[:, perm]),
+            b.los_solids.hulls_hit(corners[:, perm]),
+        )
+        assert np.array_equal(box_hit, prism_hit)
+        assert 0.2 < box_hit.mean() < 0.95
 
 
 def test_overlapping_prisms_absorb_once_and_shared_walls_block():

@@ -194,6 +194,8 @@ class ConvexPieces:
             self.bb_hi = np.column_stack([self.vx.max(axis=1), self.z1])
         else:
             self.bb_lo = self.bb_hi = np.zeros((0, 3))
+        #: number of real faces (edges) of each piece
+        self.n_faces = np.array([len(v) for v in vertices], dtype=np.int64)
         self._bb_axes = [
             (np.ascontiguousarray(self.bb_lo[:, a]), np.ascontiguousarray(self.bb_hi[:, a]))
             for a in range(3)
@@ -309,13 +311,18 @@ class ConvexPieces:
 
     # ------------------------------------------------------------------ candidates
     def candidate_pairs(
-        self, p: np.ndarray, q: np.ndarray, radius: np.ndarray | None = None
+        self,
+        p: np.ndarray,
+        q: np.ndarray,
+        radius: np.ndarray | None = None,
+        unique: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Unique (segment, piece) index pairs whose bounding boxes can meet.
 
         Each segment p[i]–q[i] is walked through the grid cells it crosses (cut where it
         crosses a cell line); a piece is a candidate when its closed 3-D bounding box meets
-        the box of a piece of the segment, grown by ``radius[i]`` (m, default 0).
+        the box of a piece of the segment, grown by ``radius[i]`` (m, default 0). With
+        ``unique=False`` a pair may be listed more than once (cheaper, for any/all tests).
         """
         n = p.shape[0]
         if n == 0 or self.n_pieces == 0:
@@ -330,7 +337,7 @@ class ConvexPieces:
         inside = (pz >= zlo) & (pz <= zhi)
         t0 = np.where(flat, np.where(inside, 0.0, 1.0), np.clip(np.minimum(ta, tb), 0.0, 1.0))
         t1 = np.where(flat, np.where(inside, 1.0, 0.0), np.clip(np.maximum(ta, tb), 0.0, 1.0))
-        live = np.nonzero(t1 >= t0)[0]
+        live = np.nonzero((t1 > t0) | (flat & inside))[0]
         d = q[live] - p[live]
         p, q = p[live] + t0[live, None] * d, p[live] + t1[live, None] * d
         r = r[live]
@@ -343,7 +350,7 @@ class ConvexPieces:
             base = ends[start - 1] if start else 0.0
             stop = int(np.searchsorted(ends, base + _CHUNK_SUBS))
             stop = min(n, max(stop, start + 1))
-            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop])
+            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop], unique)
             out_s.append(s + start)
             out_j.append(j)
             start = stop
@@ -353,7 +360,7 @@ class ConvexPieces:
         return live[s], j
 
     def _pairs_chunk(
-        self, p: np.ndarray, q: np.ndarray, r: np.ndarray
+        self, p: np.ndarray, q: np.ndarray, r: np.ndarray, unique: bool
     ) -> tuple[np.ndarray, np.ndarray]:
         n = p.shape[0]
         a = (p[:, :2] - self.grid_lo) / self.cell
@@ -376,27 +383,51 @@ class ConvexPieces:
         same = (seg[1:] == seg[:-1]) & (t[1:] != t[:-1])
         s_int, t0, t1 = seg[:-1][same], t[:-1][same], t[1:][same]
         d = q - p
+        if not np.any(r):
+            # an interval lies in one cell: the one holding its midpoint (a piece met only
+            # where the interval touches a cell line meets it in a point: no chord)
+            za = p[s_int, 2] + t0 * d[s_int, 2]
+            zb = p[s_int, 2] + t1 * d[s_int, 2]
+            zl, zh = np.minimum(za, zb) - 1e-9, np.maximum(za, zb) + 1e-9
+            tm = 0.5 * (t0 + t1)
+            top = np.asarray(self.n_cells) - 1
+            cm = np.floor(a[s_int] + tm[:, None] * (b[s_int] - a[s_int]))
+            cm = np.clip(cm, 0, top).astype(np.int64)
+            cid = cm[:, 0] * self.n_cells[1] + cm[:, 1]
+            live = (zl <= self.cell_zmax[cid]) & (zh >= self.cell_zmin[cid])
+            s_int, t0, t1, cid, zl, zh = (x[live] for x in (s_int, t0, t1, cid, zl, zh))
+            e0 = p[s_int, :2] + t0[:, None] * d[s_int, :2]
+            e1 = p[s_int, :2] + t1[:, None] * d[s_int, :2]
+            slo = np.column_stack([np.minimum(e0, e1) - 1e-9, zl])
+            shi = np.column_stack([np.maximum(e0, e1) + 1e-9, zh])
+            rep = np.arange(s_int.size)
+            return self._items(s_int, rep, cid, slo, shi, unique)
         e0 = p[s_int] + t0[:, None] * d[s_int]
         e1 = p[s_int] + t1[:, None] * d[s_int]
         grow = r[s_int, None] + 1e-9
         slo = np.minimum(e0, e1) - grow
         shi = np.maximum(e0, e1) + grow
-        if not np.any(r):
-            # an interval lies in one cell: the one holding its midpoint (a piece met only
-            # where the interval touches a cell line meets it in a point: no chord)
-            i0, _ = self._cell_range(0.5 * (e0[:, :2] + e1[:, :2]), e0[:, :2])
-            rep = np.arange(s_int.size)
-            cid = i0[:, 0] * self.n_cells[1] + i0[:, 1]
-        else:
-            i0, i1 = self._cell_range(slo[:, :2], shi[:, :2])
-            nx_ = i1[:, 0] - i0[:, 0] + 1
-            cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
-            rep = np.repeat(np.arange(s_int.size), cnt)
-            local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            row = i0[rep, 0] + local % nx_[rep]
-            cid = row * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
+        i0, i1 = self._cell_range(slo[:, :2], shi[:, :2])
+        nx_ = i1[:, 0] - i0[:, 0] + 1
+        cnt = nx_ * (i1[:, 1] - i0[:, 1] + 1)
+        rep = np.repeat(np.arange(s_int.size), cnt)
+        local = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        row = i0[rep, 0] + local % nx_[rep]
+        cid = row * self.n_cells[1] + i0[rep, 1] + local // nx_[rep]
         live = (slo[rep, 2] <= self.cell_zmax[cid]) & (shi[rep, 2] >= self.cell_zmin[cid])
-        rep, cid = rep[live], cid[live]
+        return self._items(s_int, rep[live], cid[live], slo, shi, unique)
+
+    def _items(
+        self,
+        s_int: np.ndarray,
+        rep: np.ndarray,
+        cid: np.ndarray,
+        slo: np.ndarray,
+        shi: np.ndarray,
+        unique: bool,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(segment, piece) pairs of the pieces in cells ``cid`` whose boxes meet the
+        interval boxes ``slo[rep]``..``shi[rep]`` (interval ``rep`` of segment ``s_int``)."""
         first = self.cell_start[cid]
         many = self.cell_start[cid + 1] - first
         rep2 = np.repeat(rep, many)
@@ -406,6 +437,8 @@ class ConvexPieces:
             lo_a, hi_a = self._bb_axes[axis]
             keep = (lo_a[piece] <= shi[rep2, axis]) & (hi_a[piece] >= slo[rep2, axis])
             piece, rep2 = piece[keep], rep2[keep]
+        if not unique:
+            return s_int[rep2], piece
         key = np.unique(s_int[rep2] * np.int64(self.n_pieces) + piece)
         return key // self.n_pieces, key % self.n_pieces
 
@@ -425,15 +458,27 @@ class ConvexPieces:
         return s[hit], j[hit], chord[hit]
 
     def _chords_of_pairs(self, p: np.ndarray, d: np.ndarray, j: np.ndarray) -> np.ndarray:
-        nrm = self.nrm[j]
-        num = self.off[j] - np.einsum("kmd,kd->km", nrm, p[:, :2])
+        """Chord (m) of segment p[k] + t·d[k], t ∈ [0, 1], inside open piece j[k]."""
+        small = self.n_faces[j] <= 4
+        if small.all() or not small.any():
+            return self._chords_width(p, d, j, 4 if small.all() else self.nrm.shape[1])
+        out = np.empty(j.size)
+        out[small] = self._chords_width(p[small], d[small], j[small], 4)
+        big = ~small
+        out[big] = self._chords_width(p[big], d[big], j[big], self.nrm.shape[1])
+        return out
+
+    def _chords_width(self, p: np.ndarray, d: np.ndarray, j: np.ndarray, w: int) -> np.ndarray:
+        nrm = self.nrm[j, :w]
+        num = self.off[j, :w] - np.einsum("kmd,kd->km", nrm, p[:, :2])
         den = np.einsum("kmd,kd->km", nrm, d[:, :2])
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = num / den
             upper = np.where(den > 0, ratio, np.inf).min(axis=1)
             lower = np.where(den < 0, ratio, -np.inf).max(axis=1)
             par = den == 0
-            empty = np.any(par & ~((num > 0) | (self.face_closed[j] & (num >= 0))), axis=1)
+            closed = self.face_closed[j, :w]
+            empty = np.any(par & ~((num > 0) | (closed & (num >= 0))), axis=1)
             pz, dz = p[:, 2], d[:, 2]
             z0, z1, tc = self.z0[j], self.z1[j], self.top_closed[j]
             tz0 = (z0 - pz) / dz
@@ -488,7 +533,7 @@ class ConvexPieces:
         """Whether the convex hull of each (4,3) corner set meets the interior of a piece.
 
         ``corners`` is (n, 4, 3) as in :func:`prfi_ros.planning.swept.hulls_hit_boxes`
-        (corners 0 and 2, and 1 and 3, are the two end links). Separating-axis test on the
+        (in any order; cheapest when corners 0 and 2 are one end link). Separating-axis test on the
         hull's face normals, the piece's face normals and the cross products of their edges;
         touching counts as separated except on a cut the piece owns.
         """
@@ -497,11 +542,13 @@ class ConvexPieces:
         out = np.zeros(n, dtype=bool)
         if n == 0 or self.n_pieces == 0:
             return out
+        # the hull lies within the larger distance of corners 1 and 3 from the segment
+        # 0–2 (a distance to a convex set is convex, so its maximum is at a corner)
+        a, b = corners[:, 0], corners[:, 2]
         grow = np.maximum(
-            np.linalg.norm(corners[:, 1] - corners[:, 0], axis=1),
-            np.linalg.norm(corners[:, 3] - corners[:, 2], axis=1),
+            _distance_to_segment(corners[:, 1], a, b), _distance_to_segment(corners[:, 3], a, b)
         )
-        h, j = self.candidate_pairs(corners[:, 0], corners[:, 2], grow)
+        h, j = self.candidate_pairs(a, b, grow)
         cmin, cmax = corners.min(axis=1), corners.max(axis=1)
         keep = np.all((cmin[h] <= self.bb_hi[j]) & (cmax[h] >= self.bb_lo[j]), axis=1)
         h, j = h[keep], j[keep]
@@ -548,6 +595,16 @@ class ConvexPieces:
         below = (hmax < pmin) | ((hmax == pmin) & ~owned_minus)
         separated = usable & (above | below)
         return ~separated.any(axis=1)
+
+
+def _distance_to_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (m) of each point x[i] from the segment a[i]–b[i]."""
+    d = b - a
+    dd = np.einsum("nd,nd->n", d, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.clip(np.einsum("nd,nd->n", x - a, d) / dd, 0.0, 1.0)
+    t = np.where(dd > 0, t, 0.0)
+    return np.linalg.norm(x - (a + t[:, None] * d), axis=1)
 
 
 def _as_pairs(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
