@@ -365,11 +365,32 @@ def test_loader_reads_prisms_in_every_list():
     assert err.value.field == "no_fly_zones[0].absorption_db_per_m"
 
 
-def test_helsinki_loads_as_prisms():
+def test_helsinki_loads_as_prisms_and_absorbs_like_brute_force():
     scene = load_scene("helsinki")
     assert len(scene.obstacles) > 400 and all(isinstance(b, Prism) for b in scene.obstacles)
     assert 1.0 < scene.smallest_feature_m < 10.0
     assert scene.tallest_obstacle_m > 20
+    # real OSM footprints (touching, overlapping, noisy): the field max(alpha) sampled
+    rng = np.random.default_rng(3)
+    n, m = 40, 10000
+    p = rng.uniform([0, 0, 0], [1051, 1696, 40], (n, 3))
+    q = p + rng.normal(0, 150, (n, 3))
+    q[:, 2] = np.clip(q[:, 2], 0, 60)
+    tree = shapely.STRtree([b.polygon for b in scene.obstacles])
+    t = (np.arange(m) + 0.5) / m
+    want = np.zeros(n)
+    for i in range(n):
+        pts = p[i] + t[:, None] * (q[i] - p[i])
+        field = np.zeros(m)
+        for j in tree.query(shapely.linestrings([p[i, :2], q[i, :2]])):
+            b = scene.obstacles[j]
+            z_lo = -1.0 if b.z_lo <= 0 else b.z_lo
+            inside = shapely.contains_xy(b.polygon, pts[:, 0], pts[:, 1])
+            inside &= (pts[:, 2] > z_lo) & (pts[:, 2] < b.z_hi)
+            field = np.maximum(field, np.where(inside, b.absorption_db_per_m, 0.0))
+        want[i] = field.mean() * np.linalg.norm(q[i] - p[i])
+    assert (want > 0).sum() >= 8
+    assert np.allclose(scene.absorption_db(p, q), want, atol=0.1)
 
 
 def test_plan_on_a_polygon_city_stays_clear_of_every_building():
