@@ -187,7 +187,7 @@ def plot_gap(gaps: Sequence[GapSummary], xlabel: str, title: str, path: Path) ->
     ax.set_xlabel(xlabel)
     ax.set_ylabel("E[$T_c$] / E[$T_{lb}$]")
     ax.set_yscale("log")
-    ax.set_title(f"{title}: optimality gap (reachability bound)", fontsize=10)
+    ax.set_title(f"Optimality gap against the reachability lower bound\n{title}", fontsize=9)
     ax.grid(True, alpha=0.3, which="both")
     legend_below(ax, ncol=3, offset=0.16, fontsize=8)
     fig.tight_layout()
