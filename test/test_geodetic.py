@@ -214,7 +214,7 @@ def test_cli_geographic_option_on_a_scene_without_origin_names_the_option(capsys
         "--rate",
         "1e8",
     )
-    assert code == 1 and doc["field"] == "bs_geo"
+    assert code == 2 and doc["field"] == "bs_geo"  # bad input (prfi_ros/cli/exit_codes.py)
     assert "--bs-geo" in doc["message"] and "origin" in doc["message"]
 
 
@@ -228,13 +228,14 @@ def test_cli_batch_takes_geographic_keys(capsys, scene_file, tmp_path):
     ]
     batch.write_text("\n".join(json.dumps(line) for line in lines) + "\n")
     code, docs = _plan_json(capsys, "--scene", str(scene_file), "--batch", str(batch))
-    assert code == 1
+    assert code == 2  # two lines are bad input, which outranks success
     assert [d["status"] for d in docs] == ["success", "success", "failure", "failure"]
     assert docs[0]["connection_time_s"] == pytest.approx(docs[1]["connection_time_s"])
     assert docs[2]["field"] == "bs_geo" and "not both" in docs[2]["message"]
     assert docs[3]["field"] == "bs" and "'bs_geo'" in docs[3]["message"]
     # the same file on a scene without origin: each geographic line says why
     code, docs = _plan_json(capsys, "--scene", "paper_city", "--batch", str(batch))
+    assert code == 2
     assert docs[0]["field"] == "bs_geo" and "geodetic origin" in docs[0]["message"]
 
 
