@@ -45,10 +45,11 @@ DEFAULT_ORIGIN = "47.397742,8.545594,488.0"
 
 #: Per bundled scene: the demo's BS, UE (X,Y,Z m), rate (bit/s) and planning time budget (s;
 #: 0: the planner's own) when not given. Helsinki: a BS by the harbour to a UE in the streets
-#: 450 m south-east, at 60 Mbit/s, over 446 real buildings.
+#: 450 m south-east, at 60 Mbit/s, over 446 real buildings (a plan over the whole city took
+#: about 3 minutes on a busy 2-core machine, hence the budget).
 SCENE_CASES: dict[str, tuple[str, str, float, float]] = {
     "paper_city": (DEFAULT_BS, DEFAULT_UE, DEFAULT_RATE_BPS, 0.0),
-    "helsinki": ("300,1200,0", "700,1000,0", 60e6, 240.0),
+    "helsinki": ("300,1200,0", "700,1000,0", 60e6, 600.0),
 }
 
 EXIT_USAGE = EXIT_BAD_INPUT
