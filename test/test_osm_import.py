@@ -401,3 +401,12 @@ def test_cli_help_states_the_library_defaults():
     defaults = ImportOptions()
     for flag, (field, what) in _NUMBER_OPTIONS.items():
         assert f"({getattr(defaults, field):g}" in what, flag
+
+
+def test_cli_takes_a_negative_bbox_as_written(tmp_path):
+    """--bbox -33.9,... (southern hemisphere) is a value, not an option."""
+    osm = OsmXml()
+    osm.ring(0, 0, 10, 10, {"building": "yes"})
+    path = osm.write(tmp_path / "one.osm")
+    run = _prfi(str(path), "--out", str(tmp_path / "x.yaml"), "--bbox", "-33.9,151.1,-33.8,151.2")
+    assert run.returncode == 2 and "no buildings inside the bbox [-33.9" in run.stderr, run.stderr

@@ -71,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--bbox",
         type=_bbox,
         help="clip to SOUTH,WEST,NORTH,EAST (deg); the region is then the bbox and the "
-        "origin its south-west corner (write --bbox=-33.9,... for a negative first value)",
+        "origin its south-west corner",
     )
     p.add_argument(
         "--origin",
