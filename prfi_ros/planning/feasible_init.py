@@ -181,10 +181,10 @@ def feasible_initialization(
     a = ctx.r_bs(k * rcc)  # R(q_BS, K r_CC)
     a_dest = ctx.r_bs(k * rcc + rate)
     if k == 1:
-        n_set, d_set = a, a_dest & (ctx.c_ue >= rate)
+        n_set, d_set = a, a_dest & (ctx.c_ue_near >= rate)
     else:
         n_set = ctx.n2
-        d_set = ctx.r_bs_two_hops(k * rcc + rate, rcc + rate, (ctx.c_ue >= rate) & n_set)
+        d_set = ctx.r_bs_two_hops(k * rcc + rate, rcc + rate, (ctx.c_ue_near >= rate) & n_set)
     if not np.any(d_set):
         reachable, message = limiting_hop_message(ctx)
         if not reachable:

@@ -24,6 +24,9 @@ from prfi_ros.planning.errors import ConfigError
 from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.scene import Scene
 
+#: Points (or segments) per call of the scene's point and segment tests.
+POINT_CHUNK = 50_000
+
 #: ``memory_check(n_all, n_upper)``: raises before a grid of ``n_all`` slots (at most
 #: ``n_upper`` of them between the fly heights) is allocated if it would not fit.
 MemoryCheck = Callable[[int, int], None]
@@ -107,7 +110,13 @@ class FlightGrid:
         ii, jj, kk = np.meshgrid(*[np.arange(c) for c in n], indexing="ij")
         self._all_index = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
         all_points = lo + self._all_index * step
-        enabled = scene.in_flight_region(all_points, closed_obstacles=True)
+        # in chunks: a point test may hold (points × solids) temporaries
+        enabled = np.concatenate(
+            [
+                scene.in_flight_region(all_points[c : c + POINT_CHUNK], closed_obstacles=True)
+                for c in range(0, all_points.shape[0], POINT_CHUNK)
+            ]
+        )
         self.enabled_mask = enabled.reshape(tuple(n))
         self.points: np.ndarray = all_points[enabled]
         self.index3: np.ndarray = self._all_index[enabled]
@@ -136,12 +145,22 @@ class FlightGrid:
             j = np.full(self.n_points, -1)
             j[ok] = self._full_to_enabled[nb[ok, 0], nb[ok, 1], nb[ok, 2]]
             good = j >= 0
-            src.append(np.nonzero(good)[0])
-            dst.append(j[good])
+            s_off, d_off = np.nonzero(good)[0], j[good]
+            # per offset and in chunks (same segments, same order; bounded temporaries)
+            free = np.concatenate(
+                [
+                    ~self.scene.segments_blocked_flight(
+                        self.points[s_off[c : c + POINT_CHUNK]],
+                        self.points[d_off[c : c + POINT_CHUNK]],
+                    )
+                    for c in range(0, s_off.size, POINT_CHUNK)
+                ]
+                or [np.zeros(0, dtype=bool)]
+            )
+            src.append(s_off[free])
+            dst.append(d_off[free])
         s = np.concatenate(src)
         d = np.concatenate(dst)
-        free = ~self.scene.segments_blocked_flight(self.points[s], self.points[d])
-        s, d = s[free], d[free]
         length = np.linalg.norm(self.points[s] - self.points[d], axis=1)
         #: directed adjacency (both directions) with edge lengths in metres
         self.adj_src = np.concatenate([s, d])

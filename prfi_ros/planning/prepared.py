@@ -94,9 +94,14 @@ class RequestContext:
         self.bs = np.asarray(self.bs, dtype=float)
         self.ue = np.asarray(self.ue, dtype=float)
         self.launch = self.bs if self.launch is None else np.asarray(self.launch, dtype=float)
-        #: c(q_BS, q) and c(q, q_UE) for every grid point q
+        #: c(q_BS, q) for every grid point q
         self.c_bs = ch.capacity(self.bs, pts)
-        self.c_ue = ch.capacity(pts, self.ue)
+        #: c(q, q_UE) where q is within c⁻¹(rate) of the UE (only there can it reach the
+        #: rate), 0 elsewhere: what the destination tests need (:attr:`c_ue` is the full row)
+        self.c_ue_near = np.zeros(pts.shape[0])
+        near = self.prepared.capacities.ball(self.ue, self.prepared.radius_m(self.rate_bps))
+        self.c_ue_near[near] = ch.capacity(pts[near], self.ue)
+        self._c_ue = self.c_ue_near if near.size == pts.shape[0] else None
         self.c_bs_ue = float(ch.capacity(self.bs, self.ue)[0])
         #: hop capacities needed for feasibility (r_k >= r_CC) and for connection
         self.thr_feasible = hop_thresholds(self.relays, self.r_cc_bps)
@@ -108,6 +113,13 @@ class RequestContext:
     def grid(self) -> FlightGrid:
         """The flight grid."""
         return self.prepared.grid
+
+    @property
+    def c_ue(self) -> np.ndarray:
+        """c(q, q_UE) (bit/s) for every grid point q (computed on first use)."""
+        if self._c_ue is None:
+            self._c_ue = self.prepared.channel.capacity(self.grid.points, self.ue)
+        return self._c_ue
 
     @property
     def capacities(self) -> GridCapacities:
@@ -150,7 +162,10 @@ class RequestContext:
         return out
 
     def node_hop_capacities(self, nodes: np.ndarray) -> np.ndarray:
-        """(M, K+1) hop capacities of CPs given as (M, K) grid indices (-1: at the BS)."""
+        """(M, K+1) hop capacities of CPs given as (M, K) grid indices (-1: at the BS).
+
+        The UE hop is :attr:`c_ue_near`: exact wherever it can reach the rate, else 0.
+        """
         idx = np.asarray(nodes, dtype=np.int64)
         m, k = idx.shape
         caps = np.empty((m, k + 1))
@@ -173,7 +188,7 @@ class RequestContext:
             )
             caps[:, j] = c
         last = idx[:, k - 1]
-        caps[:, k] = np.where(last < 0, self.c_bs_ue, self.c_ue[np.clip(last, 0, None)])
+        caps[:, k] = np.where(last < 0, self.c_bs_ue, self.c_ue_near[np.clip(last, 0, None)])
         return caps
 
     def is_destination(self, nodes: np.ndarray) -> np.ndarray:
@@ -341,7 +356,9 @@ def _chain_at_least(
         idx = np.nonzero(val >= level)[0]
         best = val[idx]
         backs.append(arg)
-    final = np.minimum(best, ctx.c_ue[idx])
+    # at the rate or above, the UE row near the UE is enough (elsewhere it is below the rate)
+    c_ue = ctx.c_ue_near if level >= ctx.rate_bps else ctx.c_ue
+    final = np.minimum(best, c_ue[idx])
     ok = final >= level
     if not np.any(ok):
         return None
@@ -405,13 +422,13 @@ def limiting_hop_message(ctx: RequestContext) -> tuple[bool, str]:
     k = ctx.relays
     rate = ctx.rate_bps
     hop0 = float(ctx.c_bs.max()) - k * ctx.r_cc_bps
-    hop_ue = float(ctx.c_ue.max())
-    if hop0 >= rate and hop_ue >= rate:
+    if hop0 >= rate and float(ctx.c_ue_near.max()) >= rate:
         try:
             if _chain_at_least(ctx, rate, CHAIN_PAIR_BUDGET) is not None:
                 return True, ""
         except _ChainBudgetExceeded:
             return True, ""  # cannot tell cheaply: let the planner search
+    hop_ue = float(ctx.c_ue.max())
     limits = []
     if hop0 < rate:
         limits.append(
