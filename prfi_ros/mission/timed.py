@@ -3,9 +3,10 @@
 A mission has no clock: a vehicle that falls behind (accelerating, passing a corner) stays
 behind. Measured on ArduCopter SITL with the corner-waypoint missions: the demo plan's UE
 served 2.5 s late and relays up to 9 m behind the plan. The timed mode instead sends every
-relay, ``rate_hz`` times a second, where the plan is *now* and how fast it moves
-(``SET_POSITION_TARGET_GLOBAL_INT``, position + velocity feed-forward), in ArduCopter's
-GUIDED or PX4's OFFBOARD mode; the autopilot's position controller closes the gap.
+relay, ``rate_hz`` times a second, the velocity that brings it to where the plan is *now*
+(the plan's velocity plus a correction, capped at the speed limit:
+:func:`velocity_command`; ``SET_POSITION_TARGET_LOCAL_NED``, velocity only), in
+ArduCopter's GUIDED or PX4's OFFBOARD mode.
 
 1. :func:`~prfi_ros.mission.start.start_missions` with ``release=False``: check, parameters,
    readiness, arm, take-off to the safe height with the uploaded missions, hold (each
@@ -81,7 +82,7 @@ class TimedOptions:
     link_loss_s: float = 1.5
     gain_per_s: float = 1.0
     speed_limit_mps: float | None = None
-    speed_margin_mps: float = 0.1
+    speed_margin_mps: float = 0.03
     cap_gain_per_s: float = 0.5
 
 
@@ -324,7 +325,7 @@ class _Follower:
                 self._saturated_s += dt
                 # Steer the flown speed only once it has settled near the cap (not while
                 # accelerating from a hover or a corner: that would wind the cap up).
-                if self._saturated_s > 1.0 and abs(speed - self.cap) < 0.4:
+                if self._saturated_s > 1.0 and abs(speed - self.cap) < 0.6:
                     error = self.target - speed
                     self.cap += self.opts.cap_gain_per_s * error * dt
             self.cap = min(max(self.cap, low), high)
