@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from prfi_ros.mission.builder import MissionOptions, build_missions
+from prfi_ros.mission.errors import MissionError
 from prfi_ros.mission.geodesy import Origin, enu_to_global
 from prfi_ros.mission.items import Mission
 from prfi_ros.mission.link import MavLink
@@ -104,19 +105,26 @@ def start_vehicle(
     return SitlVehicle(autopilot, instance, pid, connection, instance + 1, Path(workdir))
 
 
-def open_link(vehicle: SitlVehicle, timeout_s: float = 20.0) -> MavLink:
-    """A MAVLink connection to ``vehicle`` (waits for an ArduCopter's TCP port to listen)."""
+def open_link(vehicle: SitlVehicle, timeout_s: float = 60.0) -> MavLink:
+    """A MAVLink connection to ``vehicle`` on which it has sent a heartbeat.
+
+    ArduCopter's TCP port serves one client and listens only once the vehicle is up: the
+    connection is retried (a fresh one every 10 s without a heartbeat) until ``timeout_s``.
+    """
     deadline = time.monotonic() + timeout_s
-    if vehicle.autopilot == "ardupilot":
-        port = int(vehicle.connection.rsplit(":", 1)[1])
-        while True:
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
+    while True:
+        link = None
+        try:
+            link = MavLink(vehicle.connection, field=f"sitl{vehicle.instance}")
+            link.heartbeat()
+            link.wait_autopilot(vehicle.system_id, min(10.0, max(deadline - time.monotonic(), 1.0)))
+            return link
+        except MissionError:
+            if link is not None:
+                link.close()
             if time.monotonic() > deadline:
-                raise RuntimeError(f"SITL {vehicle.connection} does not listen")
-            time.sleep(0.2)
-    return MavLink(vehicle.connection, field=f"sitl{vehicle.instance}")
+                raise
+            time.sleep(0.5)
 
 
 def home_of(plan: PlanDocument, origin: Origin, ground_z_m: float = 0.0) -> list[tuple]:
