@@ -166,6 +166,22 @@ def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
     assert _node_processes_on_domain(domain) == []
 
 
+def test_a_failed_demo_upload_advises_what_works_once_the_nodes_are_stopped(tmp_path, domain):
+    """The demo passed on the bridge's 'retry with upload_missions', a service that is gone
+    when the demo ends; it now gives the prfi mission upload command line."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        silent = sock.getsockname()[1]  # nobody sends from here: no heartbeat
+    result = _run_demo(tmp_path, "--autopilot", f"udpin:127.0.0.1:{silent}", domain=domain)
+    assert result.returncode == 1, result.stdout + result.stderr
+    out = result.stdout + result.stderr
+    assert "retry with upload_missions" not in out
+    plan = tmp_path / "out" / "plan.json"
+    assert f"prfi mission upload {plan} --origin=" in out
+    assert f"--uav 1=udpin:127.0.0.1:{silent}" in out
+    assert _node_processes_on_domain(domain) == []
+
+
 def _start_demo(tmp_path: Path, domain: int) -> subprocess.Popen:
     """The demo as a terminal starts it: SIGINT at its default (a test runner may ignore it)."""
     return subprocess.Popen(
