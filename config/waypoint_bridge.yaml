@@ -2,6 +2,7 @@
 waypoint_bridge_node:
   ros__parameters:
     origin: "47.397742,8.545594,488.0"  # WGS-84 LAT,LON,ALT (deg, deg, m AMSL) of the map origin
+    origin_from_plan: true              # a plan whose map has a geodetic origin is placed there
     autopilot: px4                      # px4 | ardupilot
     connections: ["", ""]               # pymavlink connection per UAV, UAV-1 first; "" = export only
     system_ids: [1, 2]                  # MAVLink system id per UAV

@@ -21,6 +21,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_client import RosClient
 from std_srvs.srv import Trigger
 
+from prfi_interfaces.msg import GeoPoint as GeoPointMsg
 from prfi_interfaces.msg import MissionStatus, RelayPlan
 from prfi_interfaces.srv import ExportMissions
 from prfi_ros.mission import build_missions, parse_origin, parse_plan, read_qgc_waypoints
@@ -227,6 +228,30 @@ def test_bad_config_fails_at_start_naming_the_key(ros_env, tmp_path, parameters,
         node.stop()
     assert code == 2, node.output()
     assert f"invalid parameter '{key}'" in node.output()
+
+
+@pytest.mark.parametrize("from_plan", [True, False])
+def test_a_plan_with_a_geodetic_origin_is_placed_there(ros_env, tmp_path, from_plan):
+    """A map with an origin (e.g. an imported city) must not be flown at the parameter's."""
+    bridge = BridgeHarness(ros_env, tmp_path, {"origin": ORIGIN, "origin_from_plan": from_plan})
+    try:
+        plan = _relay_plan(plan_id=4)
+        plan.has_geo_origin = True
+        plan.geo_origin = GeoPointMsg(latitude=-35.363261, longitude=149.16523, altitude=584.0)
+        bridge.publish_plan(plan)
+        request = ExportMissions.Request(directory=str(tmp_path / "out"), plan_id=4)
+        exported = bridge.client.call(ExportMissions, "export_missions", request)
+        assert exported.error_code == ExportMissions.Response.SUCCESS, exported.error_msg
+        home, _ = read_qgc_waypoints(tmp_path / "out" / "uav1.waypoints")
+        lat, lon = home.x / 1e7, home.y / 1e7
+        configured = parse_origin(ORIGIN)
+        expected = (
+            (-35.363261, 149.16523) if from_plan else (configured.lat_deg, configured.lon_deg)
+        )
+        assert lat == pytest.approx(expected[0], abs=1e-3), bridge.node.output()
+        assert lon == pytest.approx(expected[1], abs=1e-3)
+    finally:
+        bridge.close()
 
 
 def test_export_without_plan_says_no_plan(ros_env, tmp_path):

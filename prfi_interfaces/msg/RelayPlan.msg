@@ -1,6 +1,6 @@
 # A complete relay plan, as published latched by planner_node for the waypoint bridge.
 # Each path's poses are stamped with their planned arrival time: header.stamp of the path is
-# the plan epoch (t = 0, all UAVs at the BS) and pose i arrives at header.stamp + t_i.
+# the plan epoch (t = 0, all UAVs at their take-off point) and pose i arrives at header.stamp + t_i.
 
 std_msgs/Header header          # frame_id: map frame; stamp: plan epoch
 uint32 plan_id                  # increases with every successful plan of this node
@@ -14,3 +14,5 @@ float64 max_speed_mps           # maximum UAV speed, m/s
 float64 connection_time_s       # time at which the UE rate first reaches min_ue_rate_bps, s
 float64 ue_rate_bps             # UE rate at the final configuration, bit/s
 nav_msgs/Path[] paths           # one path per UAV, UAV-1 (next to the BS) first
+bool has_geo_origin             # the map has a geodetic origin (ChannelMap.has_geo_origin)
+GeoPoint geo_origin             # WGS-84 position of the map frame's origin (deg, deg, m AMSL)

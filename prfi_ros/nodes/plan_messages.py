@@ -16,6 +16,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
+from prfi_interfaces.msg import GeoPoint as GeoPointMsg
 from prfi_interfaces.msg import RelayPlan
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.nodes.map_codec import point_array, point_msg
@@ -233,4 +234,11 @@ def relay_plan_message(
     msg.connection_time_s = float(result.connection_time_s)
     msg.ue_rate_bps = float(result.ue_rate_bps)
     msg.paths = paths
+    if result.origin is not None:
+        msg.has_geo_origin = True
+        msg.geo_origin = GeoPointMsg(
+            latitude=result.origin.lat_deg,
+            longitude=result.origin.lon_deg,
+            altitude=result.origin.alt_m,
+        )
     return msg

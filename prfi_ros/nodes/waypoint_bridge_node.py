@@ -38,6 +38,7 @@ from prfi_ros.mission import (
     Mission,
     MissionOptions,
     MissionUploader,
+    Origin,
     SigningConfig,
     UploadStatus,
     build_missions,
@@ -66,8 +67,15 @@ PARAMETERS = (
     ParamSpec(
         "origin",
         "47.397742,8.545594,488.0",
-        "WGS-84 position of the map frame's origin: 'LAT,LON,ALT' (deg, deg, m above MSL)",
+        "WGS-84 position of the map frame's origin: 'LAT,LON,ALT' (deg, deg, m above MSL), "
+        "for plans whose map has no geodetic origin (see origin_from_plan)",
         check=_origin_problem,
+    ),
+    ParamSpec(
+        "origin_from_plan",
+        True,
+        "a plan whose map has a geodetic origin (RelayPlan.geo_origin) is placed there, not at "
+        "the origin parameter",
     ),
     ParamSpec("autopilot", "px4", "autopilot profile of every relay", choices=tuple(PROFILES)),
     ParamSpec(
@@ -323,13 +331,31 @@ class WaypointBridgeNode(Node):
                 raise ConfigError(name, f"'{value}' is not the bridge's frame '{frame}'")
         return build_missions(
             plan_trajectories(plan),
-            parse_origin(str(self._param("origin"))),
+            self._plan_origin(plan),
             str(self._param("autopilot")),
             options=MissionOptions(
                 resample_s=float(self._param("resample_interval_s")),
                 takeoff_alt_m=float(self._param("takeoff_alt_m")),
             ),
         )
+
+    def _plan_origin(self, plan: RelayPlan) -> Origin:
+        """Where the plan's map frame lies: the map's own origin, else the origin parameter."""
+        configured = parse_origin(str(self._param("origin")))
+        if not (plan.has_geo_origin and bool(self._param("origin_from_plan"))):
+            return configured
+        g = plan.geo_origin
+        try:
+            origin = Origin(float(g.latitude), float(g.longitude), float(g.altitude))
+        except PrfiError as err:
+            raise ConfigError(f"relay_plan.geo_origin ({err.field})", err.message) from err
+        if origin != configured:
+            self.get_logger().info(
+                f"plan {plan.plan_id}: placed at its map's origin {origin.lat_deg:.7f},"
+                f"{origin.lon_deg:.7f},{origin.alt_m:.2f} (origin parameter not used; "
+                "origin_from_plan:=false to use it)"
+            )
+        return origin
 
     # ------------------------------------------------------------------ upload
     def _uploader(self, link: UavLink) -> MissionUploader:
