@@ -102,11 +102,7 @@ def channel_map_message(
     msg.radio = radio_to_msg(model.radio)
     if scene.origin is not None:
         msg.has_geo_origin = True
-        msg.geo_origin = GeoPoint(
-            latitude=scene.origin.lat_deg,
-            longitude=scene.origin.lon_deg,
-            altitude=scene.origin.alt_m,
-        )
+        msg.geo_origin = geo_point_msg(scene.origin)
     if voxels is None:  # an exact map: the solids, no voxels
         msg.origin = point_msg(scene.region_lo)
         exact = model.scene
@@ -129,6 +125,11 @@ def channel_map_message(
     flags |= voxels.no_fly.astype(np.uint8) * ChannelMap.FLAG_NO_FLY
     msg.cell_flags = array.array("B", np.ascontiguousarray(flags).tobytes())
     return msg
+
+
+def geo_point_msg(origin: GeoOrigin) -> GeoPoint:
+    """The GeoPoint message of a geodetic origin (deg, deg, m AMSL)."""
+    return GeoPoint(latitude=origin.lat_deg, longitude=origin.lon_deg, altitude=origin.alt_m)
 
 
 def geo_origin_from_message(msg: ChannelMap) -> GeoOrigin | None:

@@ -16,10 +16,9 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
-from prfi_interfaces.msg import GeoPoint as GeoPointMsg
 from prfi_interfaces.msg import RelayPlan
 from prfi_interfaces.srv import PlanRelays
-from prfi_ros.nodes.map_codec import point_array, point_msg
+from prfi_ros.nodes.map_codec import geo_point_msg, point_array, point_msg
 from prfi_ros.planning.plan_types import PlanRequest, PlanResult
 from prfi_ros.planning.trajectory import Trajectory
 
@@ -236,9 +235,5 @@ def relay_plan_message(
     msg.paths = paths
     if result.origin is not None:
         msg.has_geo_origin = True
-        msg.geo_origin = GeoPointMsg(
-            latitude=result.origin.lat_deg,
-            longitude=result.origin.lon_deg,
-            altitude=result.origin.alt_m,
-        )
+        msg.geo_origin = geo_point_msg(result.origin)
     return msg
