@@ -17,7 +17,7 @@ FORBIDDEN = (
     "prfi_ros.cli",
     *(f"{pkg}_msgs" for pkg in ("std", "nav", "geometry", "sensor", "visualization", "builtin")),
 )
-LIBRARIES = ("planning", "mission", "experiments", "viz")
+LIBRARIES = ("planning", "mission", "experiments", "viz", "recording")
 
 
 def _imports(path: Path) -> set[str]:

@@ -8,7 +8,10 @@ build (and, with ``--autopilot``, upload) both missions, and writes to ``--out``
 - ``uav<k>.waypoints`` / ``uav<k>.plan`` / ``missions.json``: the bridge's missions;
 - ``trajectories_3d.png``, ``top_view.png``, ``rates.png``: pictures of the mission, the
   rates evaluated on the tomographic channel;
-- ``logs/``: each node's output.
+- ``logs/``: each node's output;
+- with ``--record FILE.mcap``: an MCAP recording (ROS 2 CDR messages, ``ros2msg`` schemas) of
+  the node set's latched topics (channel_map, scene_markers, capacity_map, relay_plan and per
+  UAV planned_path and mission_status), for Foxglove or ``ros2 bag`` (MCAP storage plugin).
 
 Exit status (the table of every ``prfi`` command): 0 on success, 1 if the plan, an upload
 or a node failed, 2 on bad input (an argument, a scene or radio name, a node refusing its
@@ -105,6 +108,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="ROS_DOMAIN_ID, 0..232 (default: a free one in 1..101, the range ROS 2 "
         "recommends on Linux: no DDS participant of this machine on it, no other prfi "
         "process holding it)",
+    )
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help="record the node set's topics to this MCAP file (Foxglove, ros2 bag)",
     )
     p.add_argument(
         "--timeout",
@@ -407,6 +415,11 @@ def _mission(
     from prfi_ros.nodes.ros_client import RosClient
 
     client = RosClient("prfi_demo")
+    recorder = None
+    if args.record:
+        from prfi_ros.nodes.recorder import TopicRecorder, node_set_topics
+
+        recorder = TopicRecorder(client.node, node_set_topics(args.relays))
     try:
         request = PlanRelays.Request()
         request.header.frame_id = "map"
@@ -453,11 +466,30 @@ def _mission(
             if not uploaded.success:
                 code = EXIT_FAILED
                 upload_note = _after_stop_advice(uploaded.message, args, out)
+        if recorder is not None:
+            _write_recording(client, recorder, Path(args.record), args.timeout)
         pictures = _pictures(args, plan, out)
         _print_summary(plan, out, pictures, exported.files, upload_note, time.monotonic() - started)
         return code
     finally:
         client.close()
+
+
+def _write_recording(client: Any, recorder: Any, path: Path, timeout_s: float) -> None:
+    """Wait (at most ``timeout_s``) until every recorded topic had a message, then write.
+
+    A topic still silent then is named on stderr; the file holds what did arrive.
+    """
+    try:
+        client.wait_for(lambda: not recorder.missing(), timeout_s, "a message on every topic")
+    except TimeoutError:
+        print(
+            f"prfi demo: warning: no message on {', '.join(recorder.missing())} to record",
+            file=sys.stderr,
+        )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    counts = recorder.write(path)
+    print(f"prfi demo: recorded {sum(counts.values())} messages on {len(counts)} topics to {path}")
 
 
 def _after_stop_advice(message: str, args: argparse.Namespace, out: Path) -> str:

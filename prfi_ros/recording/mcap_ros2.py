@@ -1,0 +1,173 @@
+"""MCAP recordings of ROS 2 messages, as ``ros2 bag record -s mcap`` writes them.
+
+Each channel's schema is the ROS 2 message definition (``ros2msg`` encoding) read from the
+installed interface files (``share/<pkg>/msg/<Name>.msg`` under an ament prefix), with every
+message type it depends on appended after a line of 80 ``=`` and ``MSG: pkg/Name``, as
+rosbag2 does; messages are CDR bytes (``cdr`` encoding), times in nanoseconds. Foxglove,
+``ros2 bag`` (MCAP storage plugin) and ``mcap_ros2``'s decoder read the result. No ROS import:
+the caller hands in the serialized bytes.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.writer import Writer
+
+from prfi_ros.planning.errors import ErrorCode, PrfiError
+
+
+class RecordingError(PrfiError):
+    """A message type whose definition cannot be found or named."""
+
+    code = ErrorCode.INVALID_ARGUMENT
+
+
+#: The field types of the ROS 2 interface language that are not messages.
+PRIMITIVES = frozenset(
+    [
+        "bool",
+        "byte",
+        "char",
+        "float32",
+        "float64",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "string",
+        "wstring",
+    ]
+)
+
+#: Between a definition and each of its dependencies (rosbag2's and Foxglove's form).
+SEPARATOR = "=" * 80
+
+_FIELD_TYPE = re.compile(r"^([A-Za-z0-9_/]+)")
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """One message: ``topic`` (``/name``), ROS type ``pkg/msg/Name``, receive time (ns), CDR."""
+
+    topic: str
+    type_name: str
+    log_time_ns: int
+    cdr: bytes
+
+
+def ament_prefixes() -> list[Path]:
+    """The ament prefixes to search: ``AMENT_PREFIX_PATH``, then this interpreter's prefix."""
+    paths = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return [*paths, Path(sys.prefix)]
+
+
+def _msg_file(type_name: str, prefixes: Sequence[Path]) -> Path:
+    pkg, _, name = _split(type_name)
+    for prefix in prefixes:
+        path = prefix / "share" / pkg / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path
+    raise RecordingError(
+        "type_name",
+        f"no definition of {type_name} (share/{pkg}/msg/{name}.msg) under "
+        f"{', '.join(map(str, prefixes))}",
+    )
+
+
+def _split(type_name: str) -> tuple[str, str, str]:
+    """``pkg/msg/Name`` or ``pkg/Name`` -> (pkg, 'msg', Name)."""
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg":
+        return parts[0], "msg", parts[2]
+    if len(parts) == 2:
+        return parts[0], "msg", parts[1]
+    raise RecordingError("type_name", f"{type_name!r} is not pkg/msg/Name or pkg/Name")
+
+
+def field_dependencies(definition: str, package: str) -> list[str]:
+    """The message types (``pkg/Name``) the fields of ``definition`` use, in order, once each."""
+    found: list[str] = []
+    for raw in definition.splitlines():
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        words = line.split()
+        if len(words) < 2 or "=" in words[1]:  # constants are primitives
+            continue
+        match = _FIELD_TYPE.match(words[0])
+        base = match.group(1) if match else words[0]
+        if base in PRIMITIVES:
+            continue
+        full = base if "/" in base else f"{package}/{base}"
+        if full not in found:
+            found.append(full)
+    return found
+
+
+def message_definition(type_name: str, prefixes: Sequence[Path] | None = None) -> str:
+    """The ``ros2msg`` schema text of ``type_name``: its .msg file, then each dependency's.
+
+    Raises RecordingError (INVALID_ARGUMENT) naming the type and the file looked for when a
+    definition is not installed.
+    """
+    prefixes = list(prefixes) if prefixes is not None else ament_prefixes()
+    pkg, _, name = _split(type_name)
+    text = _msg_file(type_name, prefixes).read_text()
+    seen = {f"{pkg}/{name}"}
+    order: list[tuple[str, str]] = []
+    pending = field_dependencies(text, pkg)
+    while pending:
+        dep = pending.pop(0)
+        if dep in seen:
+            continue
+        seen.add(dep)
+        dep_text = _msg_file(dep, prefixes).read_text()
+        order.append((dep, dep_text))
+        pending.extend(field_dependencies(dep_text, dep.split("/")[0]))
+    parts = [text.rstrip("\n")]
+    for dep, dep_text in order:
+        parts.append(f"{SEPARATOR}\nMSG: {dep}\n{dep_text.rstrip(chr(10))}")
+    return "\n".join(parts) + "\n"
+
+
+def write_mcap(
+    path: Path | str, messages: Iterable[Recorded], prefixes: Sequence[Path] | None = None
+) -> dict[str, int]:
+    """Write ``messages`` to the MCAP file ``path`` (one schema per type, one channel per
+    topic, ``ros2`` profile); return the message count per topic."""
+    counts: dict[str, int] = {}
+    schemas: dict[str, int] = {}
+    channels: dict[str, int] = {}
+    with open(path, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2", library="prfi_ros")
+        for msg in sorted(messages, key=lambda m: m.log_time_ns):
+            if msg.type_name not in schemas:
+                schemas[msg.type_name] = writer.register_schema(
+                    name=msg.type_name,
+                    encoding="ros2msg",
+                    data=message_definition(msg.type_name, prefixes).encode(),
+                )
+            if msg.topic not in channels:
+                channels[msg.topic] = writer.register_channel(
+                    topic=msg.topic, message_encoding="cdr", schema_id=schemas[msg.type_name]
+                )
+            writer.add_message(
+                channel_id=channels[msg.topic],
+                log_time=msg.log_time_ns,
+                data=msg.cdr,
+                publish_time=msg.log_time_ns,
+            )
+            counts[msg.topic] = counts.get(msg.topic, 0) + 1
+        writer.finish()
+    return counts
