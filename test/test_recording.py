@@ -37,12 +37,12 @@ def test_path_definition_appends_every_dependency_once_as_ros2_bag_does():
     text = message_definition("nav_msgs/msg/Path")
     headers = [line for line in text.splitlines() if line.startswith("MSG: ")]
     assert headers == [
-        "MSG: std_msgs/Header",
-        "MSG: geometry_msgs/PoseStamped",
-        "MSG: builtin_interfaces/Time",
-        "MSG: geometry_msgs/Pose",
-        "MSG: geometry_msgs/Point",
-        "MSG: geometry_msgs/Quaternion",
+        "MSG: std_msgs/msg/Header",
+        "MSG: geometry_msgs/msg/PoseStamped",
+        "MSG: builtin_interfaces/msg/Time",
+        "MSG: geometry_msgs/msg/Pose",
+        "MSG: geometry_msgs/msg/Point",
+        "MSG: geometry_msgs/msg/Quaternion",
     ]
     assert text.count(SEPARATOR) == len(headers)
     assert "PoseStamped[] poses" in text.split(SEPARATOR)[0]

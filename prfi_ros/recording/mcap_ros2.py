@@ -2,10 +2,11 @@
 
 Each channel's schema is the ROS 2 message definition (``ros2msg`` encoding) read from the
 installed interface files (``share/<pkg>/msg/<Name>.msg`` under an ament prefix), with every
-message type it depends on appended after a line of 80 ``=`` and ``MSG: pkg/Name``, as
-rosbag2 does; messages are CDR bytes (``cdr`` encoding), times in nanoseconds. Foxglove,
-``ros2 bag`` (MCAP storage plugin) and ``mcap_ros2``'s decoder read the result. No ROS import:
-the caller hands in the serialized bytes.
+message type it depends on appended after a line of 80 ``=`` and ``MSG: pkg/msg/Name``, as
+rosbag2 does (its docs/message_definition_encoding.md); messages are CDR bytes (``cdr``
+encoding), times in nanoseconds. Foxglove, ``ros2 bag`` (MCAP storage plugin) and
+``mcap_ros2``'s decoder read the result. No ROS import: the caller hands in the serialized
+bytes.
 """
 
 from __future__ import annotations
@@ -136,7 +137,8 @@ def message_definition(type_name: str, prefixes: Sequence[Path] | None = None) -
         pending.extend(field_dependencies(dep_text, dep.split("/")[0]))
     parts = [text.rstrip("\n")]
     for dep, dep_text in order:
-        parts.append(f"{SEPARATOR}\nMSG: {dep}\n{dep_text.rstrip(chr(10))}")
+        dep_pkg, _, dep_name = _split(dep)
+        parts.append(f"{SEPARATOR}\nMSG: {dep_pkg}/msg/{dep_name}\n{dep_text.rstrip(chr(10))}")
     return "\n".join(parts) + "\n"
 
 
