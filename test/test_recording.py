@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
@@ -12,6 +11,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from test_demo import _run_demo
 
+from prfi_ros.nodes.domains import pick_free_domain
 from prfi_ros.recording.mcap_ros2 import (
     SEPARATOR,
     Recorded,
@@ -86,8 +86,11 @@ def test_rclpy_cdr_written_then_decoded_by_mcap_ros2(tmp_path):
 
 def test_demo_record_holds_every_topic_and_the_planned_poses(tmp_path):
     record = tmp_path / "rec" / "demo.mcap"
-    domain = 150 + os.getpid() % 30
-    result = _run_demo(tmp_path, "--record", str(record), domain=domain)
+    lease = pick_free_domain()  # a domain no other run is on, as the demo itself leases
+    try:
+        result = _run_demo(tmp_path, "--record", str(record), domain=lease.domain_id)
+    finally:
+        lease.release()
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"to {record}" in result.stdout
     read = _read(record)
