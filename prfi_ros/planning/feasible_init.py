@@ -20,10 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from prfi_ros.planning.errors import NoValidTrajectoryError, UnreachableRateError
+from prfi_ros.planning.extended_search import uav1_path_on_demand
 from prfi_ros.planning.lazy_search import LazyGraph, lazy_shortest_path, shortest_path
 from prfi_ros.planning.memory_guard import BYTES_PER_EXTENDED_EDGE, check_memory
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext, limiting_hop_message
+
+#: Extended graphs with more (layer, point) nodes are searched on demand, not built.
+ON_DEMAND_MIN_NODES = 200_000
 
 
 @dataclass
@@ -84,8 +88,12 @@ def _uav1_path(
 
     UAV-1 is always in R(q_BS, 2r_CC) (``a``), so the graph is built over those points
     only, numbered in grid order (the same graph and search as over the whole grid).
+    Above ``ON_DEMAND_MIN_NODES`` layer × point nodes the graph is searched without
+    being built (:mod:`extended_search`; same costs, ties possibly broken otherwise).
     """
     grid = ctx.grid
+    if q2.size * int(np.count_nonzero(a)) > ON_DEMAND_MIN_NODES:
+        return uav1_path_on_demand(ctx, q2, a, a_dest, s, weights, deadline, max_iterations)
     cols = np.nonzero(a)[0]  # local index -> grid index
     g = cols.size
     local = np.full(grid.n_points, -1, dtype=np.int64)

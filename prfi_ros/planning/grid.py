@@ -167,6 +167,13 @@ class FlightGrid:
         self.adj_dst = np.concatenate([d, s])
         self.adj_len = np.concatenate([length, length])
 
+    @cached_property
+    def neighbour_csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(indptr, neighbour index, edge length in m) of the directed adjacency, by source."""
+        order = np.argsort(self.adj_src, kind="stable")
+        indptr = np.searchsorted(self.adj_src[order], np.arange(self.n_points + 1))
+        return indptr, self.adj_dst[order], self.adj_len[order]
+
     def adjacency_matrix(self, node_mask: np.ndarray | None = None) -> sparse.csr_matrix:
         """Sparse (n, n) matrix of edge lengths (m), keeping edges between masked nodes."""
         keep = np.ones(self.adj_src.shape, dtype=bool)

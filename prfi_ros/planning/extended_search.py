@@ -1,0 +1,202 @@
+"""UAV-1's path through the extended graph of eq. (4), searched without materialising it.
+
+Nodes are (layer n, grid point q) with q ∈ N₁[n] = R(q_BS, 2r_CC) ∩ R(q₂[n], r_CC); from
+(n, q) UAV-1 moves to a 26-neighbour q' in layer n (UAV-2 waits) or in layer n + 1 (UAV-2
+advances), or stays at q while UAV-2 advances. Edges and weights are those of
+``feasible_init._uav1_path`` (``paper``: ‖q − q'‖, stays ``ZERO_WEIGHT``; ``time``: the
+slower UAV's step). A* with an admissible, consistent heuristic (distance to D₁ and, for
+``time``, UAV-2's remaining travel) expands nodes on demand; c(q₂[n], q) is computed only
+for the points the search touches. Edge validity in continuous time is checked lazily as
+in :func:`lazy_search.lazy_shortest_path`: on the path found, failures removed, search
+repeated. The result is a shortest path (same cost as the materialised search; among equal
+costs, possibly another one).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from prfi_ros.planning.errors import NoValidTrajectoryError
+from prfi_ros.planning.lazy_search import ZERO_WEIGHT
+from prfi_ros.planning.memory_guard import check_memory
+from prfi_ros.planning.plan_types import Deadline
+from prfi_ros.planning.prepared import RequestContext
+
+#: Bytes per search node held (heap entry, distance, predecessor, capacity cache entries).
+BYTES_PER_SEARCH_NODE = 600.0
+#: The memory guard and the deadline are checked every this many expansions.
+CHECK_EVERY = 20_000
+
+
+class _Membership:
+    """Lazy N₁[n] membership: c(q₂[n], q) ≥ r_CC for q in R(q_BS, 2r_CC), cached per pair."""
+
+    def __init__(self, ctx: RequestContext, q2: np.ndarray, a: np.ndarray) -> None:
+        self.ctx, self.q2, self.a = ctx, q2, a
+        self.rcc = ctx.r_cc_bps
+        self.cache: dict[int, dict[int, bool]] = {}
+
+    def layer(self, n: int, q: np.ndarray) -> np.ndarray:
+        """Boolean membership of grid points ``q`` in N₁[n]."""
+        centre = int(self.q2[n])
+        known = self.cache.setdefault(centre, {})
+        q = q[self.a[q]]
+        missing = np.asarray([j for j in q.tolist() if j not in known], dtype=np.int64)
+        if missing.size:
+            row = self.ctx.capacities.cached_row(centre)
+            if row is not None:
+                cap = row[missing]
+            else:
+                cap = self.ctx.capacities.pairs(np.full(missing.size, centre), missing)
+            for j, c in zip(missing.tolist(), (cap >= self.rcc).tolist(), strict=True):
+                known[j] = c
+        return q[np.fromiter((known[j] for j in q.tolist()), dtype=bool, count=q.size)]
+
+
+def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray) -> np.ndarray:
+    """D₁: grid points in R(q_BS, 2r_CC + r) ∩ R(q₂[N−1], r_CC + r) (sorted)."""
+    need = ctx.r_cc_bps + ctx.rate_bps
+    cand = ctx.capacities.ball(ctx.grid.points[q2_last], ctx.prepared.radius_m(need))
+    cand = cand[a_dest[cand]]
+    if cand.size == 0:
+        return cand
+    row = ctx.capacities.cached_row(q2_last)
+    cap = row[cand] if row is not None else ctx.capacities.pairs(np.full(cand.size, q2_last), cand)
+    return cand[cap >= need]
+
+
+def uav1_path_on_demand(
+    ctx: RequestContext,
+    q2: np.ndarray,
+    a: np.ndarray,
+    a_dest: np.ndarray,
+    s: int,
+    weights: str,
+    deadline: Deadline,
+    max_iterations: int,
+) -> list[tuple[int, int]] | None:
+    """UAV-1's shortest path (layer n, grid index) through eq. (4)'s graph, or None."""
+    grid = ctx.grid
+    n_layers = q2.size
+    member = _Membership(ctx, q2, a)
+    if not a[s] or member.layer(0, np.asarray([s])).size == 0:
+        return None
+    d1 = _destinations(ctx, int(q2[-1]), a_dest)
+    if d1.size:
+        d1 = d1[np.isin(d1, member.layer(n_layers - 1, d1))]
+    if d1.size == 0:
+        return None
+    is_d1 = np.zeros(grid.n_points, dtype=bool)
+    is_d1[d1] = True
+    tree = cKDTree(grid.points[d1])
+    pts2 = grid.points[q2]
+    d2 = np.linalg.norm(np.diff(pts2, axis=0), axis=1)
+    rest = np.concatenate([np.cumsum(d2[::-1])[::-1], [0.0]]) if weights == "time" else None
+    h_cache: dict[int, float] = {}
+
+    def h(n: int, q: int) -> float:
+        v = h_cache.get(q)
+        if v is None:
+            v = float(tree.query(grid.points[q])[0])
+            h_cache[q] = v
+        return max(v, float(rest[n])) if rest is not None else v
+
+    invalid: set[tuple[int, int]] = set()
+    valid: set[tuple[int, int]] = set()
+    for _ in range(max_iterations):
+        deadline.check("UAV-1 path search")
+        path = _astar(ctx, member, q2, d2, s, is_d1, h, weights, invalid, deadline)
+        if path is None:
+            return None
+        nodes = [n * grid.n_points + q for n, q in path]
+        edges = [(u, v) for u, v in itertools.pairwise(nodes)]
+        unknown = [e for e in edges if e not in valid]
+        if not unknown:
+            return path
+        eu = np.asarray([e[0] for e in unknown], dtype=np.int64)
+        ev = np.asarray([e[1] for e in unknown], dtype=np.int64)
+        npnt = grid.n_points
+        qa = np.stack([grid.points[eu % npnt], pts2[eu // npnt]], axis=1)
+        qb = np.stack([grid.points[ev % npnt], pts2[ev // npnt]], axis=1)
+        ok = ctx.edges_feasible(qa, qb)
+        for e, good in zip(unknown, ok.tolist(), strict=True):
+            (valid if good else invalid).add(e)
+        if all(ok.tolist()):
+            return path
+    raise NoValidTrajectoryError(None, "UAV-1 path search: edge checking did not settle")
+
+
+def _astar(
+    ctx: RequestContext,
+    member: _Membership,
+    q2: np.ndarray,
+    d2: np.ndarray,
+    s: int,
+    is_d1: np.ndarray,
+    h,
+    weights: str,
+    invalid: set[tuple[int, int]],
+    deadline: Deadline,
+) -> list[tuple[int, int]] | None:
+    grid = ctx.grid
+    npnt = grid.n_points
+    indptr, nbr, nlen = grid.neighbour_csr
+    last = q2.size - 1
+    time_w = weights == "time"
+    start = s
+    dist: dict[int, float] = {start: 0.0}
+    pred: dict[int, int] = {start: -1}
+    done: set[int] = set()
+    heap = [(h(0, s), 0.0, start)]
+    pops = 0
+    while heap:
+        _f, g, node = heapq.heappop(heap)
+        if node in done:
+            continue
+        done.add(node)
+        n, q = divmod(node, npnt)
+        if n == last and is_d1[q]:
+            path = [node]
+            while pred[path[-1]] >= 0:
+                path.append(pred[path[-1]])
+            return [divmod(x, npnt) for x in reversed(path)]
+        pops += 1
+        if pops % CHECK_EVERY == 0:
+            deadline.check("UAV-1 path search")
+            check_memory(
+                "flight_grid",
+                len(dist) * BYTES_PER_SEARCH_NODE,
+                f"UAV-1's extended-graph search ({q2.size} layers, {len(dist):,} nodes held)",
+                ctx.prepared.memory_limit_bytes,
+            )
+        lo, hi = indptr[q], indptr[q + 1]
+        nb, ln = nbr[lo:hi], nlen[lo:hi]
+        moves: list[tuple[int, float]] = []
+        ok_n = member.layer(n, nb)
+        keep = np.isin(nb, ok_n)
+        for j, w in zip(nb[keep].tolist(), ln[keep].tolist(), strict=True):
+            moves.append((n * npnt + j, max(w, ZERO_WEIGHT)))
+        if n < last:
+            cand = np.concatenate([nb, [q]])
+            ok_next = member.layer(n + 1, cand)
+            keep = np.isin(cand, ok_next)
+            step = float(d2[n])
+            for j, w in zip(
+                cand[keep].tolist(), np.concatenate([ln, [0.0]])[keep].tolist(), strict=True
+            ):
+                cost = max(w, step) if time_w else w
+                moves.append(((n + 1) * npnt + j, max(cost, ZERO_WEIGHT)))
+        for v, w in moves:
+            if v in done or (node, v) in invalid:
+                continue
+            gv = g + w
+            if gv < dist.get(v, np.inf):
+                dist[v] = gv
+                pred[v] = node
+                vn, vq = divmod(v, npnt)
+                heapq.heappush(heap, (gv + h(vn, vq), gv, v))
+    return None
