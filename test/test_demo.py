@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from prfi_ros.mission import read_qgc_waypoints
+from prfi_ros.nodes.domains import pick_free_domain
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -64,8 +65,10 @@ def _run_demo(tmp_path: Path, *extra: str, domain: int) -> subprocess.CompletedP
 
 
 @pytest.fixture
-def domain() -> int:
-    return 120 + os.getpid() % 30
+def domain():
+    """A free domain in 1..101, held while the test runs (the demo's own lease mechanism)."""
+    with pick_free_domain() as lease:
+        yield lease.domain_id
 
 
 def test_demo_writes_every_output_and_leaves_no_process(tmp_path, domain):
