@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "prfi_ros.cli.info",
     "prfi_ros.cli.plan",
     "prfi_ros.cli.mission",
+    "prfi_ros.cli.sim_fleet",
     "prfi_ros.cli.scene",
     "prfi_ros.cli.experiment",
     "prfi_ros.cli.demo",

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START, MissionItem
+from prfi_ros.mission.sim_protocol import as_ardupilot_stores
 
 LOOPBACK = "127.0.0.1"
 
@@ -465,7 +466,7 @@ class ScriptedPeer:
         if self.script.alter is not None:
             stored = [self.script.alter(it) for it in stored]
         if self.script.ardupilot_storage:
-            stored = [_as_ardupilot_stores(it) for it in stored]
+            stored = [as_ardupilot_stores(it) for it in stored]
         if self.script.home is not None and stored:
             lat, lon, alt = self.script.home
             stored[0] = MissionItem(seq=0, frame=0, command=16, x=lat, y=lon, z=alt)
@@ -522,27 +523,6 @@ class ScriptedPeer:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _as_ardupilot_stores(item: MissionItem) -> MissionItem:
-    """What ArduCopter hands back for ``item`` (AP_Mission's storage, simplified)."""
-    import dataclasses
-
-    frame = {6: 3, 5: 0}.get(item.frame, item.frame)
-    z = round(item.z * 100) / 100 if item.frame in (0, 3, 5, 6) else item.z
-    if item.command == 16 and item.seq > 0:
-        return dataclasses.replace(
-            item,
-            frame=frame,
-            z=z,
-            param1=float(int(item.param1) & 0xFFFF),
-            param2=0.0,
-            param3=0.0,
-            param4=0.0,
-        )
-    if item.command in (17, 22):
-        return dataclasses.replace(item, frame=frame, z=z, param2=0.0, param4=0.0)
-    return dataclasses.replace(item, frame=frame, z=z)
 
 
 def demo_plan() -> dict[str, Any]:
