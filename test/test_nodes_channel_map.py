@@ -329,7 +329,7 @@ def test_map_updates_flow_while_plan_requests_wait(ros_env, tmp_path):
             "voxel_size_m",
         ),
         ("prfi_ros.nodes.planner_node", {"relays": 9}, "relays"),
-        ("prfi_ros.nodes.planner_node", {"relays": 3}, "relays"),  # prfi: 1 or 2
+        ("prfi_ros.nodes.planner_node", {"planner": "benchmark1", "relays": 3}, "relays"),
         ("prfi_ros.nodes.planner_node", {"planner": "astar"}, "planner"),
         ("prfi_ros.nodes.planner_node", {"max_speed_mps": "fast"}, "max_speed_mps"),
     ],

@@ -235,8 +235,10 @@ def test_planner_parameter_checks_give_reasons():
     assert "grid_spacing_m" in check_value(specs["grid_spacing_m"], [5.0, 0.0, 5.0])
     assert "grid_spacing_m" in check_value(specs["grid_spacing_m"], [5.0, -1.0, 5.0])
     assert check_value(specs["grid_spacing_m"], [5.0, 5.0, 5.0]) is None
-    assert "prfi" in _relays_check({"planner": "prfi", "relays": 3})
+    assert "benchmark1" in _relays_check({"planner": "benchmark1", "relays": 3})
     assert _relays_check({"planner": "prm", "relays": 3}) is None
+    assert _relays_check({"planner": "prfi", "relays": 6}) is None
+    assert "prfi" in _relays_check({"planner": "prfi", "relays": 7})
     assert check_value(ParamSpec("x", 1.0, "x", value_range=(0, 1)), math.inf) is not None
 
 

@@ -69,9 +69,9 @@ def call_plan(client: RosClient, request: PlanRelays.Request, node_set: NodeSet)
     return response
 
 
-def assert_good_plan(response: PlanRelays.Response, node_set: NodeSet) -> None:
+def assert_good_plan(response: PlanRelays.Response, node_set: NodeSet, relays: int = 2) -> None:
     assert response.error_code == Code.SUCCESS, (response.error_msg, node_set.log("planner_node"))
-    assert len(response.paths) == 2
+    assert len(response.paths) == relays
     assert math.isfinite(response.connection_time_s) and response.connection_time_s > 0
     assert response.ue_rate_bps >= 100e6
     for path in response.paths:
@@ -82,6 +82,12 @@ def assert_good_plan(response: PlanRelays.Response, node_set: NodeSet) -> None:
         assert all(b > a for a, b in itertools.pairwise(stamps))
         first = path.poses[0].pose.position
         assert (first.x, first.y, first.z) == (5.0, 5.0, 0.0)
+
+
+@pytest.mark.parametrize("relays", [3, 5])
+def test_plan_relays_with_more_than_two_relays(node_set, client, relays):
+    response = call_plan(client, plan_request(num_relays=relays), node_set)
+    assert_good_plan(response, node_set, relays)
 
 
 def test_plan_on_the_paper_city_and_latched_paths(node_set, client):
@@ -121,7 +127,12 @@ BAD_REQUESTS = [
     ("negative rate", {"min_ue_rate_bps": -5.0}, Code.INVALID_ARGUMENT, "min_ue_rate_bps"),
     ("unreachable rate", {"min_ue_rate_bps": 1e12}, Code.UNREACHABLE_RATE, "min_ue_rate_bps"),
     ("7 relays", {"num_relays": 7}, Code.UNSUPPORTED_RELAY_COUNT, "num_relays"),
-    ("3 relays for prfi", {"num_relays": 3}, Code.UNSUPPORTED_RELAY_COUNT, "num_relays"),
+    (
+        "3 relays for benchmark 3",
+        {"num_relays": 3, "planner": "benchmark3"},
+        Code.UNSUPPORTED_RELAY_COUNT,
+        "num_relays",
+    ),
     ("unknown planner", {"planner": "rrt_star"}, Code.UNKNOWN_PLANNER, "planner"),
     ("time budget too small", {"time_budget_s": 1e-6}, Code.TIMEOUT, "time_budget_s"),
     ("negative speed", {"max_speed_mps": -1.0}, Code.INVALID_ARGUMENT, "max_speed_mps"),
@@ -210,7 +221,7 @@ def _set_parameters(client: RosClient, params: list[Parameter]):
 def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
     cases = [
         (Parameter("relays", value=0), "relays"),
-        (Parameter("relays", value=3), "relays"),  # prfi supports 1 or 2
+        (Parameter("relays", value=7), "relays"),  # prfi supports 1 to 6
         (Parameter("planner", value="rrt"), "planner"),
         (Parameter("max_speed_mps", value=-2.0), "max_speed_mps"),
         (Parameter("grid_spacing_m", value=[5.0, 0.0, 5.0]), "grid_spacing_m"),

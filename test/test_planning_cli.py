@@ -65,6 +65,19 @@ def test_plan_json_matches_the_plan_contract():
     assert d["ue_rate_bps"] >= 1e8
 
 
+def test_plan_with_k_relays_and_a_relay_count_out_of_range():
+    base = ["--scene", SCENE, "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1.6e8", "--json"]
+    out = _prfi(*base, "--relays", "4", "--seed", "2")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["status"] == "success" and d["relays"] == 4 and len(d["trajectories"]) == 4
+    out = _prfi(*base, "--relays", "7")
+    assert out.returncode == 2
+    d = json.loads(out.stdout)
+    assert d["error_name"] == "UNSUPPORTED_RELAY_COUNT" and d["field"] == "relays"
+    assert "not 7" in d["message"]
+
+
 def test_plan_human_summary_and_failure_exit_code():
     out = _prfi("--scene", "paper_city", "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1e8")
     assert out.returncode == 0 and "T_c" in out.stdout

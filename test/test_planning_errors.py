@@ -41,7 +41,11 @@ GOOD = {"bs": (5, 5, 0), "ue": (95, 95, 0), "rate_bps": 100e6}
         ({"rate_bps": 1e12}, ErrorCode.UNREACHABLE_RATE, "rate_bps"),
         ({"relays": 0}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
         ({"relays": 7}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
-        ({"relays": 3}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),  # PRFI: K <= 2
+        ({"relays": -1}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
+        ({"relays": 7, "planner": "prfi_plus"}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
+        ({"relays": 2.0}, ErrorCode.INVALID_ARGUMENT, "relays"),
+        ({"relays": True}, ErrorCode.INVALID_ARGUMENT, "relays"),
+        ({"relays": 3, "planner": "benchmark3"}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
         ({"relays": 7, "planner": "prm"}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
         ({"relays": 2, "planner": "benchmark1"}, ErrorCode.UNSUPPORTED_RELAY_COUNT, "relays"),
         ({"planner": "astar"}, ErrorCode.UNKNOWN_PLANNER, "planner"),

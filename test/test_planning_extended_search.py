@@ -1,4 +1,4 @@
-"""UAV-1's on-demand search through eq. (4)'s graph against the materialised one."""
+"""The paper's UAV-1 searched on demand through eq. (4)'s graph against the materialised one."""
 
 import itertools
 
@@ -14,10 +14,11 @@ from prfi_ros.planning import (
     load_scene,
 )
 from prfi_ros.planning.errors import ConfigError
-from prfi_ros.planning.extended_search import uav1_path_on_demand
-from prfi_ros.planning.feasible_init import _uav1_path, feasible_initialization
+from prfi_ros.planning.extended_search import follower_path_on_demand
+from prfi_ros.planning.feasible_init import feasible_initialization, follower_path
 from prfi_ros.planning.lazy_search import ZERO_WEIGHT
 from prfi_ros.planning.plan_types import Deadline
+from prfi_ros.planning.relay_chain import Leaders
 
 REQUESTS = [
     PlanRequest(bs=(91.06, 83.03, 0), ue=(5.69, 0.47, 0), rate_bps=140e6),  # UAV-2 waits
@@ -50,15 +51,17 @@ def _setup(city, req):
     ctx = city.context(valid)
     init = feasible_initialization(ctx, Deadline(None))
     rcc = ctx.r_cc_bps
-    return ctx, init.uav2_path, ctx.r_bs(2 * rcc), ctx.r_bs(2 * rcc + ctx.rate_bps), init.takeoff
+    s = int(init.takeoffs[0])
+    return ctx, init.tentative_path, ctx.r_bs(2 * rcc), ctx.r_bs(2 * rcc + ctx.rate_bps), s
 
 
 @pytest.mark.parametrize("weights", ["paper", "time"])
 @pytest.mark.parametrize("req", REQUESTS)
 def test_on_demand_search_finds_a_path_of_the_materialised_cost_obeying_eq4(city, req, weights):
     ctx, q2, a, a_dest, s = _setup(city, req)
-    ref = _uav1_path(ctx, q2, a, a_dest, s, weights, Deadline(None), 1000)
-    got = uav1_path_on_demand(ctx, q2, a, a_dest, s, weights, Deadline(None), 1000)
+    lead = Leaders.of(ctx, q2)
+    ref = follower_path(ctx, lead, a, a_dest, s, weights, Deadline(None), 1000)
+    got = follower_path_on_demand(ctx, lead, a, a_dest, s, weights, Deadline(None), 1000)
     assert ref is not None and got is not None
     grid = city.grid
     assert _cost(grid, q2, got, weights) == pytest.approx(_cost(grid, q2, ref, weights), rel=1e-9)
@@ -81,14 +84,14 @@ def test_planner_uses_the_on_demand_search_above_the_threshold(city, monkeypatch
     valid = city.validate(req)
     before = feasible_initialization(city.context(valid), Deadline(None))
     calls = []
-    real = feasible_init.uav1_path_on_demand
+    real = feasible_init.follower_path_on_demand
     monkeypatch.setattr(feasible_init, "ON_DEMAND_MIN_NODES", 0)
     monkeypatch.setattr(
-        feasible_init, "uav1_path_on_demand", lambda *a: calls.append(1) or real(*a)
+        feasible_init, "follower_path_on_demand", lambda *a: calls.append(1) or real(*a)
     )
     after = feasible_initialization(city.context(valid), Deadline(None))
     assert calls
-    assert np.array_equal(after.uav2_path, before.uav2_path)
+    assert np.array_equal(after.tentative_path, before.tentative_path)
     assert after.nodes[-1, 1] == before.nodes[-1, 1]
 
 
@@ -97,5 +100,7 @@ def test_on_demand_search_refuses_what_cannot_fit(city, monkeypatch):
     monkeypatch.setattr(extended_search, "CHECK_EVERY", 1)
     monkeypatch.setattr(ctx.prepared, "memory_limit_bytes", 1000.0)
     with pytest.raises(ConfigError) as err:
-        uav1_path_on_demand(ctx, q2, a, a_dest, s, "paper", Deadline(None), 1000)
+        follower_path_on_demand(
+            ctx, Leaders.of(ctx, q2), a, a_dest, s, "paper", Deadline(None), 1000
+        )
     assert err.value.code.name == "INVALID_CONFIG" and "flight_grid" in str(err.value)

@@ -194,8 +194,8 @@ def test_lifting_case(radio):
     valid = planner.validate(req)
     init = feasible_initialization(planner.context(valid), Deadline(None))
     assert init.lifts == res.diagnostics["lifts"]
-    assert init.uav2_path[0] == init.takeoff
-    assert init.nodes[-1, 1] == init.uav2_path[-1]
+    assert init.tentative_path[0] == init.takeoffs[1]
+    assert init.nodes[-1, 1] == init.tentative_path[-1]
 
 
 def test_lifting_rule_with_h_max(city):
@@ -371,7 +371,7 @@ def test_uav1_path_through_the_extended_graph_lets_uav2_wait(city, radio):
     q1, q2 = init.nodes[1:, 0], init.nodes[1:, 1]  # row 0 is the BS
     # UAV-2 runs through its tentative path in order, waiting at some waypoints
     advances = q2[1:] != q2[:-1]
-    assert np.array_equal(q2[np.r_[True, advances]], init.uav2_path)
+    assert np.array_equal(q2[np.r_[True, advances]], init.tentative_path)
     waits = ~advances & (q1[1:] != q1[:-1])
     assert np.any(waits), "this case needs UAV-2 to wait while UAV-1 repositions"
     # UAV-1 steps between 26-neighbours of F̄_G (or stays)

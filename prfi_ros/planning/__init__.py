@@ -24,7 +24,7 @@ Planning
     errors; ``plan(request) -> PlanResult`` never raises), :class:`PlanRequest`,
     :class:`PlanResult` (``to_json_dict()`` is the ``prfi plan --json`` object),
     :class:`PlannerSettings`. Planners (``PLANNER_NAMES``) and relay counts
-    (``SUPPORTED_RELAYS``): prfi 1–2 (the paper's algorithm is K = 2), prfi_plus 1–2
+    (``SUPPORTED_RELAYS``): prfi 1–6 (the paper's algorithm is K = 2), prfi_plus 1–6
     (PRFI refined, :mod:`prfi_ros.planning.refine`), prm 1–6,
     benchmark1 1, benchmark2 1–6, benchmark3 2.
 Evaluation

@@ -1,15 +1,17 @@
-"""UAV-1's path through the extended graph of eq. (4), searched without materialising it.
+"""A follower's path through the extended graph of eq. (4), searched without materialising it.
 
-Nodes are (layer n, grid point q) with q ∈ N₁[n] = R(q_BS, 2r_CC) ∩ R(q₂[n], r_CC); from
-(n, q) UAV-1 moves to a 26-neighbour q' in layer n (UAV-2 waits) or in layer n + 1 (UAV-2
-advances), or stays at q while UAV-2 advances. Edges and weights are those of
-``feasible_init._uav1_path`` (``paper``: ‖q − q'‖, stays ``ZERO_WEIGHT``; ``time``: the
-slower UAV's step). A* with an admissible, consistent heuristic (distance to D₁ and, for
-``time``, UAV-2's remaining travel) expands nodes on demand; c(q₂[n], q) is computed only
-for the points the search touches. Edge validity in continuous time is checked lazily as
-in :func:`lazy_search.lazy_shortest_path`: on the path found, failures removed, search
-repeated. The result is a shortest path (same cost as the materialised search; among equal
-costs, possibly another one).
+For the paper's UAV-1 (K = 2): nodes are (layer n, grid point q) with q ∈ N₁[n] =
+R(q_BS, 2r_CC) ∩ R(q₂[n], r_CC); from (n, q) UAV-1 moves to a 26-neighbour q' in layer n
+(UAV-2 waits) or in layer n + 1 (UAV-2 advances), or stays at q while UAV-2 advances. For
+UAV-j of K relays the layers are the waypoints of its leaders UAV-(j+1) … UAV-K
+(:class:`~prfi_ros.planning.relay_chain.Leaders`), served at (K − j)·r_CC. Edges and
+weights are those of ``feasible_init.follower_path`` (``paper``: ‖q − q'‖, stays
+``ZERO_WEIGHT``; ``time``: the slower UAV's step). A* with an admissible, consistent
+heuristic (distance to D_j and, for ``time``, the leaders' remaining travel) expands nodes
+on demand; c(q_{j+1}[n], q) is computed only for the points the search touches. Edge
+validity in continuous time is checked lazily as in :func:`lazy_search.lazy_shortest_path`:
+on the path found, failures removed, search repeated. The result is a shortest path (same
+cost as the materialised search; among equal costs, possibly another one).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from prfi_ros.planning.lazy_search import ZERO_WEIGHT
 from prfi_ros.planning.memory_guard import check_memory
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext
+from prfi_ros.planning.relay_chain import Leaders
 
 #: Bytes per search node held (heap entry, distance, predecessor, capacity cache entries).
 BYTES_PER_SEARCH_NODE = 600.0
@@ -33,11 +36,11 @@ CHECK_EVERY = 20_000
 
 
 class _Membership:
-    """Lazy N₁[n] membership: c(q₂[n], q) ≥ r_CC for q in R(q_BS, 2r_CC), cached per pair."""
+    """Lazy N_j[n] membership: c(q_{j+1}[n], q) ≥ ``serve_bps`` for q in A_j, cached per pair."""
 
-    def __init__(self, ctx: RequestContext, q2: np.ndarray, a: np.ndarray) -> None:
+    def __init__(self, ctx: RequestContext, q2: np.ndarray, a: np.ndarray, serve_bps: float):
         self.ctx, self.q2, self.a = ctx, q2, a
-        self.rcc = ctx.r_cc_bps
+        self.rcc = serve_bps
         self.cache: dict[int, dict[int, bool]] = {}
 
     def layer(self, n: int, q: np.ndarray) -> np.ndarray:
@@ -57,9 +60,9 @@ class _Membership:
         return q[np.fromiter((known[j] for j in q.tolist()), dtype=bool, count=q.size)]
 
 
-def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray) -> np.ndarray:
-    """D₁: grid points in R(q_BS, 2r_CC + r) ∩ R(q₂[N−1], r_CC + r) (sorted)."""
-    need = ctx.r_cc_bps + ctx.rate_bps
+def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray, need: float) -> np.ndarray:
+    """D_j: grid points of B_j served from q_{j+1}[N−1] at ``need`` (sorted); for the paper's
+    UAV-1, R(q_BS, 2r_CC + r) ∩ R(q₂[N−1], r_CC + r)."""
     cand = ctx.capacities.ball(ctx.grid.points[q2_last], ctx.prepared.radius_m(need))
     cand = cand[a_dest[cand]]
     if cand.size == 0:
@@ -69,9 +72,9 @@ def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray) -> np.n
     return cand[cap >= need]
 
 
-def uav1_path_on_demand(
+def follower_path_on_demand(
     ctx: RequestContext,
-    q2: np.ndarray,
+    leaders: Leaders,
     a: np.ndarray,
     a_dest: np.ndarray,
     s: int,
@@ -79,13 +82,14 @@ def uav1_path_on_demand(
     deadline: Deadline,
     max_iterations: int,
 ) -> list[tuple[int, int]] | None:
-    """UAV-1's shortest path (layer n, grid index) through eq. (4)'s graph, or None."""
+    """UAV-j's shortest path (layer n, grid index) through eq. (4)'s graph, or None."""
     grid = ctx.grid
+    q2 = leaders.lead
     n_layers = q2.size
-    member = _Membership(ctx, q2, a)
+    member = _Membership(ctx, q2, a, leaders.serve_bps)
     if not a[s] or member.layer(0, np.asarray([s])).size == 0:
         return None
-    d1 = _destinations(ctx, int(q2[-1]), a_dest)
+    d1 = _destinations(ctx, int(q2[-1]), a_dest, leaders.dest_bps)
     if d1.size:
         d1 = d1[np.isin(d1, member.layer(n_layers - 1, d1))]
     if d1.size == 0:
@@ -93,8 +97,7 @@ def uav1_path_on_demand(
     is_d1 = np.zeros(grid.n_points, dtype=bool)
     is_d1[d1] = True
     tree = cKDTree(grid.points[d1])
-    pts2 = grid.points[q2]
-    d2 = np.linalg.norm(np.diff(pts2, axis=0), axis=1)
+    d2 = leaders.steps(ctx)
     rest = np.concatenate([np.cumsum(d2[::-1])[::-1], [0.0]]) if weights == "time" else None
     h_cache: dict[int, float] = {}
 
@@ -107,9 +110,10 @@ def uav1_path_on_demand(
 
     invalid: set[tuple[int, int]] = set()
     valid: set[tuple[int, int]] = set()
+    stage = f"UAV-{leaders.relay} path search"
     for _ in range(max_iterations):
-        deadline.check("UAV-1 path search")
-        path = _astar(ctx, member, q2, d2, s, is_d1, h, weights, invalid, deadline)
+        deadline.check(stage)
+        path = _astar(ctx, member, q2, d2, s, is_d1, h, weights, invalid, deadline, leaders.relay)
         if path is None:
             return None
         nodes = [n * grid.n_points + q for n, q in path]
@@ -120,14 +124,13 @@ def uav1_path_on_demand(
         eu = np.asarray([e[0] for e in unknown], dtype=np.int64)
         ev = np.asarray([e[1] for e in unknown], dtype=np.int64)
         npnt = grid.n_points
-        qa = np.stack([grid.points[eu % npnt], pts2[eu // npnt]], axis=1)
-        qb = np.stack([grid.points[ev % npnt], pts2[ev // npnt]], axis=1)
-        ok = ctx.edges_feasible(qa, qb)
+        pts = grid.points
+        ok = leaders.edges_feasible(ctx, pts[eu % npnt], eu // npnt, pts[ev % npnt], ev // npnt)
         for e, good in zip(unknown, ok.tolist(), strict=True):
             (valid if good else invalid).add(e)
         if all(ok.tolist()):
             return path
-    raise NoValidTrajectoryError(None, "UAV-1 path search: edge checking did not settle")
+    raise NoValidTrajectoryError(None, f"{stage}: edge checking did not settle")
 
 
 def _astar(
@@ -141,6 +144,7 @@ def _astar(
     weights: str,
     invalid: set[tuple[int, int]],
     deadline: Deadline,
+    relay: int,
 ) -> list[tuple[int, int]] | None:
     grid = ctx.grid
     npnt = grid.n_points
@@ -166,11 +170,11 @@ def _astar(
             return [divmod(x, npnt) for x in reversed(path)]
         pops += 1
         if pops % CHECK_EVERY == 0:
-            deadline.check("UAV-1 path search")
+            deadline.check(f"UAV-{relay} path search")
             check_memory(
                 "flight_grid",
                 len(dist) * BYTES_PER_SEARCH_NODE,
-                f"UAV-1's extended-graph search ({q2.size} layers, {len(dist):,} nodes held)",
+                f"UAV-{relay}'s extended-graph search ({q2.size} layers, {len(dist):,} nodes held)",
                 ctx.prepared.memory_limit_bytes,
             )
         lo, hi = indptr[q], indptr[q + 1]

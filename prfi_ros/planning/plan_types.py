@@ -24,13 +24,15 @@ MAX_RELAYS = 6
 
 #: Relay counts each planner supports. PRFI is the paper's two-relay algorithm (its
 #: feasible initialisation plans UAV-2, then UAV-1 to serve it); with one relay the same
-#: steps apply to the single UAV. Plain PR works for any K. Benchmark 1 is one UAV,
+#: steps apply to the single UAV, with K relays they run along the chain (UAV-K's tentative
+#: path, then UAV-(K−1) … UAV-1 each serving the ones above it). Plain PR works for any K.
+#: Benchmark 1 is one UAV,
 #: benchmark 2 spreads K UAVs evenly on the BS–UE line (K = 2 is the paper's), benchmark 3
 #: is the paper's two-UAV construction of Proposition 1. PRFI+ is PRFI followed by the
 #: continuous-time refinement of :mod:`prfi_ros.planning.refine`.
 SUPPORTED_RELAYS: dict[str, tuple[int, ...]] = {
-    "prfi": (1, 2),
-    "prfi_plus": (1, 2),
+    "prfi": tuple(range(1, MAX_RELAYS + 1)),
+    "prfi_plus": tuple(range(1, MAX_RELAYS + 1)),
     "prm": tuple(range(1, MAX_RELAYS + 1)),
     "benchmark1": (1,),
     "benchmark2": tuple(range(1, MAX_RELAYS + 1)),

@@ -76,7 +76,9 @@ class RequestContext:
     """One request on a prepared scene: positions (m), rates (bit/s), speed (m/s).
 
     ``launch`` is where the relays take off (the BS unless it stands outside the region;
-    see :func:`~prfi_ros.planning.validation.launch_point`); node index -1 is a UAV there.
+    see :func:`~prfi_ros.planning.validation.launch_point`). ``starts`` (K, 3) is where
+    each relay's trajectory begins (default: every relay at ``launch``); node index -1 in
+    column k is UAV-(k+1) there.
     """
 
     prepared: PreparedScene
@@ -87,6 +89,7 @@ class RequestContext:
     r_cc_bps: float
     v_max_mps: float
     launch: np.ndarray | None = None
+    starts: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = self.prepared.grid.points
@@ -94,6 +97,9 @@ class RequestContext:
         self.bs = np.asarray(self.bs, dtype=float)
         self.ue = np.asarray(self.ue, dtype=float)
         self.launch = self.bs if self.launch is None else np.asarray(self.launch, dtype=float)
+        if self.starts is None:
+            self.starts = np.repeat(self.launch[None, :], self.relays, axis=0)
+        self.starts = np.asarray(self.starts, dtype=float).reshape(self.relays, 3)
         #: c(q_BS, q) for every grid point q
         self.c_bs = ch.capacity(self.bs, pts)
         #: c(q, q_UE) where q is within c⁻¹(rate) of the UE (only there can it reach the
@@ -135,11 +141,22 @@ class RequestContext:
         self, first_bps: float, second_bps: float, targets: np.ndarray | None = None
     ) -> np.ndarray:
         """R(q_BS, r, r′) (among ``targets``): points served at r′ from some point of R(q_BS, r)."""
-        key = (first_bps, second_bps, None if targets is None else targets.tobytes())
+        return self.reach_from(self.r_bs(first_bps), second_bps, targets)
+
+    def reach_from(
+        self, sources: np.ndarray, rate_bps: float, targets: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Mask of the points (among ``targets``) served at ``rate_bps`` from a point of
+        the mask ``sources`` (cached per request)."""
+        key = (
+            sources.tobytes(),
+            rate_bps,
+            None if targets is None else targets.tobytes(),
+        )
         got = self._sets.get(key)
         if got is None:
             got = self.capacities.reach(
-                self.r_bs(first_bps), second_bps, self.prepared.radius_m(second_bps), targets
+                sources, rate_bps, self.prepared.radius_m(rate_bps), targets
             )
             self._sets[key] = got
         return got
@@ -158,7 +175,9 @@ class RequestContext:
         """(M, K, 3) positions of (M, K) node indices (-1 is the take-off point)."""
         idx = np.asarray(nodes)
         out = self.grid.points[np.clip(idx, 0, None)]
-        out[idx < 0] = self.launch
+        at_start = idx < 0
+        if np.any(at_start):
+            out[at_start] = np.broadcast_to(self.starts[: idx.shape[-1]], out.shape)[at_start]
         return out
 
     def node_hop_capacities(self, nodes: np.ndarray) -> np.ndarray:
@@ -202,13 +221,15 @@ class RequestContext:
         return np.all(caps[:, :-1] >= self.thr_feasible[:-1], axis=1)
 
     # ------------------------------------------------------------- edge checks
-    def edges_feasible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def edges_feasible(self, a: np.ndarray, b: np.ndarray, first_relay: int = 1) -> np.ndarray:
         """Whether the UAVs can fly straight from CP ``a`` to CP ``b`` keeping r_k >= r_CC.
 
         ``a`` and ``b`` are (E, K, 3) positions. Each UAV's segment must avoid obstacle and
         no-fly interiors (exact), and the hop capacities must meet their thresholds at
         intermediate CPs spaced so that no UAV moves more than ``edge_check_spacing_m``
         between two of them. The end CPs are assumed feasible (they are roadmap nodes).
+        With ``first_relay`` j > 1, ``a`` and ``b`` hold UAV-j … UAV-K only (E, K − j + 1, 3)
+        and the hops from UAV-j on are checked (a part of the chain, planned first).
         """
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)
@@ -223,8 +244,9 @@ class RequestContext:
             ei, ki = np.nonzero(moving)
             hit = scene.segments_blocked_flight(a[ei, ki], b[ei, ki])
             ok[ei[hit]] = False
+        off = first_relay - 1  # hop off + c joins local columns c − 1 and c
         if isinstance(self.prepared.channel, FreeSpaceLosChannel):
-            return self._los_edges(a, b, ok)
+            return self._los_edges(a, b, ok, off)
         disp = np.linalg.norm(b - a, axis=2).max(axis=1)
         n_seg = np.maximum(1, np.ceil(disp / self.prepared.edge_check_spacing_m - 1e-9)).astype(
             np.int64
@@ -242,29 +264,31 @@ class RequestContext:
         ch = self.prepared.channel
         bad = np.zeros(m, dtype=bool)
         # hop 0: BS -> UAV-1, then UAV-(j) -> UAV-(j+1); the UE hop is free for feasibility
-        c0 = ch.capacity(np.broadcast_to(self.bs, (m, 3)), q[:, 0, :])
-        bad |= c0 < self.thr_feasible[0]
+        if off == 0:
+            c0 = ch.capacity(np.broadcast_to(self.bs, (m, 3)), q[:, 0, :])
+            bad |= c0 < self.thr_feasible[0]
         for hop in range(1, k):
             live = ~bad
             if not np.any(live):
                 break
             c = ch.capacity(q[live, hop - 1, :], q[live, hop, :])
-            bad[np.nonzero(live)[0][c < self.thr_feasible[hop]]] = True
+            bad[np.nonzero(live)[0][c < self.thr_feasible[off + hop]]] = True
         failed = np.unique(edge_of[bad])
         ok[failed] = False
         return ok
 
-    def _los_edges(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    def _los_edges(self, a: np.ndarray, b: np.ndarray, ok: np.ndarray, off: int) -> np.ndarray:
         """Exact-sound edge check on the LOS channel.
 
         Capacity there is free space (decreasing in distance) with line of sight; along a
         straight Q-space edge every hop length is convex in time, so it is largest at an
         end CP, which is feasible. What remains is line of sight throughout, checked on
-        the swept link surfaces (:mod:`prfi_ros.planning.swept`).
+        the swept link surfaces (:mod:`prfi_ros.planning.swept`). ``off`` > 0: the columns
+        are UAV-(off+1) … UAV-K and the BS hop is not checked.
         """
         scene = self.prepared.scene
         k = a.shape[1]
-        for hop in range(k):
+        for hop in range(1 if off else 0, k):
             live = np.nonzero(ok)[0]
             if live.size == 0:
                 break

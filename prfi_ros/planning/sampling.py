@@ -4,7 +4,10 @@ PRFI, two relays: for each CP Q = [q₁, q₂] of T_W^V, ⌊C/Ñ⌋ CPs Q̃ = [q
 q̃₁ from R(q_BS, 2r_CC) − {q₁} with probability ∝ 1/‖q̃₁ − q₁‖, independently q̃₂ from
 R(q_BS, 2r_CC, r_CC) − {q₂} ∝ 1/‖q̃₂ − q₂‖, redrawn until q̃₂ ∈ R(q̃₁, r_CC). When one
 of the two sets has at most one element, that UAV's sample is its sole element. With one
-relay, q̃₁ is drawn from R(q_BS, r_CC) the same way.
+relay, q̃₁ is drawn from R(q_BS, r_CC) the same way. With K relays each q̃_k is drawn from
+A_k − {q_k} (:mod:`.relay_chain`: A₁ = R(q_BS, K·r_CC), A_k the points some point of
+A_{k−1} serves at (K − k + 1)·r_CC), independently, redrawn until every hop of the chain
+is feasible: c(q̃_{k−1}, q̃_k) >= (K − k + 1)·r_CC for k = 2 … K.
 """
 
 from __future__ import annotations
@@ -79,11 +82,12 @@ class _InverseDistanceDraws:
 
 
 def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
-    """Grid indices each UAV samples from: R(q_BS, K r_CC) and, for K = 2, N₂."""
+    """Grid indices each UAV samples from: A_1 … A_K (R(q_BS, K r_CC) and, for K = 2, N₂)."""
     a = ctx.r_bs(ctx.relays * ctx.r_cc_bps)
-    if ctx.relays == 1:
-        return [np.nonzero(a)[0]]
-    return [np.nonzero(a)[0], np.nonzero(ctx.n2)[0]]
+    sets = [a]
+    for hop in range(1, ctx.relays):
+        sets.append(ctx.reach_from(sets[-1], float(ctx.thr_feasible[hop])))
+    return [np.nonzero(s)[0] for s in sets]
 
 
 def sample_around_path(
@@ -126,8 +130,13 @@ def sample_around_path(
             cand[:, j] = s[0] if draws is None else s[draws.draw(rng, rows)]
         stats.draws += rows.size
         ok = np.ones(rows.size, dtype=bool)
-        if k == 2:
-            ok = ctx.pair_capacities(cand[:, 0], cand[:, 1]) >= ctx.r_cc_bps
+        for hop in range(1, k):
+            live = np.nonzero(ok)[0] if hop > 1 else slice(None)
+            cap = ctx.pair_capacities(cand[live, hop - 1], cand[live, hop])
+            if hop == 1:
+                ok = cap >= ctx.thr_feasible[1]
+            else:
+                ok[live] = cap >= ctx.thr_feasible[hop]
         acc_rows, acc = rows[ok], cand[ok]
         # keep at most need[i] accepted samples per CP i (first ones in draw order)
         order = np.argsort(acc_rows, kind="stable")
