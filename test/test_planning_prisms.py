@@ -110,6 +110,50 @@ def test_chords_match_brute_force_sampling():
     assert np.array_equal(scene.segments_blocked_flight(p, q), hit)
 
 
+def _fan_segments(rng):
+    """Fans of segments: one ground point to grid columns, columns to a point, many to many."""
+    xs, ys, zs = np.arange(2, 100, 7.0), np.arange(3, 100, 9.0), np.arange(0, 60, 5.0)
+    cols = np.array(np.meshgrid(xs, ys, zs, indexing="ij")).reshape(3, -1).T
+    src = np.array([[72.5, 25, 2], [5, 5, 0], [50, 50, 55], [15, 15, 30]])
+    p = [np.broadcast_to(s, cols.shape) for s in src]
+    q = [cols] * 4
+    p.append(cols)  # many to one (the UE row)
+    q.append(np.broadcast_to([95.0, 60.0, 1.0], cols.shape))
+    pick = rng.choice(cols.shape[0], 60, replace=False)  # many to many, in fans
+    p.append(np.repeat(cols[pick], cols.shape[0] // 4, axis=0))
+    q.append(np.tile(cols[: cols.shape[0] // 4], (60, 1)))
+    return np.concatenate(p), np.concatenate(q)
+
+
+def test_fans_give_the_chords_of_single_segments(monkeypatch):
+    """Segments sharing one end and the x, y of the other are searched per fan: same chords."""
+    from prfi_ros.planning import convex_pieces
+
+    prisms = _prisms()
+    scene = _scene(prisms)
+    pieces = scene.radio_solids.pieces
+    p, q = _fan_segments(np.random.default_rng(5))
+    for a, b in ((p, q), (p[:1], q[:2000]), (p[:2000], q[-1:])):
+        fans = convex_pieces._vertical_fans(*np.broadcast_arrays(a, b))
+        assert fans is not None  # the fan path is taken
+        got = pieces.chords(a, b)
+        monkeypatch.setattr(convex_pieces, "FAN_MIN_SEGMENTS", 10**12)
+        want = pieces.chords(a, b)
+        monkeypatch.undo()
+        assert got[0].size > 1000
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        if fans[2]:  # fans sharing q: the chord of the reversed segment (rounding differs)
+            assert np.allclose(got[2], want[2], rtol=1e-12, atol=1e-12)
+        else:
+            assert np.array_equal(got[2], want[2])
+    # and against brute force on a sample of the fans
+    sel = np.random.default_rng(6).choice(p.shape[0], 150, replace=False)
+    seg, piece, chord = pieces.chords(p, q)
+    alpha = np.bincount(seg, weights=pieces.alpha[piece] * chord, minlength=p.shape[0])
+    assert np.allclose(alpha[sel], _brute_chords(prisms, p[sel], q[sel]), atol=0.05)
+    assert np.count_nonzero(alpha[sel]) > 20
+
+
 @pytest.mark.parametrize(
     ("p", "q", "want"),
     [

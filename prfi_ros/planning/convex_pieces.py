@@ -316,6 +316,7 @@ class ConvexPieces:
         q: np.ndarray,
         radius: np.ndarray | None = None,
         unique: bool = True,
+        q_top_z: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Unique (segment, piece) index pairs whose bounding boxes can meet.
 
@@ -323,6 +324,8 @@ class ConvexPieces:
         crosses a cell line); a piece is a candidate when its closed 3-D bounding box meets
         the box of a piece of the segment, grown by ``radius[i]`` (m, default 0). With
         ``unique=False`` a pair may be listed more than once (cheaper, for any/all tests).
+        With ``q_top_z`` (m, and no radius) "segment i" is the vertical fan of segments
+        from p[i] to every point from q[i] up to (q[i].x, q[i].y, q_top_z[i]).
         """
         n = p.shape[0]
         if n == 0 or self.n_pieces == 0:
@@ -331,14 +334,22 @@ class ConvexPieces:
         # only the part of a segment between the lowest bottom and the highest top matters
         zlo, zhi = self.bb_lo[:, 2].min() - r - 1e-9, self.bb_hi[:, 2].max() + r + 1e-9
         pz, dz = p[:, 2], q[:, 2] - p[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta, tb = (zlo - pz) / dz, (zhi - pz) / dz
-        flat = dz == 0
-        inside = (pz >= zlo) & (pz <= zhi)
-        t0 = np.where(flat, np.where(inside, 0.0, 1.0), np.clip(np.minimum(ta, tb), 0.0, 1.0))
-        t1 = np.where(flat, np.where(inside, 1.0, 0.0), np.clip(np.maximum(ta, tb), 0.0, 1.0))
-        live = np.nonzero((t1 > t0) | (flat & inside))[0]
+        if q_top_z is None:
+            t0, t1, keep = _z_window(pz, dz, zlo, zhi)
+            top = None
+        else:
+            # the fan is in the window where its lowest ray is below the highest top
+            # and its highest ray above the lowest bottom
+            dz_top = np.asarray(q_top_z, dtype=float).reshape(n) - pz
+            a0, a1, _ = _z_window(pz, dz, -np.inf, zhi)
+            b0, b1, _ = _z_window(pz, dz_top, zlo, np.inf)
+            t0, t1 = np.maximum(a0, b0), np.minimum(a1, b1)
+            keep = t1 >= t0
+        live = np.nonzero(keep)[0]
         d = q[live] - p[live]
+        if q_top_z is not None:
+            dzt = dz_top[live]
+            top = np.column_stack([pz[live] + t0[live] * dzt, pz[live] + t1[live] * dzt])
         p, q = p[live] + t0[live, None] * d, p[live] + t1[live, None] * d
         r = r[live]
         n = live.size
@@ -350,7 +361,13 @@ class ConvexPieces:
             base = ends[start - 1] if start else 0.0
             stop = int(np.searchsorted(ends, base + _CHUNK_SUBS))
             stop = min(n, max(stop, start + 1))
-            s, j = self._pairs_chunk(p[start:stop], q[start:stop], r[start:stop], unique)
+            s, j = self._pairs_chunk(
+                p[start:stop],
+                q[start:stop],
+                r[start:stop],
+                unique,
+                None if top is None else top[start:stop],
+            )
             out_s.append(s + start)
             out_j.append(j)
             start = stop
@@ -360,7 +377,12 @@ class ConvexPieces:
         return live[s], j
 
     def _pairs_chunk(
-        self, p: np.ndarray, q: np.ndarray, r: np.ndarray, unique: bool
+        self,
+        p: np.ndarray,
+        q: np.ndarray,
+        r: np.ndarray,
+        unique: bool,
+        top: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         n = p.shape[0]
         a = (p[:, :2] - self.grid_lo) / self.cell
@@ -389,6 +411,11 @@ class ConvexPieces:
             za = p[s_int, 2] + t0 * d[s_int, 2]
             zb = p[s_int, 2] + t1 * d[s_int, 2]
             zl, zh = np.minimum(za, zb) - 1e-9, np.maximum(za, zb) + 1e-9
+            if top is not None:  # a fan: its rays lie between the lowest and the highest
+                dt = top[s_int, 1] - top[s_int, 0]
+                ta, tb = top[s_int, 0] + t0 * dt, top[s_int, 0] + t1 * dt
+                zl = np.minimum(zl, np.minimum(ta, tb) - 1e-9)
+                zh = np.maximum(zh, np.maximum(ta, tb) + 1e-9)
             tm = 0.5 * (t0 + t1)
             top = np.asarray(self.n_cells) - 1
             cm = np.floor(a[s_int] + tm[:, None] * (b[s_int] - a[s_int]))
@@ -447,9 +474,14 @@ class ConvexPieces:
         """Chord lengths (m) of segments p[i]–q[i] inside the open pieces.
 
         Returns ``(segment, piece, chord)`` for the pairs with a chord longer than
-        :data:`~prfi_ros.planning.geometry.CHORD_TOLERANCE_M`.
+        :data:`~prfi_ros.planning.geometry.CHORD_TOLERANCE_M`, by segment then piece.
+        Segments that share their start and the x, y of their end (a BS row to the levels
+        of the flight grid's columns) are searched once per such vertical fan.
         """
         p, q = _as_pairs(p, q)
+        fans = _vertical_fans(p, q)
+        if fans is not None:
+            return self._fan_chords(p, q, *fans)
         s, j = self.candidate_pairs(p, q)
         if s.size == 0:
             return s, j, np.zeros(0)
@@ -457,18 +489,68 @@ class ConvexPieces:
         hit = chord > 0
         return s[hit], j[hit], chord[hit]
 
+    def _fan_chords(
+        self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray, swap: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`chords` by fans: segments ``order[first[g]:first[g+1]]`` share p and q's x, y.
+
+        The candidate pieces and the clipping by the pieces' faces (x–y only) are computed
+        once per fan; only the clipping by the bottom and roof is done per segment. With
+        ``swap`` the fans share q and p's x, y instead (chords are symmetric).
+        """
+        if swap:
+            p, q = q, p
+        ps, qs = p[order], q[order]
+        head = first[:-1]
+        size = np.diff(first)
+        zlo = np.minimum.reduceat(qs[:, 2], head)
+        zhi = np.maximum.reduceat(qs[:, 2], head)
+        fp = ps[head]
+        fq = np.column_stack([qs[head, :2], zlo])
+        g, j = self.candidate_pairs(fp, fq, q_top_z=zhi)
+        if g.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        lower, upper, empty = self._face_windows(fp[g], fq[g] - fp[g], j)
+        live = ~empty & (np.minimum(upper, 1.0) > np.maximum(lower, 0.0))
+        g, j, lower, upper = g[live], j[live], lower[live], upper[live]
+        # the ends' heights whose ray is between the piece's bottom and roof somewhere in
+        # the face window (an interval of heights: the rays of a fan do not cross)
+        zmin, zmax = _fan_heights(fp[g, 2], lower, upper, self.z0[j], self.z1[j])
+        # every segment of each fan in that interval, with its fan's face window
+        cnt = size[g]
+        pair = np.repeat(np.arange(g.size), cnt)
+        seg = np.arange(pair.size) - np.repeat(np.cumsum(cnt) - cnt, cnt) + head[g][pair]
+        qz = qs[seg, 2]
+        keep = (qz >= zmin[pair]) & (qz <= zmax[pair])
+        pair, seg = pair[keep], seg[keep]
+        chord = self._z_chords(ps[seg], qs[seg] - ps[seg], j[pair], lower[pair], upper[pair])
+        hit = chord > 0
+        seg, piece, chord = order[seg[hit]], j[pair[hit]], chord[hit]
+        key = np.argsort(seg * np.int64(self.n_pieces) + piece)
+        return seg[key], piece[key], chord[key]
+
     def _chords_of_pairs(self, p: np.ndarray, d: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Chord (m) of segment p[k] + t·d[k], t ∈ [0, 1], inside open piece j[k]."""
+        lower, upper, empty = self._face_windows(p, d, j)
+        return self._z_chords(p, d, j, lower, upper, empty)
+
+    def _face_windows(
+        self, p: np.ndarray, d: np.ndarray, j: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Parameters (lower, upper) where p[k] + t·d[k] is inside the faces of piece j[k]
+        (x–y only), and whether it is outside for every t (parallel to a face, outside)."""
         small = self.n_faces[j] <= 4
         if small.all() or not small.any():
-            return self._chords_width(p, d, j, 4 if small.all() else self.nrm.shape[1])
-        out = np.empty(j.size)
-        out[small] = self._chords_width(p[small], d[small], j[small], 4)
-        big = ~small
-        out[big] = self._chords_width(p[big], d[big], j[big], self.nrm.shape[1])
-        return out
+            return self._face_window(p, d, j, 4 if small.all() else self.nrm.shape[1])
+        lower, upper = np.empty(j.size), np.empty(j.size)
+        empty = np.empty(j.size, dtype=bool)
+        for sel, w in ((small, 4), (~small, self.nrm.shape[1])):
+            lower[sel], upper[sel], empty[sel] = self._face_window(p[sel], d[sel], j[sel], w)
+        return lower, upper, empty
 
-    def _chords_width(self, p: np.ndarray, d: np.ndarray, j: np.ndarray, w: int) -> np.ndarray:
+    def _face_window(
+        self, p: np.ndarray, d: np.ndarray, j: np.ndarray, w: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         nrm = self.nrm[j, :w]
         num = self.off[j, :w] - np.einsum("kmd,kd->km", nrm, p[:, :2])
         den = np.einsum("kmd,kd->km", nrm, d[:, :2])
@@ -476,21 +558,34 @@ class ConvexPieces:
             ratio = num / den
             upper = np.where(den > 0, ratio, np.inf).min(axis=1)
             lower = np.where(den < 0, ratio, -np.inf).max(axis=1)
-            par = den == 0
-            closed = self.face_closed[j, :w]
-            empty = np.any(par & ~((num > 0) | (closed & (num >= 0))), axis=1)
-            pz, dz = p[:, 2], d[:, 2]
-            z0, z1, tc = self.z0[j], self.z1[j], self.top_closed[j]
+        par = den == 0
+        closed = self.face_closed[j, :w]
+        empty = np.any(par & ~((num > 0) | (closed & (num >= 0))), axis=1)
+        return lower, upper, empty
+
+    def _z_chords(
+        self,
+        p: np.ndarray,
+        d: np.ndarray,
+        j: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        empty: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Chords (m) from the face windows, clipped by each piece's bottom and roof."""
+        pz, dz = p[:, 2], d[:, 2]
+        z0, z1, tc = self.z0[j], self.z1[j], self.top_closed[j]
+        with np.errstate(divide="ignore", invalid="ignore"):
             tz0 = (z0 - pz) / dz
             tz1 = (z1 - pz) / dz
             zpar = dz == 0
             lower = np.maximum(lower, np.where(zpar, -np.inf, np.minimum(tz0, tz1)))
             upper = np.minimum(upper, np.where(zpar, np.inf, np.maximum(tz0, tz1)))
         zin = (pz > z0) & ((pz < z1) | (tc & (pz <= z1)))
-        empty |= zpar & ~zin
+        gone = zpar & ~zin if empty is None else empty | (zpar & ~zin)
         span = np.minimum(upper, 1.0) - np.maximum(lower, 0.0)
         chord = np.clip(span, 0.0, None) * np.linalg.norm(d, axis=1)
-        chord[empty | (chord < CHORD_TOLERANCE_M)] = 0.0
+        chord[gone | (chord < CHORD_TOLERANCE_M)] = 0.0
         return chord
 
     def line_integral(
@@ -595,6 +690,72 @@ class ConvexPieces:
         below = (hmax < pmin) | ((hmax == pmin) & ~owned_minus)
         separated = usable & (above | below)
         return ~separated.any(axis=1)
+
+
+#: Fewest segments for which :meth:`ConvexPieces.chords` looks for vertical fans.
+FAN_MIN_SEGMENTS = 64
+
+#: Fans are used when there are at most this share of fans per segment.
+FAN_MAX_SHARE = 0.5
+
+
+def _vertical_fans(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool] | None:
+    """Segments grouped into fans sharing one end and the x, y of the other, if worthwhile.
+
+    Returns ``(order, first, swap)``: segments ``order[first[g]:first[g + 1]]`` form fan g;
+    with ``swap`` they share q (and p's x, y), else p. None when fans would not pay.
+    """
+    n = p.shape[0]
+    if n < FAN_MIN_SEGMENTS:
+        return None
+    swap = False
+    if np.all(p == p[0]):
+        keys = (q[:, 1], q[:, 0])
+    elif np.all(q == q[0]):
+        keys, swap = (p[:, 1], p[:, 0]), True
+    else:
+        keys = (q[:, 1], q[:, 0], p[:, 2], p[:, 1], p[:, 0])
+    order = np.lexsort(keys)
+    new = np.zeros(n, dtype=bool)
+    new[0] = True
+    for k in keys:
+        ks = k[order]
+        new[1:] |= ks[1:] != ks[:-1]
+    first = np.nonzero(new)[0]
+    if first.size > FAN_MAX_SHARE * n:
+        return None
+    return order, np.append(first, n), swap
+
+
+def _fan_heights(
+    pz: np.ndarray, lower: np.ndarray, upper: np.ndarray, z0: np.ndarray, z1: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Heights (m) of end points whose ray from height ``pz`` can be inside (z0, z1) for
+    some t in the face window (lower, upper) ∩ [0, 1]: a closed interval (with margin).
+
+    On the ray to height qz, z(t) = pz + t·(qz − pz) > z0 iff qz > pz + (z0 − pz)/t, which
+    is monotone in t, so the extremes over the window are at its ends.
+    """
+    tl, tu = np.maximum(lower, 0.0), np.minimum(upper, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = z0 - pz, z1 - pz
+        lo = np.where(a >= 0, pz + a / tu, np.where(tl > 0, pz + a / tl, -np.inf))
+        hi = np.where(b >= 0, np.where(tl > 0, pz + b / tl, np.inf), pz + b / tu)
+    margin = 1e-6 * (1.0 + np.abs(pz) + np.abs(z0) + np.abs(z1))
+    return np.nan_to_num(lo, nan=-np.inf) - margin, np.nan_to_num(hi, nan=np.inf) + margin
+
+
+def _z_window(
+    pz: np.ndarray, dz: np.ndarray, zlo: np.ndarray | float, zhi: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Parameters t0, t1 ∈ [0, 1] where pz + t·dz lies in [zlo, zhi], and whether any do."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (zlo - pz) / dz, (zhi - pz) / dz
+    flat = dz == 0
+    inside = (pz >= zlo) & (pz <= zhi)
+    t0 = np.where(flat, np.where(inside, 0.0, 1.0), np.clip(np.minimum(ta, tb), 0.0, 1.0))
+    t1 = np.where(flat, np.where(inside, 1.0, 0.0), np.clip(np.maximum(ta, tb), 0.0, 1.0))
+    return t0, t1, (t1 > t0) | (flat & inside)
 
 
 def _distance_to_segment(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
