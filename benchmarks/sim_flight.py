@@ -21,14 +21,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from sitl_flight import BS, ORIGIN, RATE, UE, _plan, _print  # noqa: E402
+from sitl_flight import BS, ORIGIN, RATE, UE, _plan, _print
 
-from prfi_ros.experiments.flown import flown_report  # noqa: E402
-from prfi_ros.mission import MavLink, MissionOptions, parse_origin, parse_plan  # noqa: E402
-from prfi_ros.mission.flight_path import flight_path  # noqa: E402
-from prfi_ros.mission.sim_fleet import start_fleet  # noqa: E402
-from prfi_ros.mission.sim_vehicle import SimConfig  # noqa: E402
-from prfi_ros.mission.sitl import fly, home_of  # noqa: E402
+from prfi_ros.experiments.flown import flown_report
+from prfi_ros.mission import MavLink, MissionOptions, parse_origin, parse_plan
+from prfi_ros.mission.flight_path import flight_path
+from prfi_ros.mission.sim_fleet import start_fleet
+from prfi_ros.mission.sim_vehicle import SimConfig
+from prfi_ros.mission.sitl import fly, home_of
 
 
 def run(args: argparse.Namespace) -> dict:
