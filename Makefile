@@ -13,7 +13,7 @@ STAMP_LOCK := $(VENV)/.stamp-lock
 STAMP_IF := $(VENV)/.stamp-interfaces
 STAMP_PKG := $(VENV)/.stamp-prfi_ros
 
-IF_SOURCES := $(wildcard prfi_interfaces/*.txt prfi_interfaces/*.xml prfi_interfaces/msg/*.msg prfi_interfaces/srv/*.srv)
+IF_SOURCES := $(wildcard prfi_interfaces/*.txt prfi_interfaces/*.xml prfi_interfaces/msg/*.msg prfi_interfaces/srv/*.srv prfi_interfaces/action/*.action)
 PKG_SOURCES := setup.py setup.cfg package.xml $(shell find prfi_ros config launch scripts resource -type f -not -name '*.pyc' 2>/dev/null)
 
 # A venv whose interpreter no longer runs (moved, or Python upgraded) is stale: start again.

@@ -15,6 +15,7 @@ NODE_EXECUTABLES = {
     "planner_node": "prfi_ros.nodes.planner_node:main",
     "channel_map_node": "prfi_ros.nodes.channel_map_node:main",
     "waypoint_bridge_node": "prfi_ros.nodes.waypoint_bridge_node:main",
+    "relay_mission_node": "prfi_ros.nodes.relay_mission_node:main",
 }
 
 setup(

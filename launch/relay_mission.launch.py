@@ -1,4 +1,5 @@
-"""Start the prfi_ros node set: channel_map_node, planner_node and waypoint_bridge_node.
+"""Start the prfi_ros node set: channel_map_node, planner_node, waypoint_bridge_node and
+relay_mission_node (the RelayMission action).
 
     ros2 launch prfi_ros relay_mission.launch.py
     ros2 launch prfi_ros relay_mission.launch.py scene_file:=/path/city.yaml radio_profile:=paper
@@ -15,7 +16,7 @@ from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description() -> LaunchDescription:
-    """The three nodes; launch arguments override the YAML files."""
+    """The four nodes; launch arguments override the YAML files."""
     config = PathJoinSubstitution([FindPackageShare("prfi_ros"), "config"])
     arguments = [
         DeclareLaunchArgument(
@@ -32,6 +33,11 @@ def generate_launch_description() -> LaunchDescription:
             "bridge_params",
             default_value=PathJoinSubstitution([config, "waypoint_bridge.yaml"]),
             description="parameter file of waypoint_bridge_node",
+        ),
+        DeclareLaunchArgument(
+            "mission_params",
+            default_value=PathJoinSubstitution([config, "relay_mission.yaml"]),
+            description="parameter file of relay_mission_node",
         ),
         DeclareLaunchArgument(
             "scene_file",
@@ -71,4 +77,13 @@ def generate_launch_description() -> LaunchDescription:
         output="screen",
         parameters=[LaunchConfiguration("bridge_params")],
     )
-    return LaunchDescription([*arguments, channel_map_node, planner_node, waypoint_bridge_node])
+    relay_mission_node = Node(
+        package="prfi_ros",
+        executable="relay_mission_node",
+        name="relay_mission_node",
+        output="screen",
+        parameters=[LaunchConfiguration("mission_params")],
+    )
+    return LaunchDescription(
+        [*arguments, channel_map_node, planner_node, waypoint_bridge_node, relay_mission_node]
+    )

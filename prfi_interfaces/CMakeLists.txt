@@ -6,6 +6,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Box.msg"
@@ -19,7 +20,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/LoadScene.srv"
   "srv/SetAbsorption.srv"
   "srv/ExportMissions.srv"
-  DEPENDENCIES std_msgs geometry_msgs nav_msgs
+  "action/RelayMission.action"
+  DEPENDENCIES std_msgs geometry_msgs nav_msgs action_msgs
 )
 
 # The ROS 2 wheels on PyPI export CMake targets whose include directories name the Python

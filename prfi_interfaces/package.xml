@@ -3,7 +3,7 @@
 <package format="3">
   <name>prfi_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages and services of the prfi_ros relay planner: plan requests, channel maps, relay plans and mission status.</description>
+  <description>Messages and services of the prfi_ros relay planner: plan requests, channel maps, relay plans, mission status and the RelayMission action.</description>
   <maintainer email="maintainers@prfi-ros.invalid">prfi_ros maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -13,6 +13,7 @@
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

@@ -17,7 +17,7 @@ FORBIDDEN = (
     "prfi_ros.cli",
     *(f"{pkg}_msgs" for pkg in ("std", "nav", "geometry", "sensor", "visualization", "builtin")),
 )
-LIBRARIES = ("planning", "mission", "experiments", "viz", "recording")
+LIBRARIES = ("planning", "mission", "experiments", "viz", "recording", "live")
 
 
 def _imports(path: Path) -> set[str]:

@@ -94,7 +94,7 @@ def _in_install(ws: Path, command: str) -> list[str]:
 
 def test_the_install_holds_both_packages_and_the_ros2_run_wrappers(workspace):
     install = workspace / "install"
-    for name in ("planner_node", "channel_map_node", "waypoint_bridge_node"):
+    for name in ("planner_node", "channel_map_node", "waypoint_bridge_node", "relay_mission_node"):
         wrapper = install / "prfi_ros" / "lib" / "prfi_ros" / name
         assert wrapper.is_file() and os.access(wrapper, os.X_OK), wrapper
     share = install / "prfi_ros" / "share"

@@ -197,7 +197,7 @@ def _start_demo(tmp_path: Path, domain: int) -> subprocess.Popen:
 
 
 def _wait_until_nodes_ready(out: Path, domain: int, timeout_s: float) -> None:
-    """Until the three node processes run and each has logged its ready line."""
+    """Until every node process runs and each has logged its ready line."""
     from prfi_ros.nodes.node_set import relay_mission_nodes
 
     markers = {spec.name: spec.ready_marker for spec in relay_mission_nodes()}
@@ -209,7 +209,7 @@ def _wait_until_nodes_ready(out: Path, domain: int, timeout_s: float) -> None:
             for name, marker in markers.items()
             if logs[name].exists() and marker in logs[name].read_text(errors="replace")
         ]
-        if len(ready) == len(markers) and len(_node_processes_on_domain(domain)) == 3:
+        if len(ready) == len(markers) and len(_node_processes_on_domain(domain)) == len(markers):
             return
         assert time.monotonic() < deadline, f"only {ready} ready within {timeout_s} s"
         time.sleep(0.02)
@@ -229,7 +229,7 @@ def _wait_no_nodes(domain: int, timeout_s: float) -> list[int]:
 )
 def test_interrupted_demo_stops_every_node_and_says_so(tmp_path, domain, signals):
     """Ctrl-C (SIGINT to the demo), SIGTERM, or an impatient second Ctrl-C during the
-    teardown, once the three nodes are up and the demo is planning: exit 130, nothing left."""
+    teardown, once the nodes are up and the demo is planning: exit 130, nothing left."""
     demo = _start_demo(tmp_path, domain)
     try:
         _wait_until_nodes_ready(tmp_path / "out", domain, timeout_s=60.0)

@@ -20,7 +20,7 @@ from prfi_interfaces.srv import PlanRelays
 from prfi_ros.nodes.processes import NodeProcess
 from prfi_ros.nodes.qos import LATCHED_QOS
 
-EXECUTABLES = ("planner_node", "channel_map_node", "waypoint_bridge_node")
+EXECUTABLES = ("planner_node", "channel_map_node", "waypoint_bridge_node", "relay_mission_node")
 
 
 @pytest.fixture(autouse=True)
@@ -34,7 +34,7 @@ def test_ament_index_knows_both_packages_and_their_data():
     share = Path(get_package_share_directory("prfi_ros"))
     assert (share / "package.xml").is_file()
     assert (share / "launch" / "relay_mission.launch.py").is_file()
-    for name in ("channel_map.yaml", "planner.yaml", "waypoint_bridge.yaml"):
+    for name in ("channel_map.yaml", "planner.yaml", "waypoint_bridge.yaml", "relay_mission.yaml"):
         assert (share / "config" / name).is_file(), name
     assert (share / "config" / "scenes" / "paper_city.yaml").is_file()
     assert (Path(get_package_share_directory("prfi_interfaces")) / "srv").is_dir()

@@ -21,20 +21,11 @@ from prfi_ros.mission import (
     trajectory_from_arrays,
 )
 from prfi_ros.mission.params import prepare_vehicle, read_param, set_param
-from prfi_ros.mission.testing import PeerScript, ScriptedPeer
+from prfi_ros.mission.testing import PX4_PARAMS, PeerScript, ScriptedPeer
 from prfi_ros.mission.timed import TimedOptions, fly_timed, velocity_command
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 FAST = ProtocolSettings(count_timeout_s=0.2, item_timeout_s=0.1, request_timeout_s=0.5)
-PX4_PARAMS = {
-    "MPC_Z_V_AUTO_UP": 3.0,
-    "MPC_Z_V_AUTO_DN": 1.5,
-    "MPC_XY_VEL_MAX": 12.0,
-    "MPC_XY_CRUISE": 5.0,
-    "MPC_TKO_SPEED": 1.5,
-    "COM_DISARM_PRFLT": 10.0,
-    "MIS_TAKEOFF_ALT": 2.5,
-}
 
 
 def _trajectory(uav=1, end=3.0):

@@ -16,6 +16,7 @@ from prfi_ros.nodes.channel_map_node import PARAMETERS as CHANNEL_MAP_PARAMETERS
 from prfi_ros.nodes.node_set import relay_mission_nodes
 from prfi_ros.nodes.parameters import check_value
 from prfi_ros.nodes.planner_node import PARAMETERS as PLANNER_PARAMETERS
+from prfi_ros.nodes.relay_mission_node import PARAMETERS as MISSION_PARAMETERS
 from prfi_ros.nodes.waypoint_bridge_node import PARAMETERS as BRIDGE_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +42,7 @@ def test_launch_file_starts_the_node_set_with_the_bundled_parameter_files():
 def test_parameter_files_match_the_declared_parameters():
     for spec, declared in zip(
         relay_mission_nodes(),
-        (CHANNEL_MAP_PARAMETERS, PLANNER_PARAMETERS, BRIDGE_PARAMETERS),
+        (CHANNEL_MAP_PARAMETERS, PLANNER_PARAMETERS, BRIDGE_PARAMETERS, MISSION_PARAMETERS),
         strict=True,
     ):
         data = yaml.safe_load(spec.params_file.read_text())

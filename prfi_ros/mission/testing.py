@@ -30,6 +30,18 @@ from prfi_ros.mission.sim_protocol import as_ardupilot_stores
 
 LOOPBACK = "127.0.0.1"
 
+#: Parameters as PX4 SITL answers them, for a :class:`ScriptedPeer` standing in for PX4
+#: (``PeerScript(autopilot=12, params=dict(PX4_PARAMS))``): the start reads and sets them.
+PX4_PARAMS = {
+    "MPC_Z_V_AUTO_UP": 3.0,
+    "MPC_Z_V_AUTO_DN": 1.5,
+    "MPC_XY_VEL_MAX": 12.0,
+    "MPC_XY_CRUISE": 5.0,
+    "MPC_TKO_SPEED": 1.5,
+    "COM_DISARM_PRFLT": 10.0,
+    "MIS_TAKEOFF_ALT": 2.5,
+}
+
 
 def bound_udp_port() -> socket.socket:
     """A UDP socket bound to a free loopback port (read it with ``getsockname()``)."""

@@ -27,6 +27,7 @@ from prfi_ros.nodes.processes import NodeProcess, config_dir, ros_environment, r
 CHANNEL_MAP_READY = "published channel_map revision"
 PLANNER_READY = "prepared map revision"
 BRIDGE_READY = "waiting for relay_plan"
+MISSION_READY = "serving relay_mission"
 
 
 class NodeSetError(RuntimeError):
@@ -104,15 +105,29 @@ def bridge_node(parameters: Mapping[str, object] | None = None) -> NodeSpec:
     )
 
 
+def mission_node(parameters: Mapping[str, object] | None = None) -> NodeSpec:
+    """relay_mission_node (the RelayMission action) with the bundled ``relay_mission.yaml``."""
+    return NodeSpec(
+        "relay_mission_node",
+        "prfi_ros.nodes.relay_mission_node",
+        _params_file("relay_mission.yaml"),
+        dict(parameters or {}),
+        MISSION_READY,
+    )
+
+
 def relay_mission_nodes(
     channel_map_parameters: Mapping[str, object] | None = None,
     planner_parameters: Mapping[str, object] | None = None,
     bridge_parameters: Mapping[str, object] | None = None,
+    mission_parameters: Mapping[str, object] | None = None,
 ) -> list[NodeSpec]:
-    """The whole node set of ``launch/relay_mission.launch.py``: map, planner and bridge."""
+    """The whole node set of ``launch/relay_mission.launch.py``: map, planner, bridge and
+    the RelayMission action server."""
     return [
         *default_nodes(channel_map_parameters, planner_parameters),
         bridge_node(bridge_parameters),
+        mission_node(mission_parameters),
     ]
 
 

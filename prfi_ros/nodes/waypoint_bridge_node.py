@@ -8,7 +8,11 @@ mission library (resampled, timed, per autopilot profile). Nothing flies by itse
   (``uav<k>/mission_status.last_good_plan_id``) and the upload can simply be retried;
 - ``start_missions`` (std_srvs/Trigger) arms and starts all relays together, only if every
   vehicle holds the current plan's mission;
-- ``export_missions`` (prfi_interfaces/ExportMissions) writes ``.waypoints``/``.plan`` files.
+- ``export_missions`` (prfi_interfaces/ExportMissions) writes ``.waypoints``/``.plan`` files;
+- in flight (relay_mission_node's replanning and cancel): ``switch_missions`` uploads and
+  verifies the latest plan's missions on relays that fly and switches them all at one moment
+  (a relay whose upload failed keeps its previous mission); ``hold_missions`` /
+  ``return_missions`` make every connected relay hold position / return to launch.
 
 ``auto_upload`` (off by default) uploads each new plan's missions as soon as they are built;
 it never starts them. ``uav<k>/mission_status`` (MissionStatus, latched) reports each UAV.
@@ -48,6 +52,7 @@ from prfi_ros.mission import (
     read_signing_key,
     start_missions,
 )
+from prfi_ros.mission.inflight import hold_position, return_home, switch_missions
 from prfi_ros.nodes.mission_messages import plan_trajectories
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
@@ -212,6 +217,13 @@ class WaypointBridgeNode(Node):
         self.create_service(Trigger, "start_missions", self._on_start, callback_group=command_group)
         self.create_service(
             ExportMissions, "export_missions", self._on_export, callback_group=command_group
+        )
+        self.create_service(
+            Trigger, "switch_missions", self._on_switch, callback_group=command_group
+        )
+        self.create_service(Trigger, "hold_missions", self._on_hold, callback_group=command_group)
+        self.create_service(
+            Trigger, "return_missions", self._on_return, callback_group=command_group
         )
         for link in self._links:
             self._publish_status(link)
@@ -517,6 +529,74 @@ class WaypointBridgeNode(Node):
                     f"start failed, not started; the vehicle holds plan "
                     f"{link.last_good_plan_id}'s mission: {text}",
                 )
+
+    # ------------------------------------------------------------------ in flight
+    def _on_switch(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """Upload the latest plan's missions to flying relays, verify, switch them together."""
+        try:
+            response.success, response.message = self._switch_all()
+        except Exception as exc:  # a node never dies on a request
+            response.success, response.message = False, f"switch failed unexpectedly: {exc!r}"
+            self.get_logger().error(f"switch_missions: {response.message}")
+        return response
+
+    def _switch_all(self) -> tuple[bool, str]:
+        uploaded, message = self._upload_all()
+        with self._state_lock:
+            links = [
+                link
+                for link in self._links
+                if link.mission is not None
+                and link.connection
+                and link.last_good_plan_id == link.plan_id
+            ]
+        if not links:
+            return False, f"nothing switched: {message}"
+        try:
+            report = switch_missions(
+                [self._uploader(link) for link in links], [link.mission for link in links]
+            )
+        except PrfiError as err:
+            switched = set(getattr(err, "started", ()))
+            for link in links:
+                if link.uav in switched:
+                    self._set(link, MissionStatus.STATE_STARTED, f"switched to plan {link.plan_id}")
+            return False, f"{message}; switch failed: {err}"
+        for link in links:
+            self._set(
+                link, MissionStatus.STATE_STARTED, f"switched to plan {link.plan_id} in flight"
+            )
+        text = (
+            f"switched UAV {', '.join(str(link.uav) for link in links)} within "
+            f"{report.spread_s * 1000:.0f} ms; {message}"
+        )
+        self.get_logger().info(f"switch_missions: {text}")
+        return uploaded, text
+
+    def _on_hold(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self._command_all("hold", hold_position)
+        return response
+
+    def _on_return(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self._command_all("return", return_home)
+        return response
+
+    def _command_all(self, what: str, command: object) -> tuple[bool, str]:
+        """``command(uploader)`` on every connected relay; (all accepted, what each said)."""
+        wired = [link for link in self._links if link.connection and link.uploader is not None]
+        if not wired:
+            return False, f"{what}: no relay was connected (nothing uploaded or started)"
+        parts, ok = [], True
+        for link in wired:
+            try:
+                why = command(self._uploader(link))  # type: ignore[operator]
+            except Exception as exc:  # PrfiError or a link failure: report, never die
+                why = str(exc) if isinstance(exc, PrfiError) else f"unexpected error: {exc!r}"
+            ok = ok and why is None
+            parts.append(f"UAV {link.uav}: {why or what + ' accepted'}")
+        text = "; ".join(parts)
+        (self.get_logger().info if ok else self.get_logger().warning)(f"{what}_missions: {text}")
+        return ok, text
 
     # ------------------------------------------------------------------ export
     def _on_export(

@@ -40,6 +40,13 @@ class ErrorCode(IntEnum):
     MISSION_PROTOCOL = 52
     MISSION_MISMATCH = 53
     COMMAND_REJECTED = 54
+    # Live missions (the RelayMission action of relay_mission_node).
+    UPLOAD_FAILED = 55
+    START_FAILED = 56
+    CANCELED = 60
+    PREEMPTED = 61
+    RELAY_LOST = 62
+    NODE_UNAVAILABLE = 63
 
 
 class PrfiError(Exception):

@@ -1,0 +1,381 @@
+"""One live relay mission from goal to result, talking to the node set through ports.
+
+:class:`MissionRunner` drives the phases (:mod:`.phases`): plan, upload, wait for the start
+(or start at once), fly, serve; in flight it replans when a trigger fires
+(:mod:`.triggers`) and switches every relay to the new missions together. It knows no ROS:
+the ROS node hands it a :class:`Ports` implementation (service calls and topic caches) and
+publishes its :class:`LiveFeedback`. Times are ``time.monotonic()`` seconds, positions m in
+the map frame, rates bit/s.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from prfi_ros.live.phases import Phase, PhaseMachine
+from prfi_ros.live.prediction import ConnectionClock, planned_positions
+from prfi_ros.live.triggers import ReplanTriggers
+from prfi_ros.planning.errors import ErrorCode
+from prfi_ros.planning.trajectory import Trajectory
+
+
+@dataclass
+class PlanOutcome:
+    """What the planner answered: a code, and on success the plan (its trajectories start at
+    t = 0, the moment the relays are released or switch to it)."""
+
+    code: int
+    message: str
+    plan_id: int = 0
+    trajectories: list[Trajectory] = field(default_factory=list)
+    bs: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ue: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    rate_bps: float = 0.0
+    r_cc_bps: float = 0.0
+    connection_time_s: float = math.inf
+    map_revision: int = 0
+    #: The plan as the ports know it (e.g. a RelayPlan message), handed back in the result.
+    plan: Any = None
+
+
+@dataclass
+class StepOutcome:
+    """A bridge step (upload, start, switch, hold): ``ok`` and what the bridge said."""
+
+    ok: bool
+    message: str
+
+
+@dataclass
+class LiveFeedback:
+    """One feedback message of a running mission (see RelayMission.action)."""
+
+    phase: Phase
+    message: str
+    plan_id: int
+    positions: np.ndarray
+    positions_reported: bool
+    mission_current: list[int]
+    mission_count: list[int]
+    ue_rate_bps: float
+    connection_time_s: float
+    elapsed_s: float
+    replans: int
+
+
+@dataclass
+class MissionOutcome:
+    """The result: a code (0 = success), a message, the achieved T_c (s) and the last plan."""
+
+    code: int
+    message: str
+    connection_time_s: float
+    plan: Any
+    replans: int
+
+
+class Ports(Protocol):
+    """What a mission needs from the node set (implemented by relay_mission_node)."""
+
+    def plan(self, ue: np.ndarray | None, start_config: np.ndarray | None) -> PlanOutcome:
+        """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``)."""
+
+    def upload(self, plan_id: int) -> StepOutcome:
+        """Upload and verify plan ``plan_id``'s missions on every relay (not started)."""
+
+    def start(self) -> StepOutcome:
+        """Arm and start every relay together."""
+
+    def switch(self, plan_id: int) -> StepOutcome:
+        """Upload and verify plan ``plan_id``'s missions in flight, then switch every relay."""
+
+    def stop_flight(self) -> StepOutcome:
+        """After a cancel: the relays hold position (or return, as the node is set)."""
+
+    def started(self) -> bool:
+        """Whether every relay of the plan runs its mission (e.g. the operator started it)."""
+
+    def positions(self, k_relays: int) -> np.ndarray | None:
+        """(K, 3) reported relay positions, m, or ``None`` when not every relay reports."""
+
+    def progress(self, k_relays: int) -> tuple[list[int], list[int]]:
+        """Each relay's current mission item and mission item count."""
+
+    def ue_position(self) -> np.ndarray | None:
+        """The UE's latest reported position (m), or ``None``."""
+
+    def map_revision(self) -> int:
+        """The latest channel map revision (0: none)."""
+
+    def lost_relays(self) -> list[int]:
+        """Relays (1-based) whose link is reported lost."""
+
+    def ue_rate(self, plan: PlanOutcome, positions: np.ndarray, ue: np.ndarray) -> float:
+        """UE rate (bit/s) with the relays at ``positions`` and the UE at ``ue``."""
+
+    def stop_reason(self) -> str | None:
+        """``"cancel"``, ``"preempt"`` or ``"shutdown"`` once the goal must end, else None."""
+
+    def publish(self, feedback: LiveFeedback) -> None:
+        """Send one feedback message."""
+
+
+@dataclass(frozen=True)
+class RunnerOptions:
+    """A goal's mission options and the node's timing (s, m)."""
+
+    start: bool = False
+    keep_serving: bool = False
+    replan_distance_m: float = 5.0
+    #: (K, 3) m: the relays already fly and were last seen there (a preempting goal).
+    airborne: np.ndarray | None = None
+    tick_s: float = 0.05  # how often triggers and positions are checked
+    feedback_period_s: float = 0.5
+
+
+class MissionRunner:
+    """Run one goal through its phases; :meth:`run` returns its :class:`MissionOutcome`."""
+
+    def __init__(self, ports: Ports, options: RunnerOptions) -> None:
+        self.ports = ports
+        self.options = options
+        self.machine = PhaseMachine(Phase.PLANNING, time.monotonic())
+        self.plan: PlanOutcome | None = None
+        self.replans = 0
+        self.t_start: float | None = None  # when the relays were released
+        self.t_plan = 0.0  # when the current plan's t = 0 began (s since t_start)
+        self.clock: ConnectionClock | None = None
+        self.message = "planning"
+        self._last_feedback = -math.inf
+        #: The relays' positions in the latest feedback (m).
+        self.last_positions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _enter(self, phase: Phase, message: str) -> None:
+        self.machine.advance(phase, time.monotonic())
+        self.message = message
+        self._feedback(force=True)
+
+    def _elapsed(self) -> float:
+        return 0.0 if self.t_start is None else time.monotonic() - self.t_start
+
+    def _where(self) -> tuple[np.ndarray, bool]:
+        """The relays' positions now (reported, else the plan's) and whether reported."""
+        assert self.plan is not None
+        k = len(self.plan.trajectories)
+        reported = self.ports.positions(k)
+        if reported is not None:
+            return reported, True
+        t = self._elapsed() - self.t_plan if self.t_start is not None else 0.0
+        return planned_positions(self.plan.trajectories, max(t, 0.0)), False
+
+    def _ue(self) -> np.ndarray:
+        assert self.plan is not None
+        ue = self.ports.ue_position()
+        return self.plan.ue if ue is None else ue
+
+    def _feedback(self, force: bool = False) -> float:
+        """Publish feedback (at most every feedback_period_s unless forced); the UE rate."""
+        now = time.monotonic()
+        if self.plan is None:
+            positions, reported, rate = np.zeros((0, 3)), False, 0.0
+            current, count = [], []
+            predicted, plan_id = math.inf, 0
+        else:
+            positions, reported = self._where()
+            self.last_positions = positions
+            rate = self.ports.ue_rate(self.plan, positions, self._ue())
+            current, count = self.ports.progress(len(self.plan.trajectories))
+            predicted = self.t_plan + self.plan.connection_time_s
+            plan_id = self.plan.plan_id
+        if force or now - self._last_feedback >= self.options.feedback_period_s:
+            self._last_feedback = now
+            self.ports.publish(
+                LiveFeedback(
+                    phase=self.machine.phase,
+                    message=self.message,
+                    plan_id=plan_id,
+                    positions=positions,
+                    positions_reported=reported,
+                    mission_current=current,
+                    mission_count=count,
+                    ue_rate_bps=rate,
+                    connection_time_s=predicted,
+                    elapsed_s=self._elapsed(),
+                    replans=self.replans,
+                )
+            )
+        return rate
+
+    def _outcome(self, code: int, message: str) -> MissionOutcome:
+        achieved = self.clock.connection_time_s if self.clock is not None else math.inf
+        plan = self.plan.plan if self.plan is not None else None
+        return MissionOutcome(int(code), message, achieved, plan, self.replans)
+
+    def _stopped(self) -> MissionOutcome | None:
+        """The outcome if the goal must end now (cancel, preempt, shutdown)."""
+        reason = self.ports.stop_reason()
+        if reason is None:
+            return None
+        if reason == "preempt":
+            return self._outcome(
+                ErrorCode.PREEMPTED, "preempted by a newer goal; the relays fly on until it replans"
+            )
+        if reason == "shutdown":
+            return self._outcome(ErrorCode.CANCELED, "relay_mission_node is shutting down")
+        if self.t_start is None:
+            return self._outcome(ErrorCode.CANCELED, "cancelled before the start; nothing flies")
+        step = self.ports.stop_flight()
+        if not step.ok:
+            return self._outcome(
+                ErrorCode.COMMAND_REJECTED,
+                f"cancelled, but stopping the relays failed: {step.message}",
+            )
+        return self._outcome(ErrorCode.CANCELED, f"cancelled: {step.message}")
+
+    def _wait(self, seconds: float) -> MissionOutcome | None:
+        """Sleep about ``seconds`` in ticks; the outcome if the goal must end meanwhile."""
+        deadline = time.monotonic() + seconds
+        while True:
+            stopped = self._stopped()
+            if stopped is not None:
+                return stopped
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            time.sleep(min(self.options.tick_s, left))
+
+    # ------------------------------------------------------------------ phases
+    def run(self) -> MissionOutcome:
+        """Plan, upload, start (or wait), fly and serve; the mission's outcome."""
+        self._feedback(force=True)
+        if self.options.airborne is not None:
+            return self._run_airborne(self.options.airborne)
+        plan = self.ports.plan(None, None)
+        if plan.code != 0:
+            return self._outcome(plan.code, plan.message)
+        self.plan = plan
+        stopped = self._stopped()
+        if stopped is not None:
+            return stopped
+        self._enter(Phase.UPLOADING, f"uploading plan {plan.plan_id}")
+        step = self.ports.upload(plan.plan_id)
+        if not step.ok:
+            return self._outcome(ErrorCode.UPLOAD_FAILED, f"upload failed: {step.message}")
+        self._enter(Phase.WAITING_TO_START, f"uploaded: {step.message}")
+        ended = self._until_started()
+        if ended is not None:
+            return ended
+        return self._fly()
+
+    def _run_airborne(self, last_seen: np.ndarray) -> MissionOutcome:
+        """A preempting goal while the relays fly: plan from where they are and switch."""
+        self.t_start = time.monotonic()
+        reported = self.ports.positions(len(last_seen))
+        plan = self.ports.plan(None, last_seen if reported is None else reported)
+        if plan.code != 0:
+            return self._outcome(plan.code, plan.message)
+        self.plan = plan
+        self._enter(Phase.UPLOADING, f"switching the relays to plan {plan.plan_id}")
+        step = self.ports.switch(plan.plan_id)
+        if not step.ok:
+            return self._outcome(ErrorCode.UPLOAD_FAILED, f"switch failed: {step.message}")
+        return self._fly(message=f"flying plan {plan.plan_id}: {step.message}")
+
+    def _until_started(self) -> MissionOutcome | None:
+        """Start now (goal option ``start``) or wait for the operator's start."""
+        if self.options.start:
+            step = self.ports.start()
+            if not step.ok:
+                return self._outcome(ErrorCode.START_FAILED, f"start failed: {step.message}")
+            self.message = step.message
+            return None
+        self.message = "uploaded; waiting for the operator's start (start_missions)"
+        self._feedback(force=True)
+        while not self.ports.started():
+            stopped = self._wait(self.options.tick_s)
+            if stopped is not None:
+                return stopped
+            self._feedback()
+        return None
+
+    def _fly(self, message: str = "") -> MissionOutcome:
+        """Fly and serve until served (or, with keep_serving, until cancelled)."""
+        assert self.plan is not None
+        if self.t_start is None:
+            self.t_start = time.monotonic()
+        self.clock = ConnectionClock(self.plan.rate_bps)
+        self._enter(Phase.FLYING, message or f"flying plan {self.plan.plan_id}")
+        triggers = ReplanTriggers(
+            self.options.replan_distance_m, self.plan.ue, self.plan.map_revision
+        )
+        while True:
+            stopped = self._wait(self.options.tick_s)
+            if stopped is not None:
+                return stopped
+            rate = self._feedback()
+            newly = self.clock.observe(self._elapsed(), rate)
+            phase = self.machine.phase
+            if self.clock.served and phase == Phase.FLYING:
+                self._enter(
+                    Phase.SERVING,
+                    f"serving the UE at {rate / 1e6:.1f} Mbit/s"
+                    + (f" (T_c {self.clock.connection_time_s:.1f} s)" if newly else ""),
+                )
+                if not self.options.keep_serving:
+                    return self._outcome(ErrorCode.SUCCESS, self.message)
+            elif not self.clock.served and phase == Phase.SERVING:
+                self._enter(Phase.FLYING, f"UE rate {rate / 1e6:.1f} Mbit/s below the requirement")
+            reason = self._trigger(triggers)
+            if reason is not None:
+                failed = self._replan(reason, triggers)
+                if failed is not None:
+                    return failed
+
+    def _trigger(self, triggers: ReplanTriggers) -> str | None:
+        """The first replanning trigger that fired, if any."""
+        for uav in self.ports.lost_relays():
+            reason = triggers.relay_lost(uav)
+            if reason is not None:
+                return reason
+        ue = self.ports.ue_position()
+        if ue is not None:
+            reason = triggers.ue_moved(ue)
+            if reason is not None:
+                return reason
+        return triggers.map_changed(self.ports.map_revision())
+
+    def _replan(self, reason: str, triggers: ReplanTriggers) -> MissionOutcome | None:
+        """Plan from the relays' positions, switch them to it; an outcome only on failure."""
+        assert self.plan is not None
+        self._enter(Phase.REPLANNING, f"replanning: {reason}")
+        positions, _ = self._where()
+        ue = self._ue()
+        t_replan = self._elapsed()
+        plan = self.ports.plan(ue, positions)
+        if plan.code != 0:
+            # The relays keep their missions; the next trigger tries again.
+            triggers.planned(ue, self.ports.map_revision())
+            self._enter(
+                Phase.FLYING, f"replan failed, flying plan {self.plan.plan_id} on: {plan.message}"
+            )
+            return None
+        self._enter(Phase.UPLOADING, f"switching the relays to plan {plan.plan_id} ({reason})")
+        step = self.ports.switch(plan.plan_id)
+        triggers.planned(plan.ue, plan.map_revision)
+        if not step.ok:
+            self._enter(
+                Phase.FLYING,
+                f"switch to plan {plan.plan_id} failed; the relays keep plan "
+                f"{self.plan.plan_id}: {step.message}",
+            )
+            return None
+        self.plan, self.t_plan = plan, t_replan
+        self.replans += 1
+        self._enter(Phase.FLYING, f"flying plan {plan.plan_id}: {step.message}")
+        return None

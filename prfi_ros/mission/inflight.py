@@ -1,0 +1,113 @@
+"""Relays already in the air: switch them to new missions together, hold, or return.
+
+- :func:`switch_missions`: after new missions were uploaded and verified on relays that
+  are flying, ``MISSION_SET_CURRENT`` to the item after each mission's hold goes to every
+  relay at its ``start_delay_s`` after one common moment (the start's own release,
+  :mod:`~prfi_ros.mission.start`), confirmed by ``MISSION_CURRENT``. The new missions were
+  built from a plan that starts where the relays are, so the take-off and the hold at its
+  start point are skipped and the relays fly on from where they are without landing.
+  ArduPilot and PX4 both take ``MISSION_SET_CURRENT`` in a running mission (PX4 while in
+  mission mode).
+- :func:`hold_position` / :func:`return_home`: a mode change (``MAV_CMD_DO_SET_MODE``)
+  to the autopilot's position hold (ArduCopter LOITER, PX4 AUTO.LOITER) or its return
+  (ArduCopter RTL, PX4 AUTO.RTL), acknowledged by the autopilot.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from prfi_ros.mission.errors import StartError
+from prfi_ros.mission.items import Mission
+from prfi_ros.mission.results import command_result_name
+from prfi_ros.mission.start import StartReport, _command, _release
+from prfi_ros.mission.uploader import MissionUploader
+
+MAV_CMD_DO_SET_MODE = 176
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
+#: (custom main mode, sub mode) of the position hold and of the return, per MAV_AUTOPILOT.
+MODES: dict[int, dict[str, tuple[float, float]]] = {
+    MAV_AUTOPILOT_ARDUPILOTMEGA: {"hold": (5.0, 0.0), "return": (6.0, 0.0)},  # LOITER, RTL
+    MAV_AUTOPILOT_PX4: {"hold": (4.0, 3.0), "return": (4.0, 5.0)},  # AUTO.LOITER, AUTO.RTL
+}
+MODE_NAMES = {"hold": "position hold", "return": "return to launch"}
+
+
+@dataclass
+class SwitchReport:
+    """When each relay (by UAV number) was sent its switch and when it confirmed it, s
+    after the common moment (``switch_monotonic``, ``time.monotonic()``)."""
+
+    switch_monotonic: float = 0.0
+    sent_at_s: dict[int, float] = field(default_factory=dict)
+    acked_at_s: dict[int, float] = field(default_factory=dict)
+
+    @property
+    def spread_s(self) -> float:
+        """Largest difference between the relays' confirmations, s."""
+        times = list(self.acked_at_s.values())
+        return max(times) - min(times) if times else 0.0
+
+
+def switch_missions(
+    uploaders: Sequence[MissionUploader],
+    missions: Sequence[Mission],
+    *,
+    timeout_s: float = 1.0,
+    retries: int = 3,
+    on_status: Callable[[int, str], None] | None = None,
+) -> SwitchReport:
+    """Switch every flying relay to its (uploaded, verified) new mission at one moment.
+
+    :class:`~prfi_ros.mission.errors.StartError` names the relay that did not take it;
+    ``started`` then lists the relays that did switch.
+    """
+    say = on_status or (lambda _uav, _text: None)
+    pairs = list(zip(uploaders, missions, strict=True))
+    start_report = StartReport()
+    failed = _release(pairs, start_report, timeout_s, retries, say)
+    report = SwitchReport(
+        start_report.release_monotonic,
+        dict(start_report.sent_at_s),
+        dict(start_report.acked_at_s),
+    )
+    if failed is not None:
+        index, reason = failed
+        _, mission = pairs[index]
+        raise StartError(
+            f"uav{mission.uav}", f"UAV {mission.uav} {reason}", started=sorted(report.acked_at_s)
+        )
+    return report
+
+
+def _set_mode(up: MissionUploader, which: str, timeout_s: float) -> str | None:
+    """Change ``up``'s vehicle to its ``which`` mode; None if accepted, else the reason."""
+    kind = up.autopilot.autopilot if up.autopilot is not None else MAV_AUTOPILOT_ARDUPILOTMEGA
+    main, sub = MODES.get(kind, MODES[MAV_AUTOPILOT_ARDUPILOTMEGA])[which]
+    since = time.monotonic()
+    result = _command(
+        up,
+        MAV_CMD_DO_SET_MODE,
+        [MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub],
+        timeout_s=timeout_s,
+        retries=2,
+    )
+    if result == 0:
+        return None
+    texts = " / ".join(dict.fromkeys(up.link.texts_since(up.target_system, since)[-3:]))
+    why = "no answer" if result is None else command_result_name(result)
+    return f"{MODE_NAMES[which]} refused ({why})" + (f": {texts}" if texts else "")
+
+
+def hold_position(up: MissionUploader, timeout_s: float = 1.5) -> str | None:
+    """The relay holds where it is; None when the autopilot took it, else the reason."""
+    return _set_mode(up, "hold", timeout_s)
+
+
+def return_home(up: MissionUploader, timeout_s: float = 1.5) -> str | None:
+    """The relay returns to its launch point; None when the autopilot took it, else why."""
+    return _set_mode(up, "return", timeout_s)
