@@ -104,3 +104,65 @@ def test_on_demand_search_refuses_what_cannot_fit(city, monkeypatch):
             ctx, Leaders.of(ctx, q2), a, a_dest, s, "paper", Deadline(None), 1000
         )
     assert err.value.code.name == "INVALID_CONFIG" and "flight_grid" in str(err.value)
+
+
+def _path_length(grid, path):
+    pts = grid.points[np.asarray(path)]
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+@pytest.mark.parametrize("req", REQUESTS)
+def test_tentative_path_on_demand_is_a_shortest_path_through_the_members(city, req):
+    from prfi_ros.planning.extended_search import tentative_path_on_demand
+    from prfi_ros.planning.lazy_search import shortest_path
+    from prfi_ros.planning.relay_chain import chain_sets
+
+    ctx = city.context(city.validate(req))
+    sets = chain_sets(ctx)
+    grid = ctx.grid
+    s = int(feasible_init.takeoff_points(ctx, sets.allowed[0])[-1])
+    full, _ = shortest_path(grid.adjacency_matrix(ctx.n2), s, sets.final)
+    # members: N2 without the middle of the shortest path, so the search must go round
+    member = ctx.n2.copy()
+    middle = np.asarray(full[len(full) // 3 : 2 * len(full) // 3])
+    member[middle[~sets.final[middle]]] = False
+    asked = []
+
+    def is_member(_ctx, idx):
+        asked.append(idx.size)
+        return member[idx]
+
+    got = tentative_path_on_demand(ctx, is_member, s, sets.final, Deadline(None), 100)
+    want, cost = shortest_path(grid.adjacency_matrix(member), s, sets.final)
+    assert got is not None and want is not None
+    assert np.all(member[got]) and sets.final[got[-1]] and got[0] == s
+    assert _path_length(grid, got) == pytest.approx(cost, rel=1e-12)
+    assert len(asked) >= 2  # the first path crossed removed points
+    assert sum(asked) < grid.n_points  # only paths' points were tested
+
+
+@pytest.mark.parametrize("req", REQUESTS[:2])
+def test_n2_on_demand_plans_with_the_same_tentative_cost(city, req, monkeypatch):
+    from prfi_ros.planning import prepared
+    from prfi_ros.planning.sampling import sample_around_path
+
+    full_init = feasible_initialization(city.context(city.validate(req)), Deadline(None))
+    monkeypatch.setattr(prepared, "ON_DEMAND_SET_MIN_POINTS", 0)
+    ctx = city.context(city.validate(req))
+    assert ctx.last_set_on_demand
+    init = feasible_initialization(ctx, Deadline(None))
+    n2 = city.context(city.validate(req)).n2
+    a1 = ctx.r_bs(2 * ctx.r_cc_bps)
+    assert (a1.tobytes(), float(ctx.thr_feasible[1]), None) not in ctx._sets  # N2 not built
+    assert np.all(n2[init.tentative_path])
+    grid = ctx.grid
+    assert _path_length(grid, init.tentative_path) == pytest.approx(
+        _path_length(grid, full_init.tentative_path), rel=1e-12
+    )
+    samples, stats = sample_around_path(
+        ctx, init.configs, 500, np.random.default_rng(1), Deadline(None)
+    )
+    assert samples.shape[0] > 100 and stats.set_sizes[1] == grid.n_points
+    assert np.all(n2[samples[:, 1]])  # the chain test keeps only points of N2
+    result = city.plan(req)
+    assert result.status == "success"

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import heapq
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from prfi_ros.planning.errors import NoValidTrajectoryError
-from prfi_ros.planning.lazy_search import ZERO_WEIGHT
+from prfi_ros.planning.lazy_search import ZERO_WEIGHT, shortest_path
 from prfi_ros.planning.memory_guard import check_memory
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext
@@ -58,6 +59,41 @@ class _Membership:
             for j, c in zip(missing.tolist(), (cap >= self.rcc).tolist(), strict=True):
                 known[j] = c
         return q[np.fromiter((known[j] for j in q.tolist()), dtype=bool, count=q.size)]
+
+
+def tentative_path_on_demand(
+    ctx: RequestContext,
+    member: Callable[[RequestContext, np.ndarray], np.ndarray],
+    s: int,
+    targets: np.ndarray,
+    deadline: Deadline,
+    max_iterations: int,
+) -> list[int] | None:
+    """UAV-K's shortest grid path from ``s`` to the nearest ``targets`` point through the
+    points where ``member(ctx, idx)`` holds (A_K), testing only the points of paths found.
+
+    Dijkstra over the whole grid's adjacency; the points of the path found that are not
+    members are removed (edges into them made infinite) and the search repeated. The
+    result is a shortest path through the members (among equal ones, possibly another
+    than the search over the members alone). ``s`` and the targets must be members.
+    """
+    grid = ctx.grid
+    full = grid.adjacency_csr
+    out = np.zeros(grid.n_points, dtype=bool)
+    matrix = full
+    for _ in range(max_iterations):
+        deadline.check("tentative path")
+        path, _ = shortest_path(matrix, s, targets & ~out)
+        if path is None:
+            return None
+        idx = np.asarray(path, dtype=np.int64)
+        ok = member(ctx, idx)
+        if np.all(ok):
+            return path
+        out[idx[~ok]] = True
+        matrix = full.copy()
+        matrix.data[out[full.indices]] = np.inf
+    raise NoValidTrajectoryError(None, "UAV tentative path search: did not settle")
 
 
 def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray, need: float) -> np.ndarray:

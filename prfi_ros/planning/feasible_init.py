@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from prfi_ros.planning.errors import NoValidTrajectoryError, UnreachableRateError
-from prfi_ros.planning.extended_search import follower_path_on_demand
+from prfi_ros.planning.extended_search import follower_path_on_demand, tentative_path_on_demand
 from prfi_ros.planning.lazy_search import LazyGraph, lazy_shortest_path, shortest_path
 from prfi_ros.planning.memory_guard import BYTES_PER_EXTENDED_EDGE, check_memory
 from prfi_ros.planning.plan_types import Deadline
@@ -129,7 +129,10 @@ def _tentative_path(
         if path is None:
             raise NoValidTrajectoryError(None, "the UAV cannot reach a destination grid point")
         return np.asarray(path, dtype=np.int64)
-    path, _ = shortest_path(grid.adjacency_matrix(n_set), s, sets.final)
+    if n_set is None:  # a large grid: A_K tested along the paths found
+        path = tentative_path_on_demand(ctx, sets.in_last, s, sets.final, deadline, max_iterations)
+    else:
+        path, _ = shortest_path(grid.adjacency_matrix(n_set), s, sets.final)
     if path is None:
         raise NoValidTrajectoryError(
             None,

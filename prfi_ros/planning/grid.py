@@ -174,6 +174,11 @@ class FlightGrid:
         indptr = np.searchsorted(self.adj_src[order], np.arange(self.n_points + 1))
         return indptr, self.adj_dst[order], self.adj_len[order]
 
+    @cached_property
+    def adjacency_csr(self) -> sparse.csr_matrix:
+        """The whole grid's :meth:`adjacency_matrix` (kept; do not modify it)."""
+        return self.adjacency_matrix()
+
     def adjacency_matrix(self, node_mask: np.ndarray | None = None) -> sparse.csr_matrix:
         """Sparse (n, n) matrix of edge lengths (m), keeping edges between masked nodes."""
         keep = np.ones(self.adj_src.shape, dtype=bool)

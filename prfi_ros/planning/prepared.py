@@ -27,6 +27,9 @@ from prfi_ros.planning.memory_guard import memory_limit_bytes as default_memory_
 from prfi_ros.planning.rates import hop_thresholds
 from prfi_ros.planning.scene import Scene
 
+#: Grids with more points test A_K (N₂ for K = 2) point by point on demand.
+ON_DEMAND_SET_MIN_POINTS = 20_000
+
 
 class PreparedScene:
     """Flight grid and lazily computed grid capacities (bit/s) of one scene and channel."""
@@ -114,6 +117,7 @@ class RequestContext:
         self.thr_connect = hop_thresholds(self.relays, self.r_cc_bps, self.rate_bps)
         self.edges_checked = 0
         self._sets: dict[tuple, np.ndarray] = {}
+        self._members: dict[tuple, np.ndarray] = {}
 
     @property
     def grid(self) -> FlightGrid:
@@ -160,6 +164,37 @@ class RequestContext:
             )
             self._sets[key] = got
         return got
+
+    @property
+    def last_set_on_demand(self) -> bool:
+        """Whether A_K (K >= 2; N₂ for K = 2) is tested point by point, never built.
+
+        On a grid of more than :data:`ON_DEMAND_SET_MIN_POINTS` points: building it means
+        line of sight from nearly every grid point, and a point outside it costs a link to
+        every source; a plan needs it only along UAV-K's tentative path (the samples' chain
+        test keeps only points of A_K, :mod:`.sampling`).
+        """
+        return self.relays >= 2 and self.grid.n_points > ON_DEMAND_SET_MIN_POINTS
+
+    def reach_member(self, sources: np.ndarray, rate_bps: float, idx: np.ndarray) -> np.ndarray:
+        """Whether grid points ``idx`` are in ``reach_from(sources, rate_bps)``, computed
+        for those points only (and remembered for the request)."""
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        full = self._sets.get((sources.tobytes(), rate_bps, None))
+        if full is not None:
+            return full[idx]
+        state = self._members.setdefault(
+            (sources.tobytes(), rate_bps), np.zeros(self.grid.n_points, dtype=np.int8)
+        )
+        todo = np.unique(idx[state[idx] == 0])
+        if todo.size:
+            targets = np.zeros(self.grid.n_points, dtype=bool)
+            targets[todo] = True
+            got = self.capacities.reach(
+                sources, rate_bps, self.prepared.radius_m(rate_bps), targets
+            )
+            state[todo] = np.where(got[todo], 1, -1)
+        return state[idx] > 0
 
     @property
     def n2(self) -> np.ndarray:

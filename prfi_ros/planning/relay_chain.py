@@ -25,11 +25,24 @@ from prfi_ros.planning.prepared import RequestContext
 
 @dataclass(frozen=True)
 class ChainSets:
-    """Masks over the grid: ``allowed[k−1]`` = A_k, ``dest[k−1]`` = B_k (k < K), D_K."""
+    """Masks over the grid: ``allowed[k−1]`` = A_k, ``dest[k−1]`` = B_k (k < K), D_K.
 
-    allowed: list[np.ndarray]
+    On a large grid A_K (K >= 2) is not built (``allowed[-1]`` is None): membership is
+    tested on demand (:meth:`in_last`; :attr:`RequestContext.last_set_on_demand`).
+    """
+
+    allowed: list[np.ndarray | None]
     dest: list[np.ndarray]
     final: np.ndarray
+
+    def in_last(self, ctx: RequestContext, idx: np.ndarray) -> np.ndarray:
+        """Whether grid points ``idx`` are in A_K."""
+        last = self.allowed[-1]
+        if last is not None:
+            return last[np.asarray(idx, dtype=np.int64)]
+        prev = self.allowed[-2]
+        assert prev is not None
+        return ctx.reach_member(prev, float(ctx.thr_feasible[ctx.relays - 1]), idx)
 
 
 def chain_sets(ctx: RequestContext) -> ChainSets:
@@ -41,13 +54,17 @@ def chain_sets(ctx: RequestContext) -> ChainSets:
     b1 = ctx.r_bs(k * rcc + rate)
     if k == 1:
         return ChainSets([a1], [], b1 & near_ue)
-    allowed = [a1]
+    allowed: list[np.ndarray | None] = [a1]
     for hop in range(1, k):
-        allowed.append(ctx.reach_from(allowed[-1], float(ctx.thr_feasible[hop])))
+        if hop == k - 1 and ctx.last_set_on_demand:
+            allowed.append(None)
+        else:
+            allowed.append(ctx.reach_from(allowed[-1], float(ctx.thr_feasible[hop])))
     dest = [b1]
     for hop in range(1, k - 1):
         dest.append(ctx.reach_from(dest[-1], float(ctx.thr_connect[hop]), allowed[hop]))
-    final = ctx.reach_from(dest[-1], float(ctx.thr_connect[k - 1]), near_ue & allowed[-1])
+    # D_K lies in A_K (B_{K−1} ⊆ A_{K−1}, thr_connect >= thr_feasible): no need to ask
+    final = ctx.reach_from(dest[-1], float(ctx.thr_connect[k - 1]), near_ue)
     return ChainSets(allowed, dest, final)
 
 

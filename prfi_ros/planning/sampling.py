@@ -82,11 +82,20 @@ class _InverseDistanceDraws:
 
 
 def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
-    """Grid indices each UAV samples from: A_1 … A_K (R(q_BS, K r_CC) and, for K = 2, N₂)."""
+    """Grid indices each UAV samples from: A_1 … A_K (R(q_BS, K r_CC) and, for K = 2, N₂).
+
+    Where A_K is tested on demand (:attr:`RequestContext.last_set_on_demand`, a large
+    grid) UAV-K samples the whole grid instead: a draw is kept only if
+    c(q̃_{K−1}, q̃_K) >= r_CC with q̃_{K−1} ∈ A_{K−1}, which puts q̃_K in A_K, so the
+    kept CPs have the same distribution as when drawn from A_K (only more are drawn).
+    """
     a = ctx.r_bs(ctx.relays * ctx.r_cc_bps)
     sets = [a]
     for hop in range(1, ctx.relays):
-        sets.append(ctx.reach_from(sets[-1], float(ctx.thr_feasible[hop])))
+        if hop == ctx.relays - 1 and ctx.last_set_on_demand:
+            sets.append(np.ones(ctx.grid.n_points, dtype=bool))
+        else:
+            sets.append(ctx.reach_from(sets[-1], float(ctx.thr_feasible[hop])))
     return [np.nonzero(s)[0] for s in sets]
 
 
