@@ -7,6 +7,7 @@ argparse alone takes ``--bs -30,-30,0`` or ``--origin -35.36,149.16,584`` for tw
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -84,4 +85,7 @@ def test_prfi_plan_with_a_bs_30_m_outside_the_city(capsys):
     doc = json.loads(capsys.readouterr().out)
     assert code == 0, doc["message"]
     assert doc["bs"] == [-30.0, -30.0, 0.0]
-    assert all(traj[0]["x"] == 0.0 and traj[0]["y"] == 0.0 for traj in doc["trajectories"])
+    # the relays take off around the region's corner (0, 0, 0), the launch point
+    for traj, start in zip(doc["trajectories"], doc["starts"], strict=True):
+        assert [traj[0]["x"], traj[0]["y"], traj[0]["z"]] == start
+        assert math.hypot(start[0], start[1]) < 10.0 and min(start[:2]) >= 0.0

@@ -1,9 +1,12 @@
 """``prfi plan``: the JSON contract, the human summary and JSON-lines batches."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = str(ROOT / "config" / "scenes" / "paper_city.yaml")
@@ -51,15 +54,25 @@ def test_plan_json_matches_the_plan_contract():
         "v_max_mps",
         "bs",
         "ue",
+        "starts",
+        "airborne",
+        "min_separation_m",
+        "min_relay_distance_m",
     ):
         assert key in d
     assert d["status"] == "success" and d["error_code"] == 0 and d["frame"] == "map"
     assert d["scene"]["name"] == "paper_city"
     assert d["planning_time_s"] < d["connection_time_s"]
     assert len(d["trajectories"]) == 2
-    for traj in d["trajectories"]:
+    # the default take-off: a ring around the BS, 6 m apart, kept 5 m apart throughout
+    (x1, y1, _), (x2, y2, _) = d["starts"]
+    assert math.hypot(x1 - x2, y1 - y2) == pytest.approx(6.0)
+    assert [(x1 + x2) / 2, (y1 + y2) / 2] == pytest.approx([5.0, 5.0])
+    assert d["min_separation_m"] == 5.0 and d["min_relay_distance_m"] >= 5.0 - 1e-6
+    assert d["airborne"] is False
+    for traj, start in zip(d["trajectories"], d["starts"], strict=True):
         assert set(traj[0]) == {"t", "x", "y", "z"}
-        assert traj[0]["t"] == 0.0 and [traj[0]["x"], traj[0]["y"]] == [5.0, 5.0]
+        assert traj[0]["t"] == 0.0 and [traj[0]["x"], traj[0]["y"], traj[0]["z"]] == start
         times = [w["t"] for w in traj]
         assert times == sorted(times)
     assert d["ue_rate_bps"] >= 1e8

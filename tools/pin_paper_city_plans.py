@@ -30,6 +30,7 @@ from prfi_ros.planning import (
     TomographicChannel,
     load_radio_profile,
     load_scene,
+    paper_settings,
 )
 
 #: Diagnostics that are deterministic (no wall-clock times).
@@ -84,7 +85,7 @@ def _settings(overrides: dict) -> PlannerSettings:
     kw = dict(overrides)
     if "grid_counts" in kw:
         kw["grid_counts"] = tuple(kw["grid_counts"])
-    return PlannerSettings(**kw)
+    return paper_settings(**kw)
 
 
 def plan_case(case: dict) -> dict:

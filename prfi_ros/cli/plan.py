@@ -18,8 +18,19 @@ are accepted too)::
 
 ``bs`` or ``bs_geo``, ``ue`` or ``ue_geo`` (``[x, y, z]`` or ``"x,y,z"`` in m; geodetic
 ``[lat, lon(, alt)]``) and ``rate_bps`` (or ``rate``, bit/s) are required; ``seed``,
-``planner``, ``relays``, ``r_cc_bps`` (``r_cc``), ``v_max_mps`` (``v_max``) and
-``time_budget_s`` (``time_budget``) are optional.
+``planner``, ``relays``, ``r_cc_bps`` (``r_cc``), ``v_max_mps`` (``v_max``),
+``time_budget_s`` (``time_budget``), ``takeoff_spacing_m`` (``takeoff_spacing``),
+``min_separation_m`` (``min_separation``), ``takeoff_points`` and ``start_config``
+(``[[x, y, z], …]``, one point per relay, m) are optional.
+
+Take-off and separation: by default the relays take off from a ring around the launch
+point, neighbours ``--takeoff-spacing`` (6 m) apart, and every pair keeps
+``--min-separation`` (5 m) at every time; ``--paper-takeoff`` is the paper's setting (all
+at the BS, no separation; both 0). ``--takeoff K=X,Y,Z`` gives relay K's take-off point
+and ``--start K=X,Y,Z`` its current position in the air (a plan from there: replanning in
+flight); give either for every relay 1…K. The JSON output carries ``starts`` (each relay's
+first point), ``airborne``, ``min_separation_m`` and ``min_relay_distance_m`` (the closest
+two relays come, exact).
 Exit status: 0 if every plan succeeded, 1 if planning failed (e.g. UNREACHABLE_RATE,
 TIMEOUT), 2 on bad input: a missing or malformed option or batch line, a position the scene
 cannot take, an invalid scene, radio profile or algorithm parameter (``--samples``,
@@ -48,6 +59,10 @@ BATCH_KEYS: dict[str, str] = {
     "r_cc_bps": "r_cc",
     "v_max_mps": "v_max",
     "time_budget_s": "time_budget",
+    "takeoff_spacing_m": "takeoff_spacing",
+    "min_separation_m": "min_separation",
+    "takeoff_points": "takeoff_points",
+    "start_config": "start_config",
 }
 _LONG_NAMES = {short: long for long, short in BATCH_KEYS.items()}
 
@@ -83,6 +98,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--r-cc", type=float, default=None, help="command-and-control rate, bit/s")
     p.add_argument("--v-max", type=float, default=None, help="maximum UAV speed, m/s")
     p.add_argument("--time-budget", type=float, default=None, help="planning budget, s")
+    p.add_argument(
+        "--takeoff-spacing",
+        type=float,
+        default=None,
+        metavar="M",
+        help="take-off ring around the launch point: neighbours M metres apart (default 6)",
+    )
+    p.add_argument(
+        "--min-separation",
+        type=float,
+        default=None,
+        metavar="M",
+        help="every pair of relays at least M metres apart at every time (default 5)",
+    )
+    p.add_argument(
+        "--paper-takeoff",
+        action="store_true",
+        help="the paper's setting: every relay takes off at the BS, no separation (both 0)",
+    )
+    p.add_argument(
+        "--takeoff",
+        action="append",
+        metavar="K=X,Y,Z",
+        help="relay K's take-off point in metres (repeat for every relay 1..K)",
+    )
+    p.add_argument(
+        "--start",
+        action="append",
+        metavar="K=X,Y,Z",
+        help="relay K's current position in the air, m: plan from there (every relay 1..K)",
+    )
     p.add_argument("--samples", type=int, default=500, help="sampled CPs C (default 500)")
     p.add_argument("--neighbours", type=int, default=50, help="roadmap neighbours (50)")
     p.add_argument(
@@ -104,6 +150,29 @@ def _parse_point(text: Any, name: str) -> Any:
         except ValueError:
             return text
     return text
+
+
+def _relay_points(items: list[str] | None, name: str) -> list[Any] | None:
+    """``["1=X,Y,Z", "2=X,Y,Z"]`` (or plain ``X,Y,Z`` in relay order) -> a list of points.
+
+    Relay numbers must be 1…K, each once; a malformed item raises ``ValueError`` naming
+    ``name`` (the request field).
+    """
+    if not items:
+        return None
+    points: dict[int, Any] = {}
+    for n, item in enumerate(items, start=1):
+        key, sep, rest = item.partition("=")
+        try:
+            k = int(key) if sep else n
+        except ValueError:
+            raise ValueError(f"{name}: {item!r} is not K=X,Y,Z") from None
+        if k in points:
+            raise ValueError(f"{name}: relay {k} is given twice")
+        points[k] = _parse_point(rest if sep else item, name)
+    if sorted(points) != list(range(1, len(points) + 1)):
+        raise ValueError(f"{name}: relays must be numbered 1..K, got {sorted(points)}")
+    return [points[k] for k in sorted(points)]
 
 
 def _missing_terminal(entry: dict[str, Any], prefix: str, scene: Any) -> tuple[str, str] | None:
@@ -176,11 +245,13 @@ def run(args: argparse.Namespace) -> int:
         load_radio_profile,
         load_scene,
     )
+    from prfi_ros.planning.plan_types import PAPER_TAKEOFF, RING_TAKEOFF
 
     try:
         scene = load_scene(args.scene)
         radio = load_radio_profile(args.radio)
-        settings = PlannerSettings(n_samples=args.samples, neighbours=args.neighbours)
+        takeoff = PAPER_TAKEOFF if args.paper_takeoff else RING_TAKEOFF
+        settings = PlannerSettings(n_samples=args.samples, neighbours=args.neighbours, **takeoff)
     except PrfiError as err:
         _emit(_error_dict(err.code, err.field, err.message), args.json)
         return EXIT_BAD_INPUT
@@ -201,6 +272,10 @@ def run(args: argparse.Namespace) -> int:
             r_cc_bps=entry.get("r_cc"),
             v_max=entry.get("v_max"),
             time_budget_s=entry.get("time_budget"),
+            takeoff_spacing_m=entry.get("takeoff_spacing"),
+            min_separation_m=entry.get("min_separation"),
+            takeoff_points=_points_field(entry.get("takeoff_points")),
+            start_config=_points_field(entry.get("start_config")),
         )
 
     if args.batch is None:
@@ -216,7 +291,16 @@ def run(args: argparse.Namespace) -> int:
             "r_cc": args.r_cc,
             "v_max": args.v_max,
             "time_budget": args.time_budget,
+            "takeoff_spacing": args.takeoff_spacing,
+            "min_separation": args.min_separation,
         }
+        try:
+            entry["takeoff_points"] = _relay_points(args.takeoff, "takeoff_points")
+            entry["start_config"] = _relay_points(args.start, "start_config")
+        except ValueError as exc:
+            field = str(exc).split(":")[0]
+            _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, field, str(exc)), args.json)
+            return EXIT_BAD_INPUT
         problem = _missing_terminal(entry, "--", scene)
         if problem:
             _emit(_error_dict(ErrorCode.INVALID_ARGUMENT, *problem), args.json)
@@ -264,6 +348,13 @@ def run(args: argparse.Namespace) -> int:
         codes.append(exit_code_for(result["error_code"]))
         _emit(result, args.json)
     return worst(codes)
+
+
+def _points_field(value: Any) -> Any:
+    """A list of points, each ``[x, y, z]`` or ``"x,y,z"``; anything else left for validation."""
+    if isinstance(value, list):
+        return [_parse_point(v, "point") for v in value]
+    return value
 
 
 def _short_keys(entry: dict[str, Any], number: int) -> dict[str, Any]:

@@ -26,7 +26,7 @@ import numpy as np
 
 from prfi_ros.experiments.draws import DEFAULT_PADDING_M
 from prfi_ros.experiments.figures import FIGURES, METHODS, FigureSpec
-from prfi_ros.planning import InvalidArgumentError, PlannerSettings
+from prfi_ros.planning import InvalidArgumentError, PlannerSettings, paper_settings
 
 #: Version of the CSV / sidecar layout; bumped when the columns change.
 FORMAT_VERSION = 2
@@ -78,7 +78,7 @@ class ExperimentConfig:
     rate_mbps: float | None = None
     scene: str = "paper_city"
     radio: str = "paper"
-    settings: PlannerSettings = field(default_factory=PlannerSettings)
+    settings: PlannerSettings = field(default_factory=paper_settings)
     time_budget_s: float | None = 120.0
     curve_dt_s: float = 0.5
     padding_m: float = DEFAULT_PADDING_M

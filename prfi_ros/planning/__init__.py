@@ -27,9 +27,16 @@ Planning
     (``SUPPORTED_RELAYS``): prfi 1–6 (the paper's algorithm is K = 2), prfi_plus 1–6
     (PRFI refined, :mod:`prfi_ros.planning.refine`), prm 1–6,
     benchmark1 1, benchmark2 1–6, benchmark3 2.
+    Take-off and separation: each relay takes off from its own point (default a ring of
+    ``takeoff_spacing_m`` around the launch point, or ``PlanRequest.takeoff_points``), or
+    the plan starts in the air (``start_config``); every pair keeps ``min_separation_m``
+    at every time (:func:`closest_approach`, exact). :func:`paper_settings` /
+    :data:`PAPER_TAKEOFF`: all at the launch point, no separation (the paper's setting,
+    :class:`PlannerSettings`' default); :data:`RING_TAKEOFF`: the ring 6 m apart and 5 m
+    separation that ``prfi plan`` and the planner node default to.
 Evaluation
     :func:`evaluate` -> :class:`Evaluation`: r_k(t), r_UE(t) on a uniform time grid, T_c,
-    and validity (eqs. 3b–3e) under any channel.
+    and validity (eqs. 3b–3e, and the separation) under any channel.
 """
 
 from prfi_ros.planning.baselines import benchmark_height, benchmark_trajectories
@@ -52,6 +59,7 @@ from prfi_ros.planning.errors import (
     PlanningError,
     PlanningTimeoutError,
     PrfiError,
+    SeparationViolationError,
     UnknownPlannerError,
     UnreachableRateError,
     UnsupportedRelayCountError,
@@ -61,27 +69,34 @@ from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.plan_types import (
     MAX_RELAYS,
+    PAPER_TAKEOFF,
     PLANNER_NAMES,
+    RING_TAKEOFF,
     SUPPORTED_RELAYS,
     PlannerSettings,
     PlanRequest,
     PlanResult,
+    paper_settings,
 )
 from prfi_ros.planning.planner import Planner
 from prfi_ros.planning.radio import RadioProfile, load_radio_profile, radio_from_mapping
 from prfi_ros.planning.rates import hop_thresholds, rates_from_capacities, relay_rates
 from prfi_ros.planning.scene import GridSpec, Scene
 from prfi_ros.planning.scene_loader import load_scene, scene_from_mapping
+from prfi_ros.planning.separation import ClosestApproach, closest_approach
 from prfi_ros.planning.trajectory import Trajectory, trajectories_from_configs, waypoint_times
 from prfi_ros.planning.voxels import VoxelField
 
 __all__ = [
     "CHANNEL_NAMES",
     "MAX_RELAYS",
+    "PAPER_TAKEOFF",
     "PLANNER_NAMES",
+    "RING_TAKEOFF",
     "SUPPORTED_RELAYS",
     "Box",
     "Channel",
+    "ClosestApproach",
     "ConfigError",
     "ErrorCode",
     "Evaluation",
@@ -103,6 +118,7 @@ __all__ = [
     "PrfiError",
     "RadioProfile",
     "Scene",
+    "SeparationViolationError",
     "TomographicChannel",
     "Trajectory",
     "UnknownPlannerError",
@@ -111,11 +127,13 @@ __all__ = [
     "VoxelField",
     "benchmark_height",
     "benchmark_trajectories",
+    "closest_approach",
     "evaluate",
     "hop_thresholds",
     "load_radio_profile",
     "load_scene",
     "make_channel",
+    "paper_settings",
     "radio_from_mapping",
     "rates_from_capacities",
     "relay_rates",

@@ -58,30 +58,44 @@ def benchmark_trajectories(
     v_max_mps: float,
     height_m: float | None = None,
     launch: np.ndarray | None = None,
+    starts: np.ndarray | None = None,
 ) -> list[Trajectory]:
     """Untruncated trajectories of benchmark ``name`` (``benchmark1`` … ``benchmark3``).
 
-    They start at ``launch`` (m; default the BS), where the relays take off.
+    They start at ``launch`` (m; default the BS), where the relays take off, or each UAV at
+    its own point of ``starts`` (K, 3), climbing straight up above it to h (the targets
+    stay those above ``launch``).
     """
     h = benchmark_height(scene, height_m)
     bs = np.asarray(bs if launch is None else launch, dtype=float)
     ue = np.asarray(ue, dtype=float)
     top_bs = np.array([bs[0], bs[1], h])
+    k_uavs = {"benchmark1": 1, "benchmark3": 2}.get(name, relays)
+    own = (
+        np.repeat(bs[None, :], k_uavs, axis=0)
+        if starts is None
+        else np.asarray(starts, dtype=float).reshape(-1, 3)
+    )
+    tops = own.copy()
+    tops[:, 2] = h
     # UAVs stay in the region: "above the UE" is above the region's point nearest a UE outside
     xy_lo, xy_hi = np.asarray(scene.region_lo[:2]), np.asarray(scene.region_hi[:2])
     top_ue = np.array([*np.clip(ue[:2], xy_lo, xy_hi), h])
     if name == "benchmark1":
-        return [_straight([bs, top_bs, 0.5 * (top_bs + top_ue)], v_max_mps)]
+        return [_straight([own[0], tops[0], 0.5 * (top_bs + top_ue)], v_max_mps)]
     if name == "benchmark2":
         return [
             _straight(
-                [bs, top_bs, (1 - f) * top_bs + f * top_ue],
+                [own[j], tops[j], (1 - f) * top_bs + f * top_ue],
                 v_max_mps,
             )
-            for f in (np.arange(1, relays + 1) / (relays + 1))
+            for j, f in enumerate(np.arange(1, relays + 1) / (relays + 1))
         ]
     if name == "benchmark3":
-        return [_straight([bs, top_bs], v_max_mps), _straight([bs, top_bs, top_ue], v_max_mps)]
+        return [
+            _straight([own[0], tops[0]], v_max_mps),
+            _straight([own[1], tops[1], top_ue], v_max_mps),
+        ]
     raise InvalidArgumentError("planner", f"unknown benchmark {name!r}")
 
 

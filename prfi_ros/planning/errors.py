@@ -30,6 +30,7 @@ class ErrorCode(IntEnum):
     UNKNOWN_PLANNER = 16
     NO_VALID_TRAJECTORY = 20
     TIMEOUT = 21
+    SEPARATION_VIOLATION = 22
     NO_MAP = 30
     INVALID_MAP = 31
     NO_PLAN = 32
@@ -118,6 +119,12 @@ class NoValidTrajectoryError(PlanningError):
     """The planner searched and found no valid trajectory."""
 
     code = ErrorCode.NO_VALID_TRAJECTORY
+
+
+class SeparationViolationError(PlanningError):
+    """A trajectory brings two relays closer than ``min_separation_m`` (never a success)."""
+
+    code = ErrorCode.SEPARATION_VIOLATION
 
 
 class PlanningTimeoutError(PlanningError):

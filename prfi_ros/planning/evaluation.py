@@ -4,8 +4,9 @@ A plan made on the LOS model can be evaluated on the tomographic one, as in the 
 Rates are sampled on a uniform time grid (plus every waypoint time). Validity needs:
 r_k >= r_CC at every sample (3d), no leg faster than v_max (3e), every position in F̄ (3b;
 before a UAV first reaches F̄ it is taking off and need only stay out of obstacles and
-no-fly zones) and every leg clear of obstacle and no-fly interiors (checked exactly), and a
-finite connection time.
+no-fly zones) and every leg clear of obstacle and no-fly interiors (checked exactly), every
+pair of UAVs at least ``min_separation_m`` apart at every time (exact closest approach,
+:mod:`prfi_ros.planning.separation`), and a finite connection time.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.rates import hop_capacities, rates_from_capacities
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.separation import closest_approach
 from prfi_ros.planning.trajectory import Trajectory
 
 #: Relative slack when comparing rates and speeds with their limits.
@@ -37,14 +39,19 @@ class Evaluation:
     max_speed_mps: float
     final_ue_rate_bps: float
     problems: list[str] = field(default_factory=list)
+    #: closest two UAVs come (m, exact; inf with one UAV)
+    min_relay_distance_m: float = float("inf")
+    #: every pair kept the required separation at every time
+    separation_ok: bool = True
 
     @property
     def valid(self) -> bool:
-        """Feasible (3b–3e) with a finite connection time."""
+        """Feasible (3b–3e), separated, with a finite connection time."""
         return (
             self.feasible_rates
             and self.speed_ok
             and self.positions_ok
+            and self.separation_ok
             and bool(np.isfinite(self.connection_time_s))
         )
 
@@ -72,8 +79,13 @@ def evaluate(
     v_max_mps: float,
     dt_s: float = 0.1,
     scene: Scene | None = None,
+    min_separation_m: float = 0.0,
 ) -> Evaluation:
-    """Rates r_k(t), r_UE(t) on a uniform grid of step ``dt_s`` (s), T_c and validity."""
+    """Rates r_k(t), r_UE(t) on a uniform grid of step ``dt_s`` (s), T_c and validity.
+
+    ``min_separation_m`` (m): the distance every pair of UAVs must keep (0: not required;
+    the closest approach is reported either way).
+    """
     scene = scene if scene is not None else channel.scene
     times = sample_times(trajectories, dt_s)
     pos = positions_at(trajectories, times)
@@ -113,6 +125,10 @@ def evaluate(
             if np.any(hit):
                 positions_ok = False
                 problems.append(f"UAV-{k + 1} leg {int(np.argmax(hit))} crosses an obstacle")
+    closest = closest_approach(trajectories)
+    separation_ok = closest.keeps(min_separation_m)
+    if not separation_ok:
+        problems.append(closest.describe(min_separation_m))
     return Evaluation(
         times=times,
         relay_rates_bps=r,
@@ -124,4 +140,6 @@ def evaluate(
         max_speed_mps=max_speed,
         final_ue_rate_bps=float(r_ue[-1]),
         problems=problems,
+        min_relay_distance_m=closest.distance_m,
+        separation_ok=separation_ok,
     )

@@ -16,7 +16,10 @@ lifted and the chain below it planned again. For K = 2 these are exactly the pap
 
 The UAVs take off from the BS (or the region's ground point nearest a BS outside the
 region) and fly straight to the take-off grid point (the nearest point of R(q_BS, K·r_CC)
-whose straight climb is clear). Every step of T_W^V is checked in continuous time (lazily,
+whose straight climb is clear). From their own take-off points (or in the air), or with a
+minimum separation, each flies to its own grid point instead (:mod:`.takeoff`), and no
+follower node is closer than the separation to a leader at its layer; the edge checks keep
+the separation in continuous time. Every step of T_W^V is checked in continuous time (lazily,
 on the shortest path found, edges failing are removed and the search repeated): for UAV-j,
 the hops UAV-j → … → UAV-K; for UAV-1 the whole chain. So T_W^V is a valid trajectory, not
 only valid at its waypoints.
@@ -35,6 +38,8 @@ from prfi_ros.planning.memory_guard import BYTES_PER_EXTENDED_EDGE, check_memory
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext, limiting_hop_message
 from prfi_ros.planning.relay_chain import ChainSets, Leaders, chain_sets
+from prfi_ros.planning.separation import points_separated_from
+from prfi_ros.planning.takeoff import separated_takeoff_points
 
 #: Extended graphs with more (layer, point) nodes are searched on demand, not built.
 ON_DEMAND_MIN_NODES = 200_000
@@ -57,8 +62,9 @@ class FeasibleInit:
 
 def takeoff_points(ctx: RequestContext, allowed: np.ndarray) -> np.ndarray:
     """(K,) grid points the relays climb to from ``ctx.starts``: the nearest allowed one
-    whose straight climb (all relays together) is clear; with distinct starts, each relay's
-    nearest allowed point with a clear climb of its own, the joint climb checked."""
+    whose straight climb (all relays together) is clear; with distinct starts or a minimum
+    separation, each relay its own point
+    (:func:`~prfi_ros.planning.takeoff.separated_takeoff_points`)."""
     cand = np.nonzero(allowed)[0]
     if cand.size == 0:
         raise UnreachableRateError(
@@ -68,15 +74,9 @@ def takeoff_points(ctx: RequestContext, allowed: np.ndarray) -> np.ndarray:
         )
     starts = ctx.starts
     k = ctx.relays
-    if np.all(starts == starts[0]):
+    if np.all(starts == starts[0]) and ctx.min_separation_m <= 0:
         return np.full(k, _takeoff_point(ctx, cand, starts, np.arange(k)), dtype=np.int64)
-    out = np.array(
-        [_takeoff_point(ctx, cand, starts[j : j + 1], np.array([j])) for j in range(k)],
-        dtype=np.int64,
-    )
-    if not ctx.edges_feasible(starts[None], ctx.grid.points[out][None])[0]:
-        raise NoValidTrajectoryError("bs", "the relays' climbs to the flight grid are not clear")
-    return out
+    return separated_takeoff_points(ctx, allowed)
 
 
 def _takeoff_point(
@@ -178,6 +178,10 @@ def follower_path(
     n_layers = q2.size
     served = ctx.capacities.block(q2, cols)  # c(q_{j+1}[n], q_j) for q_j in A_j
     member = served >= leaders.serve_bps  # N_j[n], (N, g)
+    if ctx.min_separation_m > 0:  # UAV-j too close to a leader at layer n: no node
+        for col in range(leaders.nodes.shape[1]):
+            lead_pts = grid.points[leaders.nodes[:, col]]
+            member &= points_separated_from(lead_pts, grid.points[cols], ctx.min_separation_m)
     d1 = a_dest[cols] & (served[-1] >= leaders.dest_bps) & member[-1]
     if local[s] < 0 or not member[0, local[s]] or not np.any(d1):
         return None

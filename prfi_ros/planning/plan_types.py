@@ -65,6 +65,9 @@ class PlannerSettings:
     refine_batch: int = 32  # prfi_plus: random candidate shortcuts per round
     refine_starts: int = 4  # prfi_plus: waypoints a direct step towards the UE may start from
     refine_channel: str = "evaluation"  # prfi_plus judges r_UE on: "evaluation" | "planning"
+    # take-off ring: neighbours this far apart (0: all at the launch point, as in the paper)
+    takeoff_spacing_m: float = 0.0
+    min_separation_m: float = 0.0  # every pair of relays at least this far apart at all times
 
     def __post_init__(self) -> None:
         """Reject a bad setting at construction, naming it (:class:`ConfigError`)."""
@@ -80,6 +83,8 @@ class PlannerSettings:
         _check_number(self.eval_dt_s, "eval_dt_s", positive=True)
         _check_number(self.capacity_cache_mb, "capacity_cache_mb", minimum=0.0)
         _check_int(self.dense_capacity_max_points, "dense_capacity_max_points", minimum=0)
+        _check_number(self.takeoff_spacing_m, "takeoff_spacing_m", minimum=0.0)
+        _check_number(self.min_separation_m, "min_separation_m", minimum=0.0)
         if self.memory_limit_mb is not None:
             _check_number(self.memory_limit_mb, "memory_limit_mb", positive=True)
         if self.edge_check_spacing_m is not None:
@@ -95,6 +100,21 @@ class PlannerSettings:
             value = getattr(self, key)
             if value not in choices:
                 raise ConfigError(key, f"must be one of {', '.join(choices)}, got {value!r}")
+
+
+#: The paper's take-off (Sec. II): every relay at the launch point, no separation enforced.
+#: The experiments of Figs. 3–5 and the pinned plans use it.
+PAPER_TAKEOFF: dict[str, float] = {"takeoff_spacing_m": 0.0, "min_separation_m": 0.0}
+
+
+#: What ``prfi plan`` and the planner node default to: relays on a ring 6 m apart, kept at
+#: least 5 m apart at all times (real vehicles cannot share one spot).
+RING_TAKEOFF: dict[str, float] = {"takeoff_spacing_m": 6.0, "min_separation_m": 5.0}
+
+
+def paper_settings(**overrides: Any) -> PlannerSettings:
+    """:class:`PlannerSettings` at the paper's take-off (:data:`PAPER_TAKEOFF`), plus overrides."""
+    return PlannerSettings(**{**PAPER_TAKEOFF, **overrides})
 
 
 #: Edge weights of the extended graph (eq. 4): UAV-1's distance, or the step's travel time.
@@ -130,6 +150,12 @@ class PlanRequest:
     ``bs_geo``/``ue_geo`` give a terminal as ``(lat, lon[, alt])`` instead (degrees, degrees,
     metres above the scene origin's altitude; without ``alt`` on the scene's ground), on a
     scene with a geodetic origin; then ``bs``/``ue`` are ``None``.
+
+    Take-off and separation (m): ``takeoff_points`` gives each relay's take-off point
+    (K × 3, scene frame; default a ring of ``takeoff_spacing_m`` around the launch point,
+    :mod:`prfi_ros.planning.takeoff`); ``start_config`` (K × 3) instead starts the plan from
+    the relays' current positions in the air (replanning in flight). ``min_separation_m``
+    is kept by every pair of relays at every time. ``None``: the planner's setting.
     """
 
     bs: Sequence[float] | None
@@ -143,6 +169,10 @@ class PlanRequest:
     time_budget_s: float | None = None
     bs_geo: Sequence[float] | None = None
     ue_geo: Sequence[float] | None = None
+    takeoff_points: Sequence[Sequence[float]] | None = None
+    start_config: Sequence[Sequence[float]] | None = None
+    takeoff_spacing_m: float | None = None
+    min_separation_m: float | None = None
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -181,6 +211,10 @@ class PlanResult:
     rate_bps: float | None = None
     r_cc_bps: float | None = None
     v_max_mps: float | None = None
+    starts: list[list[float]] | None = None
+    airborne: bool = False
+    min_separation_m: float | None = None
+    min_relay_distance_m: float = math.inf
     scene_name: str = ""
     scene_path: str | None = None
     frame: str = "map"
@@ -196,7 +230,10 @@ class PlanResult:
         """The ``prfi plan --json`` object (non-finite numbers become ``null``).
 
         ``origin`` (``{"lat", "lon", "alt"}``: deg, deg, m AMSL of the ENU origin) is there
-        whenever the scene has a geodetic origin.
+        whenever the scene has a geodetic origin. ``starts`` is each relay's take-off point
+        (or, with ``airborne``, its position in the air when the plan starts), m;
+        ``min_relay_distance_m`` the closest two relays come on the returned trajectories
+        (exact; ``null`` with one relay).
         """
 
         def vec(v: Sequence[float] | None) -> list[float] | None:
@@ -218,6 +255,10 @@ class PlanResult:
             "rate_bps": _finite_or_none(self.rate_bps),
             "r_cc_bps": _finite_or_none(self.r_cc_bps),
             "v_max_mps": _finite_or_none(self.v_max_mps),
+            "starts": self.starts,
+            "airborne": self.airborne,
+            "min_separation_m": _finite_or_none(self.min_separation_m),
+            "min_relay_distance_m": _finite_or_none(self.min_relay_distance_m),
             "planning_time_s": self.planning_time_s,
             "preparation_time_s": self.preparation_time_s,
             "connection_time_s": _finite_or_none(self.connection_time_s),

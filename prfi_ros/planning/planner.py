@@ -23,6 +23,7 @@ from prfi_ros.planning.errors import (
     ErrorCode,
     NoValidTrajectoryError,
     PrfiError,
+    SeparationViolationError,
     UnreachableRateError,
 )
 from prfi_ros.planning.evaluation import Evaluation, evaluate
@@ -33,6 +34,7 @@ from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest,
 from prfi_ros.planning.prepared import (
     PreparedScene,
     RequestContext,
+    hop_name,
     limiting_hop_message,
     path_cost_s,
 )
@@ -48,6 +50,7 @@ from prfi_ros.planning.refine import (
 from prfi_ros.planning.roadmap import roadmap_shortest_path
 from prfi_ros.planning.sampling import sample_around_path, sample_uniform
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.separation import closest_approach, configs_separated
 from prfi_ros.planning.trajectory import Trajectory, trajectories_from_configs
 from prfi_ros.planning.validation import ValidRequest, validate_request
 
@@ -145,6 +148,8 @@ class Planner:
             valid.r_cc_bps,
             valid.v_max_mps,
             launch=valid.launch,
+            starts=valid.starts,
+            min_separation_m=valid.min_separation_m,
         )
 
     def evaluate(
@@ -161,6 +166,7 @@ class Planner:
             valid.v_max_mps,
             dt_s=self.settings.eval_dt_s,
             scene=self.scene,
+            min_separation_m=valid.min_separation_m,
         )
 
     def plan(self, request: PlanRequest) -> PlanResult:
@@ -188,6 +194,8 @@ class Planner:
             result.bs, result.ue = tuple(valid.bs.tolist()), tuple(valid.ue.tolist())
             result.rate_bps, result.r_cc_bps = valid.rate_bps, valid.r_cc_bps
             result.v_max_mps, result.seed = valid.v_max_mps, valid.seed
+            result.starts, result.airborne = valid.starts.tolist(), valid.airborne
+            result.min_separation_m = valid.min_separation_m
             deadline = Deadline(valid.time_budget_s)
             if valid.planner.startswith("benchmark"):
                 self._plan_benchmark(valid, result)
@@ -219,8 +227,15 @@ class Planner:
         result.trajectories = trajs
         result.connection_time_s = ev.connection_time_s
         result.ue_rate_bps = ev.final_ue_rate_bps
+        result.min_relay_distance_m = ev.min_relay_distance_m
         result.diagnostics["evaluation_valid"] = ev.valid
         result.diagnostics["evaluation_problems"] = ev.problems
+        if not ev.separation_ok:
+            # the planners check every edge exactly; this is the last line of defence
+            raise SeparationViolationError(
+                "min_separation_m",
+                f"{valid.planner}: " + closest_approach(trajs).describe(valid.min_separation_m),
+            )
         return ev
 
     def _plan_roadmap(self, valid: ValidRequest, deadline: Deadline, result: PlanResult) -> None:
@@ -230,14 +245,18 @@ class Planner:
         rng = np.random.default_rng(valid.seed)
         k = valid.relays
         diag = result.diagnostics
-        if ctx.c_bs_ue >= valid.rate_bps:
+        start = np.full((1, k), -1)
+        if not ctx.starts_at_launch and not ctx.is_feasible(start)[0]:
+            raise NoValidTrajectoryError(valid.starts_field, _start_problem(ctx, valid))
+        if ctx.c_bs_ue >= valid.rate_bps if ctx.starts_at_launch else ctx.is_destination(start)[0]:
             # The BS already serves the UE directly on the planning channel: the start CP
-            # [q_BS, q_BS] is a destination of Sec. III-C, so the relays stay at the BS.
+            # [q_BS, q_BS] is a destination of Sec. III-C, so the relays stay at the BS
+            # (at their take-off points, or where they are in the air).
             # Deliberately the planning channel, not the evaluation one: PRFI plans with the
             # model it assumes (LOS in the paper). When BS and UE are out of LOS but the
             # tomographic direct rate suffices, it plans a flight whose T_c, judged on the
             # evaluation channel, is 0 all the same (docs/PLANNING.md, "Direct link").
-            trajs = [Trajectory(np.zeros(1), valid.launch[None, :]) for _ in range(k)]
+            trajs = [Trajectory(np.zeros(1), ctx.starts[j][None, :]) for j in range(k)]
             result.planned_cost_s = result.initial_cost_s = 0.0
             diag["direct_link"] = True
         else:
@@ -263,6 +282,11 @@ class Planner:
                 )
                 nodes = np.concatenate([np.full((1, k), -1), samples], axis=0)
                 forced = []
+            if ctx.min_separation_m > 0:  # CPs with two relays too close are no nodes
+                n0 = nodes.shape[0] - samples.shape[0]
+                near = ~configs_separated(ctx.positions(samples), ctx.min_separation_m)
+                nodes = np.delete(nodes, n0 + np.nonzero(near)[0], axis=0)
+                diag["samples_too_close"] = int(near.sum())
             diag.update(
                 samples=stats.accepted,
                 sample_draws=stats.draws,
@@ -343,6 +367,7 @@ class Planner:
             valid.v_max_mps,
             self.settings.benchmark_height_m,
             launch=valid.launch,
+            starts=valid.starts,
         )
         trajs = stop_at_best_rate(
             trajs,
@@ -366,6 +391,21 @@ class Planner:
         result.status = "success"
         result.error_code = ErrorCode.SUCCESS
         result.message = f"{valid.planner}: connection after {ev.connection_time_s:.2f} s"
+
+
+def _start_problem(ctx: RequestContext, valid: ValidRequest) -> str:
+    """Why the relays' start configuration is not connected (r_k < r_CC)."""
+    caps = ctx.node_hop_capacities(np.full((1, ctx.relays), -1))[0]
+    hop = int(np.argmax(caps[:-1] < ctx.thr_feasible[:-1]))
+    where = {
+        "start_config": "at start_config",
+        "takeoff_points": "at takeoff_points",
+    }.get(valid.starts_field, "on the take-off ring")
+    return (
+        f"the relays {where} are not connected: the {hop_name(hop, ctx.relays)} hop "
+        f"carries {caps[hop]:.4g} bit/s, below the {ctx.thr_feasible[hop]:.4g} bit/s the "
+        "relays' command and control need (r_k >= r_CC)"
+    )
 
 
 def _keeps_failed_trajectory(result: PlanResult) -> bool:

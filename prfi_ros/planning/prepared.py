@@ -24,8 +24,9 @@ from prfi_ros.planning.capacity_cache import (
 from prfi_ros.planning.channels import Channel, FreeSpaceLosChannel
 from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.memory_guard import memory_limit_bytes as default_memory_limit
-from prfi_ros.planning.rates import hop_thresholds
+from prfi_ros.planning.rates import hop_capacities, hop_thresholds
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.separation import edges_separated
 
 #: Grids with more points test A_K (N₂ for K = 2) point by point on demand.
 ON_DEMAND_SET_MIN_POINTS = 20_000
@@ -80,8 +81,10 @@ class RequestContext:
 
     ``launch`` is where the relays take off (the BS unless it stands outside the region;
     see :func:`~prfi_ros.planning.validation.launch_point`). ``starts`` (K, 3) is where
-    each relay's trajectory begins (default: every relay at ``launch``); node index -1 in
-    column k is UAV-(k+1) there.
+    each relay's trajectory begins (its take-off point on the ring around ``launch``, or
+    its position in the air; default: every relay at ``launch``); node index -1 in column
+    k is UAV-(k+1) there. Every pair of relays keeps ``min_separation_m`` (m) on every
+    edge.
     """
 
     prepared: PreparedScene
@@ -93,6 +96,7 @@ class RequestContext:
     v_max_mps: float
     launch: np.ndarray | None = None
     starts: np.ndarray | None = None
+    min_separation_m: float = 0.0
 
     def __post_init__(self) -> None:
         pts = self.prepared.grid.points
@@ -103,6 +107,8 @@ class RequestContext:
         if self.starts is None:
             self.starts = np.repeat(self.launch[None, :], self.relays, axis=0)
         self.starts = np.asarray(self.starts, dtype=float).reshape(self.relays, 3)
+        #: all relays start at the launch point (the paper's take-off): node -1 is "at the BS"
+        self.starts_at_launch = bool(np.all(self.starts == self.launch))
         #: c(q_BS, q) for every grid point q
         self.c_bs = ch.capacity(self.bs, pts)
         #: c(q, q_UE) where q is within c⁻¹(rate) of the UE (only there can it reach the
@@ -207,20 +213,33 @@ class RequestContext:
 
     # ------------------------------------------------------------- node lookups
     def positions(self, nodes: np.ndarray) -> np.ndarray:
-        """(M, K, 3) positions of (M, K) node indices (-1 is the take-off point)."""
+        """(M, m, 3) positions of (M, m) node indices of UAV-(K−m+1) … UAV-K (m = K: all);
+        -1 is the UAV's start (``starts``)."""
         idx = np.asarray(nodes)
         out = self.grid.points[np.clip(idx, 0, None)]
         at_start = idx < 0
         if np.any(at_start):
-            out[at_start] = np.broadcast_to(self.starts[: idx.shape[-1]], out.shape)[at_start]
+            own = self.starts[self.relays - idx.shape[-1] :]
+            out[at_start] = np.broadcast_to(own, out.shape)[at_start]
         return out
 
     def node_hop_capacities(self, nodes: np.ndarray) -> np.ndarray:
-        """(M, K+1) hop capacities of CPs given as (M, K) grid indices (-1: at the BS).
+        """(M, K+1) hop capacities of CPs given as (M, K) grid indices (-1: at the start).
 
-        The UE hop is :attr:`c_ue_near`: exact wherever it can reach the rate, else 0.
+        The UE hop is :attr:`c_ue_near`: exact wherever it can reach the rate, else 0. With
+        every relay starting at the launch point (the paper), a relay there counts as at
+        the BS; otherwise the hops of CPs holding a start are computed from the positions.
         """
         idx = np.asarray(nodes, dtype=np.int64)
+        caps = self._grid_hop_capacities(idx)
+        if not self.starts_at_launch:
+            rows = np.nonzero(np.any(idx < 0, axis=1))[0]
+            if rows.size:
+                q = self.positions(idx[rows])
+                caps[rows] = hop_capacities(self.prepared.channel, self.bs, q, self.ue)
+        return caps
+
+    def _grid_hop_capacities(self, idx: np.ndarray) -> np.ndarray:
         m, k = idx.shape
         caps = np.empty((m, k + 1))
         first = idx[:, 0]
@@ -259,10 +278,12 @@ class RequestContext:
     def edges_feasible(self, a: np.ndarray, b: np.ndarray, first_relay: int = 1) -> np.ndarray:
         """Whether the UAVs can fly straight from CP ``a`` to CP ``b`` keeping r_k >= r_CC.
 
-        ``a`` and ``b`` are (E, K, 3) positions. Each UAV's segment must avoid obstacle and
-        no-fly interiors (exact), and the hop capacities must meet their thresholds at
-        intermediate CPs spaced so that no UAV moves more than ``edge_check_spacing_m``
-        between two of them. The end CPs are assumed feasible (they are roadmap nodes).
+        ``a`` and ``b`` are (E, K, 3) positions. Every pair of UAVs must keep
+        ``min_separation_m`` throughout (exact, :mod:`prfi_ros.planning.separation`), each
+        UAV's segment must avoid obstacle and no-fly interiors (exact), and the hop
+        capacities must meet their thresholds at intermediate CPs spaced so that no UAV
+        moves more than ``edge_check_spacing_m`` between two of them. The end CPs are
+        assumed feasible (they are roadmap nodes).
         With ``first_relay`` j > 1, ``a`` and ``b`` hold UAV-j … UAV-K only (E, K − j + 1, 3)
         and the hops from UAV-j on are checked (a part of the chain, planned first).
         """
@@ -272,9 +293,9 @@ class RequestContext:
         if e == 0:
             return np.zeros(0, dtype=bool)
         self.edges_checked += e
-        ok = np.ones(e, dtype=bool)
+        ok = edges_separated(a, b, self.min_separation_m)
         scene = self.prepared.scene
-        moving = np.any(a != b, axis=2)  # (E, K)
+        moving = np.any(a != b, axis=2) & ok[:, None]  # (E, K)
         if not scene.flight_solids.empty and np.any(moving):
             ei, ki = np.nonzero(moving)
             hit = scene.segments_blocked_flight(a[ei, ki], b[ei, ki])

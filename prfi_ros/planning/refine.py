@@ -38,6 +38,7 @@ from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext
 from prfi_ros.planning.rates import hop_capacities
+from prfi_ros.planning.separation import configs_separated
 
 #: Relative slack for "shorter": a shortcut must save more than this fraction of a second.
 _MIN_SAVING_S = 1e-6
@@ -75,8 +76,12 @@ def _meets(
 
 
 def feasible_configs(ctx: RequestContext, q: np.ndarray) -> np.ndarray:
-    """Whether each (M, K, 3) CP has r_k >= r_CC for every UAV (planning channel)."""
-    return _meets(ctx.prepared.channel, ctx, q, ctx.thr_feasible[:-1])
+    """Whether each (M, K, 3) CP has r_k >= r_CC for every UAV (planning channel) and
+    every pair of UAVs ``ctx.min_separation_m`` apart."""
+    ok = configs_separated(q, ctx.min_separation_m)
+    if np.any(ok):
+        ok[ok] = _meets(ctx.prepared.channel, ctx, q[ok], ctx.thr_feasible[:-1])
+    return ok
 
 
 def connected_configs(

@@ -2,8 +2,11 @@
 
 The flight region limits the UAVs only: the BS and the UE may stand anywhere outside a
 building (and not below the ground), inside or outside the region; the channel covers the
-link to them. The relays take off at the BS when it is in the region, else at the nearest
-free ground point of the region (:func:`launch_point`).
+link to them. The relays take off around the launch point: the BS when it is in the
+region, else the nearest free ground point of the region (:func:`launch_point`); each on
+its own point of a ring of ``takeoff_spacing_m`` (:mod:`prfi_ros.planning.takeoff`), or
+at the ``takeoff_points`` the request gives, or the plan starts in the air from the
+request's ``start_config``. Every pair of start points is ``min_separation_m`` apart.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from prfi_ros.planning.plan_types import (
     PlanRequest,
 )
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.separation import SEPARATION_TOLERANCE_M
+from prfi_ros.planning.takeoff import free_takeoff, takeoff_ring
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,23 @@ class ValidRequest:
     r_cc_bps: float
     v_max_mps: float
     time_budget_s: float | None
+    #: (K, 3) where each relay's trajectory begins (m): its take-off point, or its
+    #: position in the air when ``airborne``
+    starts: np.ndarray | None = None
+    #: whether the plan starts from ``start_config`` (relays in the air)
+    airborne: bool = False
+    #: the request field the starts come from: start_config, takeoff_points or the ring's
+    #: takeoff_spacing_m
+    starts_field: str = "takeoff_spacing_m"
+    #: every pair of relays keeps at least this distance (m) at every time
+    min_separation_m: float = 0.0
+    #: neighbours of the default take-off ring are this far apart (m)
+    takeoff_spacing_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.starts is None:
+            starts = np.repeat(np.asarray(self.launch, dtype=float)[None, :], self.relays, 0)
+            object.__setattr__(self, "starts", starts)
 
 
 def _number(value: object, name: str, allow_none: bool = False) -> float | None:
@@ -183,6 +205,117 @@ def launch_point(bs: np.ndarray, scene: Scene) -> np.ndarray:
     )
 
 
+def _point_list(value: object, name: str, k: int) -> np.ndarray:
+    """(K, 3) points (m) of a request field: one point of 3 coordinates per relay."""
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
+        raise InvalidArgumentError(
+            name, f"{name} must be {k} points of 3 coordinates (m), one per relay, got {value!r}"
+        )
+    if len(value) != k:
+        raise InvalidArgumentError(
+            name, f"{name} must give one point per relay: {k} point(s), got {len(value)}"
+        )
+    rows = []
+    for i, p in enumerate(value):
+        label = f"{name}[{i}]"
+        if isinstance(p, str) or not isinstance(p, Sequence | np.ndarray) or len(p) != 3:
+            raise InvalidArgumentError(
+                label, f"{label} (UAV-{i + 1}) must be 3 coordinates X,Y,Z (m), got {p!r}"
+            )
+        rows.append([_number(v, f"{label}[{c}]") for c, v in enumerate(p)])
+    return np.asarray(rows, dtype=float).reshape(k, 3)
+
+
+def _where(p: np.ndarray) -> str:
+    return f"({p[0]:g}, {p[1]:g}, {p[2]:g}) m"
+
+
+def _check_start_points(points: np.ndarray, name: str, scene: Scene) -> None:
+    """Each point in the region, above the ground, outside buildings and no-fly zones."""
+    for i, p in enumerate(points):
+        label = f"{name}[{i}]"
+        what = f"{label} (UAV-{i + 1}) at {_where(p)}"
+        if not scene.in_region(p)[0]:
+            raise OutsideRegionError(
+                label,
+                f"{what} is outside the flight region "
+                f"({tuple(scene.region_lo)}..{tuple(scene.region_hi)} m)",
+            )
+        idx = int(scene.obstacle_index(p)[0])
+        if idx >= 0:
+            box = scene.obstacles[idx]
+            raise InsideObstacleError(
+                label, f"{what} is inside building {box.name or idx} ({box.lo}..{box.hi} m)"
+            )
+        zone_idx = int(scene.no_fly_index(p)[0])
+        if zone_idx >= 0:
+            zone = scene.no_fly_zones[zone_idx]
+            raise InsideObstacleError(
+                label,
+                f"{what} is inside no-fly zone {zone.name or zone_idx} ({zone.lo}..{zone.hi} m)",
+            )
+        if not free_takeoff(p, scene)[0]:
+            raise InsideObstacleError(label, f"{what} is not in free space")
+
+
+def _check_separated(points: np.ndarray, name: str, min_separation_m: float) -> None:
+    """Every pair of the (K, 3) start points at least ``min_separation_m`` apart."""
+    k = points.shape[0]
+    for i in range(k):
+        for j in range(i + 1, k):
+            d = float(np.linalg.norm(points[i] - points[j]))
+            if d < min_separation_m - SEPARATION_TOLERANCE_M:
+                raise InvalidArgumentError(
+                    name,
+                    f"{name}: UAV-{i + 1} and UAV-{j + 1} are {d:.3g} m apart, below "
+                    f"min_separation_m = {min_separation_m:g} m",
+                )
+
+
+def _distance_setting(value: object, name: str, default: float) -> float:
+    v = _number(value, name, allow_none=True)
+    v = default if v is None else v
+    if v < 0:
+        raise InvalidArgumentError(name, f"{name} must be >= 0 m, got {v:g}")
+    return v
+
+
+def resolve_starts(
+    request: PlanRequest,
+    scene: Scene,
+    launch: np.ndarray,
+    ue: np.ndarray,
+    relays: int,
+    spacing_m: float,
+    min_separation_m: float,
+) -> tuple[np.ndarray, str]:
+    """(K, 3) start of each relay's trajectory (m) and the field it comes from.
+
+    ``start_config`` (in the air) or ``takeoff_points`` as the request gives them, else
+    the take-off ring around ``launch``; checked to be free, in the region, and pairwise
+    ``min_separation_m`` apart.
+    """
+    if request.start_config is not None and request.takeoff_points is not None:
+        raise InvalidArgumentError(
+            "start_config",
+            "give takeoff_points (on the ground) or start_config (in the air), not both",
+        )
+    for name in ("start_config", "takeoff_points"):
+        value = getattr(request, name)
+        if value is not None:
+            points = _point_list(value, name, relays)
+            _check_start_points(points, name, scene)
+            _check_separated(points, name, min_separation_m)
+            return points, name
+    if relays >= 2 and spacing_m < min_separation_m - SEPARATION_TOLERANCE_M:
+        raise InvalidArgumentError(
+            "takeoff_spacing_m",
+            f"takeoff_spacing_m = {spacing_m:g} m puts neighbouring relays closer than "
+            f"min_separation_m = {min_separation_m:g} m at take-off",
+        )
+    return takeoff_ring(launch, ue, relays, spacing_m, scene), "takeoff_spacing_m"
+
+
 def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettings) -> ValidRequest:
     """Return the checked request, or raise the typed error of its first bad field."""
     planner = request.planner
@@ -217,6 +350,15 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
     budget = _number(request.time_budget_s, "time_budget_s", allow_none=True)
     if budget is not None and budget <= 0:
         raise InvalidArgumentError("time_budget_s", f"time_budget_s must be > 0 s, got {budget:g}")
+    spacing = _distance_setting(
+        request.takeoff_spacing_m, "takeoff_spacing_m", settings.takeoff_spacing_m
+    )
+    separation = _distance_setting(
+        request.min_separation_m, "min_separation_m", settings.min_separation_m
+    )
+    starts, starts_field = resolve_starts(
+        request, scene, launch, ue, int(relays), spacing, separation
+    )
     seed = request.seed
     if seed is None:
         seed = int(np.random.SeedSequence().entropy % (2**32))
@@ -233,4 +375,9 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         r_cc_bps=r_cc,
         v_max_mps=v_max,
         time_budget_s=budget,
+        starts=starts,
+        airborne=starts_field == "start_config",
+        starts_field=starts_field,
+        min_separation_m=separation,
+        takeoff_spacing_m=spacing,
     )

@@ -1,0 +1,313 @@
+"""Take-off ring, minimum separation in continuous time, and plans from the air.
+
+The closest approach of two timed piecewise-linear trajectories is computed exactly per
+common time interval; hypothesis checks it against dense sampling (never above the
+sampled minimum, and within the sampling's reach of it). Plans on the paper city with the
+ring and a 5 m separation keep it at every time, start where the request says, and a plan
+can start from a configuration in the air taken from another plan in flight.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from prfi_ros.planning import (
+    RING_TAKEOFF,
+    ErrorCode,
+    Planner,
+    PlannerSettings,
+    PlanRequest,
+    Trajectory,
+    closest_approach,
+    load_radio_profile,
+    load_scene,
+)
+from prfi_ros.planning.separation import config_min_distance, edge_min_distance
+from prfi_ros.planning.takeoff import free_takeoff, ring_offsets, takeoff_ring
+
+coord = st.floats(-50, 50, allow_nan=False)
+point = st.tuples(coord, coord, coord)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 5), st.lists(point, min_size=10, max_size=10))
+def test_edge_closest_approach_is_exact_against_dense_sampling(k, pts):
+    """Never above any sampled distance, and within the samples' reach of their minimum."""
+    p = np.asarray(pts, dtype=float)
+    a, b = p[:k][None], p[5 : 5 + k][None]
+    exact = float(edge_min_distance(a, b)[0])
+    s = np.linspace(0.0, 1.0, 4001)[:, None, None]
+    sampled = float(config_min_distance((1 - s) * a + s * b).min())
+    # between two samples a pair's separation changes by at most the step times its rate
+    rate = float(np.linalg.norm((b - a)[:, :, None] - (b - a)[:, None, :], axis=-1).max())
+    assert exact <= sampled + 1e-9
+    assert sampled - exact <= rate / 4000 + 1e-9
+
+
+# legs of 0.1–5 s (a zero-length leg would be a jump, which no planner flies)
+timed = st.lists(st.tuples(st.floats(0.1, 5.0), point), min_size=1, max_size=5)
+
+
+def _trajectory(legs) -> Trajectory:
+    times = np.cumsum([dt for dt, _ in legs])
+    return Trajectory(times, np.asarray([p for _, p in legs], dtype=float))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(timed, min_size=2, max_size=4))
+def test_trajectory_closest_approach_is_exact_against_dense_sampling(legs):
+    """Trajectories with their own waypoint times (hover before and after), any K."""
+    trajs = [_trajectory(x) for x in legs]
+    c = closest_approach(trajs)
+    t_end = max(tr.duration_s for tr in trajs)
+    t = np.linspace(0.0, t_end + 1.0, 8001)
+    pos = np.stack([tr.position_at(t) for tr in trajs], axis=1)
+    sampled = config_min_distance(pos)
+    assert c.distance_m <= float(sampled.min()) + 1e-9
+    # the reported time and pair really are that close
+    i, j = c.uavs
+    at = np.linalg.norm(trajs[i].position_at(c.time_s) - trajs[j].position_at(c.time_s))
+    assert at == pytest.approx(c.distance_m, abs=1e-6)
+    speeds = [tr.leg_speeds() for tr in trajs]
+    vmax = max((float(v.max()) if v.size else 0.0) for v in speeds)
+    step = (t_end + 1.0) / 8000
+    assert float(sampled.min()) - c.distance_m <= 2 * vmax * step + 1e-6
+
+
+def test_closest_approach_finds_a_crossing_between_waypoints():
+    """Two UAVs swapping sides meet half-way: waypoints alone are 10 m apart."""
+    a = Trajectory(np.array([0.0, 4.0]), np.array([[0, 0, 20], [10, 0, 20]]))
+    b = Trajectory(np.array([0.0, 4.0]), np.array([[10, 0, 20], [0, 0, 20]]))
+    c = closest_approach([a, b])
+    assert c.distance_m == pytest.approx(0.0, abs=1e-12)
+    assert c.time_s == pytest.approx(2.0)
+    assert math.isinf(closest_approach([a]).distance_m)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 6), st.floats(0.5, 20.0), st.floats(-math.pi, math.pi))
+def test_ring_neighbours_are_the_spacing_apart_and_face_the_heading(k, spacing, heading):
+    off = ring_offsets(k, spacing, heading)
+    assert np.allclose(np.linalg.norm(off - np.roll(off, 1, axis=0), axis=1), spacing)
+    q = np.concatenate([off, np.zeros((k, 1))], axis=1)[None]
+    assert float(config_min_distance(q)[0]) == pytest.approx(spacing)
+    assert np.allclose(off.mean(axis=0), 0.0, atol=1e-9)  # centred on the launch point
+    # UAV-K is the point farthest along the heading
+    along = off @ np.array([math.cos(heading), math.sin(heading)])
+    assert int(np.argmax(along)) == k - 1 or np.isclose(along.max(), along[k - 1])
+
+
+CITY = load_scene("paper_city")
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 6), st.floats(1.0, 15.0), st.floats(0.0, 100.0), st.floats(0.0, 100.0))
+def test_ring_points_are_free_in_the_region_and_apart(k, spacing, x, y):
+    """Wherever the launch point is (next to or between buildings), the ring is free."""
+    launch = np.array([x, y, 0.0])
+    if not free_takeoff(launch, CITY)[0]:
+        launch = np.array([5.0, 5.0, 0.0])
+    ring = takeoff_ring(launch, np.array([95.0, 95.0, 0.0]), k, spacing, CITY)
+    assert ring.shape == (k, 3)
+    assert np.all(free_takeoff(ring, CITY))
+    assert float(config_min_distance(ring[None])[0]) >= spacing - 1e-6
+    assert np.allclose(ring[:, 2], 0.0)
+
+
+def test_ring_next_to_a_building_moves_off_it():
+    """A launch point on a building's wall: the ring turns or moves, never into it."""
+    launch = np.array([9.9, 15.0, 0.0])  # the footprint [10, 20]² starts 0.1 m away
+    ring = takeoff_ring(launch, np.array([95.0, 15.0, 0.0]), 3, 6.0, CITY)
+    assert np.all(free_takeoff(ring, CITY))
+    assert np.linalg.norm(ring.mean(axis=0) - launch) < 15.0
+
+
+@pytest.fixture(scope="module")
+def ring_city():
+    return Planner(CITY, load_radio_profile("paper"), PlannerSettings(**RING_TAKEOFF))
+
+
+def _assert_separated(res, d):
+    c = closest_approach(res.trajectories)
+    assert c.distance_m >= d - 1e-6, c
+    assert res.min_relay_distance_m == pytest.approx(c.distance_m)
+
+
+@pytest.mark.parametrize(
+    ("planner", "relays", "rate"),
+    [
+        ("prfi", 2, 100e6),
+        ("prfi", 2, 160e6),
+        ("prfi", 3, 160e6),
+        ("prfi", 4, 120e6),
+        ("prfi_plus", 2, 120e6),
+        ("prm", 3, 100e6),
+    ],
+)
+def test_plans_from_the_ring_keep_the_separation_at_every_time(ring_city, planner, relays, rate):
+    req = PlanRequest(
+        bs=(5, 5, 0), ue=(95, 80, 0), rate_bps=rate, relays=relays, planner=planner, seed=3
+    )
+    res = ring_city.plan(req)
+    assert res.ok, res.message
+    starts = np.asarray(res.starts)
+    assert starts.shape == (relays, 3)
+    assert float(config_min_distance(starts[None])[0]) >= 6.0 - 1e-6
+    for tr, s in zip(res.trajectories, starts, strict=True):
+        assert np.array_equal(tr.positions[0], s)
+    _assert_separated(res, 5.0)
+    assert res.diagnostics["evaluation_valid"]
+    out = res.to_json_dict()
+    assert out["starts"] == res.starts and out["min_separation_m"] == 5.0
+
+
+def test_explicit_take_off_points_are_where_the_trajectories_begin(ring_city):
+    pts = [[2.0, 5.0, 0.0], [5.0, 30.0, 0.0]]
+    res = ring_city.plan(
+        PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, seed=1, takeoff_points=pts)
+    )
+    assert res.ok, res.message
+    assert [tr.positions[0].tolist() for tr in res.trajectories] == pts
+    _assert_separated(res, 5.0)
+
+
+def test_a_plan_starts_from_the_relays_in_the_air(ring_city):
+    """Replanning in flight: the configuration at t = 6 s of a plan is a new plan's start."""
+    first = ring_city.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 80, 0), rate_bps=140e6, seed=2))
+    assert first.ok, first.message
+    t = min(6.0, 0.5 * first.connection_time_s)
+    config = [tr.position_at(t).tolist() for tr in first.trajectories]
+    for planner in ("prfi", "prfi_plus"):
+        again = ring_city.plan(
+            PlanRequest(
+                bs=(5, 5, 0),
+                ue=(95, 80, 0),
+                rate_bps=140e6,
+                seed=2,
+                planner=planner,
+                start_config=config,
+            )
+        )
+        assert again.ok, again.message
+        assert again.airborne and again.to_json_dict()["airborne"] is True
+        for tr, p in zip(again.trajectories, config, strict=True):
+            assert np.array_equal(tr.positions[0], p)
+        _assert_separated(again, 5.0)
+        # it is already on its way: no later than the rest of the first plan
+        assert again.connection_time_s <= first.connection_time_s - t + 1.0
+
+
+def test_a_start_in_the_air_that_already_serves_the_ue_hovers_there(ring_city):
+    res = ring_city.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 80, 0), rate_bps=140e6, seed=2))
+    end = [tr.positions[-1].tolist() for tr in res.trajectories]
+    again = ring_city.plan(
+        PlanRequest(bs=(5, 5, 0), ue=(95, 80, 0), rate_bps=140e6, seed=2, start_config=end)
+    )
+    assert again.ok and again.connection_time_s == 0.0
+    assert [tr.positions.tolist() for tr in again.trajectories] == [[p] for p in end]
+
+
+def test_an_unconnected_start_in_the_air_is_refused_naming_it(ring_city):
+    """UAV-1 behind building (40..50)² from a BS at the origin: no r_CC to it."""
+    res = ring_city.plan(
+        PlanRequest(
+            bs=(0, 0, 0),
+            ue=(95, 95, 0),
+            rate_bps=100e6,
+            start_config=[[60, 60, 20], [65, 65, 20]],
+        )
+    )
+    assert res.error_code == ErrorCode.NO_VALID_TRAJECTORY
+    assert res.field == "start_config" and "r_CC" in res.message
+
+
+def test_take_off_points_that_cannot_see_each_other_are_refused_naming_them(ring_city):
+    """Building (10..20)² stands between the two take-off points: no r_CC at take-off."""
+    res = ring_city.plan(
+        PlanRequest(
+            bs=(5, 5, 0),
+            ue=(95, 95, 0),
+            rate_bps=100e6,
+            takeoff_points=[[2.0, 30.0, 0.0], [30.0, 2.0, 0.0]],
+        )
+    )
+    assert res.error_code == ErrorCode.NO_VALID_TRAJECTORY
+    assert res.field == "takeoff_points" and "UAV-1→UAV-2" in res.message
+
+
+def test_a_trajectory_breaking_the_separation_is_never_a_success():
+    """Benchmark 2 flies to fixed points 1/3 and 2/3 of the way to a near UE: 30 m apart is
+    too close for a 40 m separation, reported as SEPARATION_VIOLATION, never success."""
+    planner = Planner(CITY, load_radio_profile("paper"), PlannerSettings(min_separation_m=40.0))
+    res = planner.plan(
+        PlanRequest(
+            bs=(5, 5, 0),
+            ue=(5, 95, 0),
+            rate_bps=1e6,
+            planner="benchmark2",
+            takeoff_points=[[5, 5, 0], [50, 5, 0]],
+        )
+    )
+    assert res.status == "failure"
+    assert res.error_code == ErrorCode.SEPARATION_VIOLATION
+    assert res.field == "min_separation_m" and "apart" in res.message
+
+
+_BAD = [
+    ({"takeoff_spacing_m": -1.0}, ErrorCode.INVALID_ARGUMENT, "takeoff_spacing_m"),
+    ({"min_separation_m": -0.5}, ErrorCode.INVALID_ARGUMENT, "min_separation_m"),
+    ({"min_separation_m": float("nan")}, ErrorCode.NON_FINITE_INPUT, "min_separation_m"),
+    ({"takeoff_spacing_m": 3.0}, ErrorCode.INVALID_ARGUMENT, "takeoff_spacing_m"),
+    (
+        {"takeoff_points": [[5, 5, 0], [15, 15, 0]]},
+        ErrorCode.INSIDE_OBSTACLE,
+        "takeoff_points[1]",
+    ),
+    ({"takeoff_points": [[5, 5, 0]]}, ErrorCode.INVALID_ARGUMENT, "takeoff_points"),
+    ({"takeoff_points": [[5, 5, 0], [7, 5, 0]]}, ErrorCode.INVALID_ARGUMENT, "takeoff_points"),
+    ({"takeoff_points": [[5, 5], [30, 5, 0]]}, ErrorCode.INVALID_ARGUMENT, "takeoff_points[0]"),
+    ({"takeoff_points": "5,5,0"}, ErrorCode.INVALID_ARGUMENT, "takeoff_points"),
+    (
+        {"start_config": [[-20, 5, 30], [5, 30, 30]]},
+        ErrorCode.OUTSIDE_REGION,
+        "start_config[0]",
+    ),
+    (
+        {"start_config": [[5, 5, 30], [5, 30, float("inf")]]},
+        ErrorCode.NON_FINITE_INPUT,
+        "start_config[1][2]",
+    ),
+    ({"start_config": [[5, 5, 30]] * 3}, ErrorCode.INVALID_ARGUMENT, "start_config"),
+    (
+        {"start_config": [[5, 5, 30], [45, 45, 20]]},
+        ErrorCode.INSIDE_OBSTACLE,
+        "start_config[1]",
+    ),
+    (
+        {"start_config": [[5, 5, 30], [5, 30, 30]], "takeoff_points": [[5, 5, 0], [30, 5, 0]]},
+        ErrorCode.INVALID_ARGUMENT,
+        "start_config",
+    ),
+]
+
+
+@pytest.mark.parametrize(("fields", "code", "field"), _BAD)
+def test_bad_take_off_and_separation_input_names_the_field(ring_city, fields, code, field):
+    req = PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, seed=1, **fields)
+    res = ring_city.plan(req)
+    assert res.error_code == code, res.message
+    assert res.field == field
+    assert field.split("[")[0] in res.message
+
+
+def test_paper_settings_keep_every_relay_at_the_launch_point():
+    planner = Planner(CITY, load_radio_profile("paper"))
+    res = planner.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, seed=1))
+    assert res.ok
+    assert res.starts == [[5.0, 5.0, 0.0]] * 2
+    assert res.min_relay_distance_m == 0.0  # both on the BS at take-off, as in the paper
