@@ -44,6 +44,9 @@ def test_cli_runs_fig5_and_resumes(tmp_path, capsys):
         (["experiment", "fig4", "--jobs", "0"], "jobs"),
         (["experiment", "fig4", "--mc", "0"], "mc"),
         (["experiment", "fig4", "--methods", "dijkstra"], "methods"),
+        (["experiment", "fig4", "--methods", "prfi_k7"], "methods"),
+        (["experiment", "kfig", "--relays", "7"], "relays"),
+        (["experiment", "kfig", "--relays", "2", "--methods", "prm"], "relays"),
         (["experiment", "fig4", "--scene", "no_such_scene"], "no_such_scene"),
     ],
 )
@@ -52,6 +55,31 @@ def test_cli_bad_input_names_the_field(tmp_path, capsys, argv, field):
     err = capsys.readouterr().err
     assert f"({field})" in err
     assert not (tmp_path / "fig4.csv").exists()
+
+
+def test_cli_runs_kfig_with_k_relays_and_its_k2_prfi_rows_are_fig4s(tmp_path, capsys):
+    out = tmp_path / "out"
+    base = ["--mc", "1", "--rates", "160", "--jobs", "1", "--out", str(out), "--quiet"]
+    assert main(["experiment", "kfig", *base, "--relays", "2", "3"]) == 0
+    with (out / "kfig.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    got = {(r["method"], r["relays"]) for r in rows}
+    assert got == {
+        ("prfi_k2", "2"),
+        ("prfi_k3", "3"),
+        ("benchmark2_k2", "2"),
+        ("benchmark2_k3", "3"),
+    }
+    assert all(r["figure"] == "kfig" for r in rows)
+    assert "PRFI, K = 3 P_fail" in (out / "kfig_summary.md").read_text()
+    assert (out / "kfig.png").is_file()
+    # the same draw and seed as fig4: PRFI with two relays is fig4's PRFI row
+    assert main(["experiment", "fig4", *base, "--methods", "prfi"]) == 0
+    with (out / "fig4.csv").open(newline="") as f:
+        (fig4,) = list(csv.DictReader(f))
+    (k2,) = [r for r in rows if r["method"] == "prfi_k2"]
+    keep = ("seed", "bs_x", "ue_y", "status", "connection_time_s", "planned_cost_s", "message")
+    assert {c: k2[c] for c in keep} == {c: fig4[c] for c in keep}
 
 
 def test_cli_refuses_to_mix_settings(tmp_path, capsys):

@@ -1,4 +1,5 @@
-"""``prfi experiment fig3|fig4|fig5``: reproduce one of the paper's figures.
+"""``prfi experiment fig3|fig4|fig5|kfig``: reproduce one of the paper's figures (or kfig:
+PRFI and benchmark 2 with K = 1 … 4 relays against the rate).
 
 Writes ``DIR/<fig>.csv`` (one row per realization and method), ``DIR/<fig>.json`` (the run
 settings, checked when resuming), ``DIR/<fig>.png`` (the plot in the paper's form) and
@@ -29,7 +30,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "CSV when the same command is run again."
         ),
     )
-    parser.add_argument("figure", choices=("fig3", "fig4", "fig5"), help="which figure")
+    parser.add_argument(
+        "figure",
+        choices=("fig3", "fig4", "fig5", "kfig"),
+        help="which figure (kfig: T_c and P_fail vs the rate for K = 1 … 4 relays)",
+    )
     parser.add_argument(
         "--mc", type=int, default=50, help="Monte Carlo realizations per point (default 50)"
     )
@@ -66,7 +71,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--methods",
         nargs="+",
         metavar="NAME",
-        help="methods to run (default: prfi prfi_plus benchmark1 benchmark2 benchmark3 prm)",
+        help="methods to run (default: prfi prfi_plus benchmark1 benchmark2 benchmark3 prm; "
+        "kfig: prfi_k1 … prfi_k4 benchmark2_k1 … benchmark2_k4); NAME_kK flies K relays",
+    )
+    parser.add_argument(
+        "--relays",
+        type=int,
+        nargs="+",
+        metavar="K",
+        help="relay counts (1 … 6) to fly prfi, prfi_plus and benchmark2 with: each method "
+        "given (default: the figure's among those) runs as NAME_kK for every K",
     )
     parser.add_argument("--scene", default="paper_city", help="scene name or YAML path")
     parser.add_argument("--radio", default="paper", help="radio profile name or YAML path")
@@ -84,8 +98,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def _methods(args: argparse.Namespace) -> tuple[str, ...]:
+    """The methods of ``--methods`` and ``--relays`` (empty: the figure's defaults)."""
+    from prfi_ros.experiments import FIGURES
+    from prfi_ros.experiments.figures import K_PLANNERS, K_RANGE, METHOD_PLANNER, k_method
+    from prfi_ros.planning import InvalidArgumentError
+
+    names = tuple(args.methods or ())
+    if not args.relays:
+        return names
+    for k in args.relays:
+        if k not in K_RANGE:
+            raise InvalidArgumentError("relays", f"relay counts must be in 1 … 6, got {k}")
+    defaults = (METHOD_PLANNER[m] for m in FIGURES[args.figure].default_methods)
+    base = names or tuple(dict.fromkeys(p for p in defaults if p in K_PLANNERS))
+    bad = [m for m in base if m not in K_PLANNERS]
+    if bad:
+        raise InvalidArgumentError(
+            "relays", f"--relays applies to {', '.join(K_PLANNERS)}, not to {', '.join(bad)}"
+        )
+    return tuple(k_method(p, k) for p in base for k in dict.fromkeys(args.relays))
+
+
 def _config(args: argparse.Namespace):
-    from prfi_ros.experiments import METHODS, ExperimentConfig
+    from prfi_ros.experiments import ExperimentConfig
     from prfi_ros.planning import InvalidArgumentError
 
     if args.figure == "fig5":
@@ -105,7 +141,7 @@ def _config(args: argparse.Namespace):
         points=points,
         mc=args.mc,
         seed=args.seed,
-        methods=tuple(args.methods or METHODS),
+        methods=_methods(args),
         rate_mbps=args.rate,
         scene=args.scene,
         radio=args.radio,

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from prfi_ros.experiments.draws import DEFAULT_PADDING_M
-from prfi_ros.experiments.figures import FIGURES, METHODS, FigureSpec
+from prfi_ros.experiments.figures import ALL_METHODS, FIGURES, FigureSpec
 from prfi_ros.planning import InvalidArgumentError, PlannerSettings, paper_settings
 
 #: Version of the CSV / sidecar layout; bumped when the columns change.
@@ -74,7 +74,7 @@ class ExperimentConfig:
     points: tuple[float, ...] = ()
     mc: int = 50
     seed: int = 0
-    methods: tuple[str, ...] = METHODS
+    methods: tuple[str, ...] = ()  # default: the figure's (FigureSpec.default_methods)
     rate_mbps: float | None = None
     scene: str = "paper_city"
     radio: str = "paper"
@@ -111,13 +111,16 @@ class ExperimentConfig:
             raise InvalidArgumentError("mc", f"need at least 1 realization, got {self.mc!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidArgumentError("seed", f"seed must be an integer >= 0, got {self.seed!r}")
-        methods = tuple(self.methods)
-        unknown = [m for m in methods if m not in METHODS]
-        if unknown or not methods or len(set(methods)) != len(methods):
+        methods = tuple(self.methods) or spec.default_methods
+        unknown = [m for m in methods if m not in ALL_METHODS]
+        if unknown or len(set(methods)) != len(methods):
             raise InvalidArgumentError(
-                "methods", f"methods must be distinct names from {', '.join(METHODS)}"
+                "methods",
+                f"methods must be distinct names from {', '.join(ALL_METHODS[:6])} or "
+                "<planner>_k<K> (planner prfi, prfi_plus or benchmark2, K = 1 … 6); "
+                f"got {', '.join(map(str, unknown or methods))}",
             )
-        object.__setattr__(self, "methods", tuple(m for m in METHODS if m in methods))
+        object.__setattr__(self, "methods", tuple(m for m in ALL_METHODS if m in methods))
         if self.time_budget_s is not None and not self.time_budget_s > 0:
             raise InvalidArgumentError("time_budget_s", "the time budget must be > 0 s")
         if not (math.isfinite(self.curve_dt_s) and self.curve_dt_s > 0):

@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from prfi_ros.experiments.figures import METHOD_LABELS, METHODS
+from prfi_ros.experiments.figures import (
+    ALL_METHODS,
+    METHOD_LABELS,
+    METHOD_PLANNER,
+    METHOD_RELAYS,
+    METHODS,
+)
 from prfi_ros.experiments.summary import GapSummary, MeanCurve, PointSummary
 from prfi_ros.viz.overlap import (
     coincidence_note,
@@ -38,6 +44,11 @@ STYLES: dict[str, tuple[str, str, str]] = {
     "benchmark3": ("tab:purple", "v", ":"),
     "prm": ("tab:gray", "x", "-"),
 }
+#: The ``<planner>_k<K>`` methods: a colour per K, the planner's marker and line style.
+_K_COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:brown", "tab:olive")
+for _m in ALL_METHODS[len(METHODS) :]:
+    _p, _k = METHOD_PLANNER[_m], METHOD_RELAYS[_m]
+    STYLES[_m] = (_K_COLOURS[(_k - 1) % len(_K_COLOURS)], STYLES[_p][1], STYLES[_p][2])
 
 
 def _figure(height: float):
@@ -115,7 +126,7 @@ def sweep_figure(summaries: Sequence[PointSummary], xlabel: str, title: str):
     fig = _figure(7.0)
     ax_t = fig.add_subplot(2, 1, 1)
     ax_p = fig.add_subplot(2, 1, 2, sharex=ax_t)
-    methods = [m for m in METHODS if any(s.method == m for s in summaries)]
+    methods = [m for m in ALL_METHODS if any(s.method == m for s in summaries)]
     times: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     failures: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for i, method in enumerate(methods):
@@ -169,7 +180,7 @@ def plot_gap(gaps: Sequence[GapSummary], xlabel: str, title: str, path: Path) ->
     """The optimality gap: E[T_c] / E[T_lb] (same successful realizations) vs the swept value."""
     fig = _figure(4.4)
     ax = fig.add_subplot(1, 1, 1)
-    for method in METHODS:
+    for method in ALL_METHODS:
         gs = sorted((g for g in gaps if g.method == method), key=lambda g: g.point)
         gs = [g for g in gs if np.isfinite(g.ratio)]
         if not gs:

@@ -35,7 +35,7 @@ from prfi_ros.experiments.config import (
     planner_seed,
 )
 from prfi_ros.experiments.draws import Draw, draw_at_distance, draw_below_rate
-from prfi_ros.experiments.figures import METHOD_RELAYS, METHODS
+from prfi_ros.experiments.figures import ALL_METHODS, METHOD_PLANNER, METHOD_RELAYS
 from prfi_ros.experiments.store import (
     CsvStore,
     Row,
@@ -98,8 +98,8 @@ def row_key(row: Row) -> Key:
 
 
 def row_order(row: Row) -> tuple[float, int, int, float]:
-    """Canonical order: point, realization, method (in :data:`METHODS` order), time."""
-    m = METHODS.index(row["method"]) if row["method"] in METHODS else len(METHODS)
+    """Canonical order: point, realization, method (in :data:`ALL_METHODS` order), time."""
+    m = ALL_METHODS.index(row["method"]) if row["method"] in ALL_METHODS else len(ALL_METHODS)
     t = float(row["t_s"]) if "t_s" in row else 0.0
     return (float(row["point"]), int(row["realization"]), m, t)
 
@@ -173,8 +173,8 @@ class Worker:
                     bs=tuple(d.bs.tolist()),
                     ue=tuple(d.ue.tolist()),
                     rate_bps=rate,
-                    relays=METHOD_RELAYS[method],
-                    planner=method,
+                    relays=k,
+                    planner=METHOD_PLANNER[method],
                     seed=p_seed,
                     time_budget_s=cfg.time_budget_s,
                 )

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from prfi_ros.experiments.figures import METHOD_LABELS, METHODS
+from prfi_ros.experiments.figures import ALL_METHODS, METHOD_LABELS, METHODS
 
 Row = dict[str, str]
 
@@ -78,7 +78,7 @@ def summarize(rows: Iterable[Row]) -> list[PointSummary]:
                 mean_final_rate_bps=float(np.mean(fr)) if fr else math.nan,
             )
         )
-    order = {m: i for i, m in enumerate(METHODS)}
+    order = {m: i for i, m in enumerate(ALL_METHODS)}
     out.sort(key=lambda s: (s.point, order.get(s.method, len(order))))
     return out
 
@@ -204,7 +204,7 @@ def _fmt(x: float, digits: int = 2) -> str:
 
 def markdown_table(summaries: Sequence[PointSummary], point_header: str) -> str:
     """A Markdown table: one line per swept value, failure probability and E[T_c] per method."""
-    methods = [m for m in METHODS if any(s.method == m for s in summaries)]
+    methods = [m for m in ALL_METHODS if any(s.method == m for s in summaries)]
     by = {(s.point, s.method): s for s in summaries}
     points = sorted({s.point for s in summaries})
     head = [point_header]
@@ -225,7 +225,7 @@ def markdown_table(summaries: Sequence[PointSummary], point_header: str) -> str:
 
 def planning_time_table(summaries: Sequence[PointSummary], point_header: str) -> str:
     """A Markdown table of mean (max) planning time per method (ms)."""
-    methods = [m for m in METHODS if any(s.method == m for s in summaries)]
+    methods = [m for m in ALL_METHODS if any(s.method == m for s in summaries)]
     by = {(s.point, s.method): s for s in summaries}
     points = sorted({s.point for s in summaries})
     head = [point_header] + [f"{METHOD_LABELS[m]} (ms)" for m in methods]
@@ -287,14 +287,14 @@ def optimality_gaps(rows: Iterable[Row]) -> list[GapSummary]:
                 below_bound=int(np.sum(tc < lb - 1e-9)),
             )
         )
-    order = {m: i for i, m in enumerate(METHODS)}
+    order = {m: i for i, m in enumerate(ALL_METHODS)}
     out.sort(key=lambda s: (s.point, order.get(s.method, len(order))))
     return out
 
 
 def gap_table(gaps: Sequence[GapSummary], point_header: str) -> str:
     """A Markdown table: per swept value, mean bound and E[T_c] / E[T_lb] per method."""
-    methods = [m for m in METHODS if any(g.method == m for g in gaps)]
+    methods = [m for m in ALL_METHODS if any(g.method == m for g in gaps)]
     by = {(g.point, g.method): g for g in gaps}
     points = sorted({g.point for g in gaps})
     head = [point_header, "E[T_lb] (s)"] + [f"{METHOD_LABELS[m]} T_c / T_lb" for m in methods]

@@ -20,7 +20,10 @@ result is ≤ its time: the bound stays valid against the lattice in the distanc
 The caveat is the rate part: r_UE is continuous but not Lipschitz (absorption along a
 link grazing a building edge changes fast), so a configuration that meets the rate only
 in a pocket smaller than the lattice could be missed, and then the value could exceed the
-true infimum. Direct link: T_lb = 0 when the BS already serves the UE.
+true infimum. Direct link: T_lb = 0 when the BS already serves the UE. With K >= 3 relays
+the middle hops are relaxed too (a chain search over the lattice would cost |ball|² pairs
+per hop): T_lb = max(earliest UAV-1 point with the BS hop, earliest UAV-K point with the
+UE hop) / v_max, still a bound.
 
 >>> from prfi_ros.planning import load_radio_profile, load_scene, TomographicChannel
 >>> scene = load_scene("paper_city")
@@ -90,12 +93,12 @@ class ReachabilityBound:
         if relays == 1:
             ok = first & last
             return float(rho[ok].min() / v_max_mps) if np.any(ok) else math.inf
-        if relays != 2:
-            raise ValueError("the reachability bound is implemented for 1 or 2 relays")
         a_idx = np.nonzero(first)[0]
         b_idx = np.nonzero(last)[0]
         if a_idx.size == 0 or b_idx.size == 0:
             return math.inf
+        if relays > 2:
+            return float(max(rho[a_idx].min(), rho[b_idx].min()) / v_max_mps)
         mid_thr = float(thr[1])
         radius = float(ch.radio.max_distance_m(mid_thr)) if hasattr(ch, "radio") else math.inf
         radius = radius * (1 + 1e-9) + 1e-9
