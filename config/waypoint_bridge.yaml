@@ -14,3 +14,7 @@ waypoint_bridge_node:
     connect_timeout_s: 10.0             # s: wait for a vehicle that is not up yet
     signing_key_file: ""                # MAVLink 2 signing key file; "" = unsigned (see docs/MISSION.md)
     require_signed: true                # with a key: drop unsigned messages from the vehicles
+    telemetry: true                     # publish uav<k>/pose, uav<k>/fix, uav<k>/relay_state from each connection
+    link_timeout_s: 3.0                 # s without a heartbeat: the relay is reported lost
+    telemetry_rate_hz: 5.0              # Hz: GLOBAL_POSITION_INT rate asked of each autopilot
+    state_rate_hz: 2.0                  # Hz: uav<k>/relay_state rate (link changes at once)

@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ChannelMap.msg"
   "msg/RelayPlan.msg"
   "msg/MissionStatus.msg"
+  "msg/RelayState.msg"
   "srv/PlanRelays.srv"
   "srv/LoadScene.srv"
   "srv/SetAbsorption.srv"

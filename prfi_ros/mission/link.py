@@ -13,6 +13,13 @@ A vehicle may not be up yet: ``connect_timeout_s`` is how long the link waits fo
 the first heartbeat is awaited until then too (UDP needs no reopening: our heartbeats go out
 until the vehicle's port exists and it answers).
 
+A link may have a reader of its own (:meth:`MavLink.start_reader`, the ROS bridge's
+telemetry): a thread then reads the connection all the time, so pymavlink's message hooks
+see every message as it comes, and :meth:`MavLink.recv` takes its messages from the
+reader. Messages are kept for ``recv`` while an exchange holds :attr:`MavLink.lock` (from
+its start on) or while something called ``recv`` in the last :data:`RECV_GRACE_S`; the
+rest are dropped once the hooks have seen them, so an exchange never finds a backlog.
+
 With a :class:`~prfi_ros.mission.signing.SigningConfig` every message we send is signed
 (MAVLink 2 signing) and messages from the link are checked: a wrong signature or a replayed
 timestamp is always dropped, an unsigned message unless ``require_signed`` is off.
@@ -41,7 +48,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from prfi_ros.mission.errors import LinkError, MissionConfigError
+from prfi_ros.mission.errors import LinkError, MissionConfigError, MissionError
 from prfi_ros.mission.signing import SigningConfig, signing_timestamp
 
 NET_SCHEMES = ("udpin", "udpout", "udpbcast", "udp", "tcpin", "tcp")
@@ -57,6 +64,10 @@ CONNECT_RETRY_S = 0.5
 #: A new signed stream is accepted if its timestamp is at most this far behind ours
 #: (MAVLink signing spec: one minute, in 10 us units).
 NEW_STREAM_WINDOW = 60 * 100_000
+#: With a reader: messages are kept for ``recv`` this long after its last call, s.
+RECV_GRACE_S = 0.5
+#: With a reader: at most this many messages wait for ``recv`` (the oldest are dropped).
+INBOX_MAX = 10000
 _RETRY_ERRORS = (ConnectionRefusedError, ConnectionResetError, ConnectionAbortedError, TimeoutError)
 
 
@@ -73,6 +84,42 @@ class Heartbeat:
     def autopilot_name(self) -> str:
         """``PX4``, ``ArduPilot``, ``generic`` ..."""
         return AUTOPILOT_NAMES.get(self.autopilot, f"MAV_AUTOPILOT {self.autopilot}")
+
+
+class ExchangeLock:
+    """A re-entrant lock that knows whether anyone holds it (:attr:`held`) and calls
+    ``on_first_acquire`` when a thread takes it from free."""
+
+    def __init__(self, on_first_acquire: Callable[[], None] | None = None) -> None:
+        self._lock = threading.RLock()
+        self._depth = 0
+        self.on_first_acquire = on_first_acquire
+
+    def acquire(self, blocking: bool = True, timeout: float = -1, *, notify: bool = True) -> bool:
+        """As ``threading.RLock.acquire`` (``notify=False``: without ``on_first_acquire``)."""
+        if not self._lock.acquire(blocking, timeout):
+            return False
+        self._depth += 1
+        if notify and self._depth == 1 and self.on_first_acquire is not None:
+            self.on_first_acquire()
+        return True
+
+    def release(self) -> None:
+        """As ``threading.RLock.release``."""
+        self._depth -= 1
+        self._lock.release()
+
+    @property
+    def held(self) -> bool:
+        """True while some thread holds the lock."""
+        return self._depth > 0
+
+    def __enter__(self) -> ExchangeLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def parse_connection(text: str, field: str = "connection") -> tuple[str, int | None]:
@@ -154,7 +201,15 @@ class MavLink:
             self.name = getattr(connection, "address", repr(connection))
         self.mav = self.conn.mav
         #: Held for a whole transfer or start: one exchange at a time on a shared link.
-        self.lock = threading.RLock()
+        self.lock = ExchangeLock(self._drop_inbox)
+        #: With a reader (:meth:`start_reader`): messages waiting for :meth:`recv`.
+        self._inbox: collections.deque[Any] = collections.deque(maxlen=INBOX_MAX)
+        self._inbox_ready = threading.Condition()
+        self._reader: threading.Thread | None = None
+        self._reader_stop = threading.Event()
+        self._last_recv = -1e9
+        #: The reader's last error reading the connection (``''``: none).
+        self.reader_error = ""
         #: The last STATUSTEXTs heard while waiting for anything (autopilots give the reason
         #: for a refused arm or mode change only there): ``(system, monotonic time, text)``.
         self.statustexts: collections.deque[tuple[int, float, str]] = collections.deque(maxlen=64)
@@ -352,6 +407,8 @@ class MavLink:
         ``deadline`` (a ``time.monotonic()`` value)."""
         wanted = list(types)
         keep_texts = "STATUSTEXT" not in wanted
+        if self._reader is not None:
+            return self._recv_from_reader(wanted, deadline, accept)
         if keep_texts:
             wanted.append("STATUSTEXT")
         while True:
@@ -372,6 +429,80 @@ class MavLink:
                 if keep_texts:
                     continue
             if accept is None or accept(msg):
+                return msg
+
+    # -- reader -----------------------------------------------------------------------
+
+    def start_reader(self, each_turn: Callable[[], None] | None = None) -> None:
+        """Read the connection from now on in a thread of its own (see the module doc).
+        ``each_turn()`` runs about every 0.05 s while no exchange holds :attr:`lock` (with
+        the lock held), after our heartbeat is sent when due."""
+        if self._reader is not None:
+            return
+        self._reader_stop.clear()
+        self._reader = threading.Thread(
+            target=self._read_loop, args=(each_turn,), name=f"reader {self.name}", daemon=True
+        )
+        self._reader.start()
+
+    def stop_reader(self) -> None:
+        """Stop the reader (within about 0.1 s); ``recv`` reads the connection again."""
+        reader, self._reader = self._reader, None
+        self._reader_stop.set()
+        if reader is not None and reader is not threading.current_thread():
+            reader.join(timeout=2)
+
+    def _read_loop(self, each_turn: Callable[[], None] | None) -> None:
+        while not self._reader_stop.is_set():
+            try:
+                msg = self.conn.recv_match(blocking=True, timeout=0.05)
+                self.reader_error = ""
+            except (OSError, ValueError) as exc:  # a closed or failed connection
+                self.reader_error = f"link {self.name!r} failed: {exc}"
+                self._reader_stop.wait(0.5)
+                continue
+            if msg is not None:
+                self._take(msg)
+            if self.lock.acquire(blocking=False, notify=False):  # idle: nobody in an exchange
+                try:
+                    self._keepalive()
+                    if each_turn is not None:
+                        each_turn()
+                except (OSError, MissionError) as exc:
+                    self.reader_error = str(exc)
+                finally:
+                    self.lock.release()
+
+    def _take(self, msg: Any) -> None:
+        """A message the reader got: STATUSTEXTs are kept; for ``recv`` if it waits."""
+        now = time.monotonic()
+        if msg.get_type() == "STATUSTEXT":
+            self.statustexts.append((msg.get_srcSystem(), now, str(msg.text)))
+        if self.lock.held or now - self._last_recv < RECV_GRACE_S:
+            with self._inbox_ready:
+                self._inbox.append(msg)
+                self._inbox_ready.notify_all()
+
+    def _drop_inbox(self) -> None:
+        """An exchange begins: what came before it is not for it."""
+        with self._inbox_ready:
+            self._inbox.clear()
+
+    def _recv_from_reader(
+        self, wanted: list[str], deadline: float, accept: Callable[[Any], bool] | None
+    ) -> Any | None:
+        while True:
+            self._last_recv = time.monotonic()
+            self._keepalive()
+            with self._inbox_ready:
+                while not self._inbox:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        return None
+                    self._inbox_ready.wait(min(left, self.heartbeat_period_s))
+                    self._last_recv = time.monotonic()
+                msg = self._inbox.popleft()
+            if msg.get_type() in wanted and (accept is None or accept(msg)):
                 return msg
 
     def texts_since(self, system: int, since: float) -> list[str]:
@@ -412,7 +543,8 @@ class MavLink:
         return Heartbeat(msg.get_srcSystem(), msg.get_srcComponent(), msg.autopilot, msg.type)
 
     def close(self) -> None:
-        """Close the connection (idempotent)."""
+        """Stop the reader and close the connection (idempotent)."""
+        self.stop_reader()
         with contextlib.suppress(OSError):
             self.conn.close()
 

@@ -16,6 +16,9 @@ mission library (resampled, timed, per autopilot profile). Nothing flies by itse
 
 ``auto_upload`` (off by default) uploads each new plan's missions as soon as they are built;
 it never starts them. ``uav<k>/mission_status`` (MissionStatus, latched) reports each UAV.
+Each connected relay's telemetry is published as ``uav<k>/pose``, ``uav<k>/fix`` and
+``uav<k>/relay_state`` (telemetry_publishers.py: one connection per relay, opened at
+start-up, shared with the uploads and the start).
 """
 
 from __future__ import annotations
@@ -57,6 +60,11 @@ from prfi_ros.nodes.mission_messages import plan_trajectories
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.nodes.spin import run_node
+from prfi_ros.nodes.telemetry_publishers import (
+    TELEMETRY_PARAMETERS,
+    BridgeTelemetry,
+    plan_origin,
+)
 from prfi_ros.planning.errors import ConfigError, ErrorCode, PrfiError
 
 
@@ -139,6 +147,7 @@ PARAMETERS = (
         read_only=True,
     ),
 )
+PARAMETERS += TELEMETRY_PARAMETERS  # uav<k>/pose, fix, relay_state: telemetry_publishers.py
 
 
 #: Upload progress ("uploading 7/40") is published at most this often per UAV (s); a new
@@ -199,6 +208,13 @@ class WaypointBridgeNode(Node):
             key = read_signing_key(self.values["signing_key_file"], "signing_key_file")
             self._signing = SigningConfig(key, require_signed=bool(self.values["require_signed"]))
         self._plan: RelayPlan | None = None
+        self._telemetry = BridgeTelemetry(
+            self,
+            [(link.uav, link.system_id, link.connection) for link in self._links],
+            self._open_mavlink,
+            self._map_origin,
+            str(self.values["frame_id"]),
+        )
         #: plan_id of the latest relay_plan received (built or not) and why it built nothing.
         self._received_plan_id = 0
         self._received_error = ""
@@ -241,6 +257,23 @@ class WaypointBridgeNode(Node):
     # ------------------------------------------------------------------ state
     def _param(self, name: str) -> object:
         return self.get_parameter(name).value
+
+    def _map_origin(self) -> Origin:
+        """The map frame's geodetic origin now (the latest plan's, else the parameter)."""
+        configured = parse_origin(str(self._param("origin")))
+        with contextlib.suppress(PrfiError):
+            return plan_origin(self._plan, configured, bool(self._param("origin_from_plan")))
+        return configured
+
+    def _open_mavlink(self, connection: str) -> MavLink:
+        """Open one autopilot connection (shared by the telemetry, uploads and the start)."""
+        uav = next(link.uav for link in self._links if link.connection == connection)
+        return MavLink(
+            connection,
+            field=f"uav{uav}.connection",
+            connect_timeout_s=float(self._param("connect_timeout_s")),
+            signing=self._signing,
+        )
 
     def _connected_summary(self) -> str:
         wired = [f"UAV {link.uav} -> {link.connection}" for link in self._links if link.connection]
@@ -386,12 +419,7 @@ class WaypointBridgeNode(Node):
                         link.progress_at, link.progress_state = now, event.state
                         self._publish_status(link)
 
-            mav = MavLink(
-                link.connection,
-                field=f"uav{link.uav}.connection",
-                connect_timeout_s=float(self._param("connect_timeout_s")),
-                signing=self._signing,
-            )
+            mav = self._telemetry.mavlink(link.connection)
             link.uploader = MissionUploader(mav, link.system_id, uav=link.uav, on_status=on_status)
         return link.uploader
 
@@ -657,6 +685,7 @@ class WaypointBridgeNode(Node):
         with self._state_lock:
             self._closed = True
             self._state_lock.notify_all()
+        self._telemetry.close()
         for link in self._links:
             if link.uploader is not None:
                 link.uploader.close()
