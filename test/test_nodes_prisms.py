@@ -11,6 +11,7 @@ import itertools
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -287,3 +288,43 @@ def test_helsinki_district_imported_published_and_planned_through_the_nodes(
         died = nodes.dead()
         nodes.stop()
     assert not died, f"nodes died during the test: {died}"
+
+
+def test_channel_map_node_answers_while_a_district_cloud_is_computed(ros_env, tmp_path, client):
+    """The Helsinki capacity cloud takes seconds; parameters and services answer meanwhile."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import PointCloud2
+
+    from prfi_ros.nodes.visualization import cloud_arrays
+
+    channel_spec, _ = default_nodes({"scene_file": str(HELSINKI)})
+    nodes = NodeSet([channel_spec], env=ros_env, log_dir=tmp_path / "c").start()
+    try:
+        cloud = Latest(client, PointCloud2, "capacity_map")
+        client.wait_for(lambda: cloud.msg is not None, 180.0, "the first capacity_map")
+        first = cloud_arrays(cloud.msg)["capacity"]
+        assert first.size > 100_000  # the whole Helsinki flight grid
+        req = SetParameters.Request(
+            parameters=[Parameter("capacity_source", value=[500.0, 900.0, 0.0]).to_parameter_msg()]
+        )
+        t0 = time.monotonic()
+        result = client.call(SetParameters, "/channel_map_node/set_parameters", req).results[0]
+        assert result.successful, result.reason
+        request = SetAbsorption.Request(absorption_db_per_m=0.5, obstacle=False)
+        request.region.min.x, request.region.min.y, request.region.min.z = -50.0, -50.0, -5.0
+        request.region.max.x, request.region.max.y, request.region.max.z = -40.0, -40.0, 5.0
+        answer = client.call(SetAbsorption, "set_absorption", request)
+        assert answer.error_code == SetAbsorption.Response.INVALID_ARGUMENT  # no building there
+        answered = time.monotonic() - t0
+
+        def moved() -> bool:
+            return not np.array_equal(cloud_arrays(cloud.msg)["capacity"], first)
+
+        client.wait_for(moved, 180.0, "the capacity_map from the new source")
+        computed = time.monotonic() - t0
+        # both answered while the new cloud was computed (a blocking node answers after it)
+        assert answered < 0.5 * computed, (answered, computed)
+        nodes.check_alive()
+    finally:
+        nodes.stop()

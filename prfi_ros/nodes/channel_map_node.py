@@ -6,7 +6,9 @@ Topics (all latched: KeepLast(1), RELIABLE, TRANSIENT_LOCAL):
   flags, flight grid and link budget; ``revision`` grows with every change. A scene with
   polygon prisms (e.g. ``helsinki``) is published exactly, as its solids, without voxels.
 * ``capacity_map`` (sensor_msgs/PointCloud2): fields x, y, z (m) and capacity (bit/s) from
-  the ``capacity_source`` point to every flight-grid point, on ``capacity_channel``.
+  the ``capacity_source`` point to every flight-grid point, on ``capacity_channel``. It is
+  computed by a worker thread (seconds on a district such as Helsinki), so the services
+  answer meanwhile; it follows the channel map it belongs to.
 * ``scene_markers`` (visualization_msgs/MarkerArray): obstacles, absorbers, no-fly zones
   (a CUBE per box, a TRIANGLE_LIST of the extruded footprint per polygon prism).
 
@@ -23,6 +25,7 @@ the node with exit code 2 and a message naming the key.
 from __future__ import annotations
 
 import sys
+import threading
 from typing import Any
 
 import numpy as np
@@ -118,6 +121,14 @@ class ChannelMapNode(Node):
         )
         self.revision = 0
         self._pending: tuple[tuple[Any, ...], ChannelMapModel] | None = None
+        # the capacity cloud is computed by one worker thread, latest request first
+        self._cloud_wake = threading.Condition()
+        self._cloud_request: tuple[int, Any, Any, np.ndarray, Header] | None = None
+        self._cloud_serial = 0
+        self._cloud_worker = threading.Thread(
+            target=self._cloud_loop, name="capacity_cloud", daemon=True
+        )
+        self._cloud_worker.start()
         self.map_pub = self.create_publisher(ChannelMap, "channel_map", LATCHED_QOS)
         self.cloud_pub = self.create_publisher(PointCloud2, "capacity_map", LATCHED_QOS)
         self.marker_pub = self.create_publisher(MarkerArray, "scene_markers", LATCHED_QOS)
@@ -163,14 +174,49 @@ class ChannelMapNode(Node):
         return f"{self.model.voxels.dims} voxels of {self.model.voxel_size} m"
 
     def publish_capacity(self) -> None:
-        """Publish the capacity cloud from ``capacity_source`` on ``capacity_channel``."""
+        """Publish the capacity cloud from ``capacity_source`` on ``capacity_channel``.
+
+        Computed in the background (a district's grid takes seconds) while the node keeps
+        serving; a newer request replaces one not yet started, and a cloud whose request
+        was superseded while it was computed is not published.
+        """
         source = np.asarray(self.get_parameter("capacity_source").value, dtype=float)
         channel = make_channel(
             str(self.get_parameter("capacity_channel").value), self.model.scene, self.model.radio
         )
-        points, capacity = capacity_points(self.model.scene, channel, source)
-        self.cloud_pub.publish(capacity_cloud(points, capacity, self._header()))
-        self.get_logger().debug(f"published capacity_map: {points.shape[0]} points")
+        with self._cloud_wake:
+            self._cloud_serial += 1
+            self._cloud_request = (
+                self._cloud_serial,
+                self.model.scene,
+                channel,
+                source,
+                self._header(),
+            )
+            self._cloud_wake.notify()
+
+    def _cloud_loop(self) -> None:
+        """The worker: compute each requested cloud and publish it unless superseded."""
+        while True:
+            with self._cloud_wake:
+                while self._cloud_request is None:
+                    self._cloud_wake.wait()
+                serial, scene, channel, source, header = self._cloud_request
+                self._cloud_request = None
+            try:
+                points, capacity = capacity_points(scene, channel, source)
+                msg = capacity_cloud(points, capacity, header)
+            except Exception as exc:  # the node must survive a failed cloud
+                self.get_logger().error(f"capacity_map not computed: {exc!r}")
+                continue
+            with self._cloud_wake:
+                if serial != self._cloud_serial:
+                    continue  # a newer request is waiting or computing
+                try:
+                    self.cloud_pub.publish(msg)
+                except Exception:  # shutting down: the context is gone
+                    return
+            self.get_logger().debug(f"published capacity_map: {points.shape[0]} points")
 
     def publish_all(self) -> None:
         """Publish map, markers and capacity cloud."""

@@ -17,7 +17,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.geometry import Box
-from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.grid import grid_points
 from prfi_ros.planning.scene import Scene
 from prfi_ros.viz.prism_mesh import solid_triangles
 
@@ -35,7 +35,7 @@ def capacity_points(
     scene: Scene, channel: Channel, source: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Flight-grid points (N, 3) m and the capacity (N,) bit/s from ``source`` to each."""
-    points = FlightGrid(scene).points
+    points = grid_points(scene)
     return points, np.asarray(channel.capacity(np.asarray(source, dtype=float), points))
 
 

@@ -37,28 +37,44 @@ CHECK_EVERY = 20_000
 
 
 class _Membership:
-    """Lazy N_j[n] membership: c(q_{j+1}[n], q) ≥ ``serve_bps`` for q in A_j, cached per pair."""
+    """Lazy N_j[n] membership: c(q_{j+1}[n], q) ≥ ``serve_bps`` for q in A_j, cached per pair.
+
+    A point asked for is computed together with its 26-neighbours in A_j (one batch of
+    links from the layer's leader; the search asks for them next).
+    """
 
     def __init__(self, ctx: RequestContext, q2: np.ndarray, a: np.ndarray, serve_bps: float):
         self.ctx, self.q2, self.a = ctx, q2, a
         self.rcc = serve_bps
-        self.cache: dict[int, dict[int, bool]] = {}
+        #: per leader point: 0 unknown, 1 member, -1 not (over the grid)
+        self.cache: dict[int, np.ndarray] = {}
 
-    def layer(self, n: int, q: np.ndarray) -> np.ndarray:
-        """Boolean membership of grid points ``q`` in N₁[n]."""
+    def mask(self, n: int, q: np.ndarray) -> np.ndarray:
+        """Whether each grid point of ``q`` is in N_j[n]."""
         centre = int(self.q2[n])
-        known = self.cache.setdefault(centre, {})
-        q = q[self.a[q]]
-        missing = np.asarray([j for j in q.tolist() if j not in known], dtype=np.int64)
-        if missing.size:
+        state = self.cache.get(centre)
+        if state is None:
+            state = np.zeros(self.ctx.grid.n_points, dtype=np.int8)
+            state[~self.a] = -1
+            self.cache[centre] = state
+        miss = q[state[q] == 0]
+        if miss.size:
+            indptr, nbr, _ = self.ctx.grid.neighbour_csr
+            lo, cnt = indptr[miss], indptr[miss + 1] - indptr[miss]
+            flat = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
+            ask = np.unique(np.concatenate([miss, nbr[flat]]))
+            ask = ask[state[ask] == 0]
             row = self.ctx.capacities.cached_row(centre)
             if row is not None:
-                cap = row[missing]
+                cap = row[ask]
             else:
-                cap = self.ctx.capacities.pairs(np.full(missing.size, centre), missing)
-            for j, c in zip(missing.tolist(), (cap >= self.rcc).tolist(), strict=True):
-                known[j] = c
-        return q[np.fromiter((known[j] for j in q.tolist()), dtype=bool, count=q.size)]
+                cap = self.ctx.capacities.pairs(np.full(ask.size, centre), ask)
+            state[ask] = np.where(cap >= self.rcc, 1, -1)
+        return state[q] > 0
+
+    def layer(self, n: int, q: np.ndarray) -> np.ndarray:
+        """The grid points of ``q`` in N_j[n]."""
+        return q[self.mask(n, q)]
 
 
 def tentative_path_on_demand(
@@ -216,14 +232,12 @@ def _astar(
         lo, hi = indptr[q], indptr[q + 1]
         nb, ln = nbr[lo:hi], nlen[lo:hi]
         moves: list[tuple[int, float]] = []
-        ok_n = member.layer(n, nb)
-        keep = np.isin(nb, ok_n)
+        keep = member.mask(n, nb)
         for j, w in zip(nb[keep].tolist(), ln[keep].tolist(), strict=True):
             moves.append((n * npnt + j, max(w, ZERO_WEIGHT)))
         if n < last:
             cand = np.concatenate([nb, [q]])
-            ok_next = member.layer(n + 1, cand)
-            keep = np.isin(cand, ok_next)
+            keep = member.mask(n + 1, cand)
             step = float(d2[n])
             for j, w in zip(
                 cand[keep].tolist(), np.concatenate([ln, [0.0]])[keep].tolist(), strict=True

@@ -87,6 +87,38 @@ def check_grid_memory(
     return upper
 
 
+def _enabled_layout(
+    scene: Scene, n: np.ndarray, step: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(all index triples, all points (m), enabled mask) of the grid ``n`` × ``step``."""
+    lo = np.asarray(scene.region_lo)
+    ii, jj, kk = np.meshgrid(*[np.arange(c) for c in n], indexing="ij")
+    all_index = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
+    all_points = lo + all_index * step
+    # in chunks: a point test may hold (points × solids) temporaries
+    enabled = np.concatenate(
+        [
+            scene.in_flight_region(all_points[c : c + POINT_CHUNK], closed_obstacles=True)
+            for c in range(0, all_points.shape[0], POINT_CHUNK)
+        ]
+    )
+    return all_index, all_points, enabled
+
+
+def grid_points(
+    scene: Scene,
+    counts: tuple[int, int, int] | None = None,
+    spacing: tuple[float, float, float] | None = None,
+    memory_check: MemoryCheck | None = default_memory_check,
+) -> np.ndarray:
+    """The enabled points (n, 3) m of :class:`FlightGrid` (same order), without its adjacency."""
+    n, step = grid_layout(scene, counts, spacing)
+    if memory_check is not None:
+        memory_check(int(np.prod(n.astype(float))), upper_point_count(scene, n, step))
+    _, all_points, enabled = _enabled_layout(scene, n, step)
+    return all_points[enabled]
+
+
 class FlightGrid:
     """Enabled grid points (``points``, (n,3) m) and their adjacency (``adj_*`` arrays)."""
 
@@ -107,16 +139,7 @@ class FlightGrid:
         self.counts: tuple[int, int, int] = tuple(int(v) for v in n)  # type: ignore[assignment]
         self.spacing: tuple[float, float, float] = tuple(float(v) for v in step)  # type: ignore[assignment]
         self.axes = [lo[a] + step[a] * np.arange(n[a]) for a in range(3)]
-        ii, jj, kk = np.meshgrid(*[np.arange(c) for c in n], indexing="ij")
-        self._all_index = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], axis=1)
-        all_points = lo + self._all_index * step
-        # in chunks: a point test may hold (points × solids) temporaries
-        enabled = np.concatenate(
-            [
-                scene.in_flight_region(all_points[c : c + POINT_CHUNK], closed_obstacles=True)
-                for c in range(0, all_points.shape[0], POINT_CHUNK)
-            ]
-        )
+        self._all_index, all_points, enabled = _enabled_layout(scene, n, step)
         self.enabled_mask = enabled.reshape(tuple(n))
         self.points: np.ndarray = all_points[enabled]
         self.index3: np.ndarray = self._all_index[enabled]
