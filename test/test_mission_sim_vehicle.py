@@ -50,11 +50,13 @@ def _uploaders(fleet):
 
 
 @pytest.fixture
-def demo():
-    """The demo plan, its ArduPilot missions and a two-vehicle fleet at its take-off points."""
+def demo(request):
+    """The demo plan, its missions (ArduPilot, or the autopilot the test is parametrized
+    with) and a two-vehicle fleet of that flavour at its take-off points."""
+    autopilot = getattr(request, "param", "ardupilot")
     plan = parse_plan(demo_plan())
-    missions = build_missions(plan, ORIGIN, "ardupilot")
-    config = SimConfig(speedup=SPEEDUP)
+    missions = build_missions(plan, ORIGIN, autopilot)
+    config = SimConfig(autopilot=autopilot, speedup=SPEEDUP)
     with start_fleet(2, homes=home_of(plan, ORIGIN), config=config) as fleet:
         uploaders = _uploaders(fleet)
         yield plan, missions, fleet, uploaders
@@ -122,6 +124,7 @@ def _record(fleet, links, seconds):
     return rows, reached
 
 
+@pytest.mark.parametrize("demo", ["ardupilot", "px4"], indirect=True)
 def test_start_and_fly_the_demo_plan(demo):
     """Our upload and start (take-off, hold, synchronised release) fly the plan: positions
     follow the flown path as closely as ArduCopter SITL follows it, every waypoint is
@@ -135,7 +138,7 @@ def test_start_and_fly_the_demo_plan(demo):
         uploaders, missions, on_status=lambda uav, text: statuses.append((uav, text))
     )
     assert sorted(report.armed) == [1, 2] and sorted(report.acked_at_s) == [1, 2]
-    assert all(v.armed and v.mode == "AUTO" for v in fleet.vehicles)
+    assert all(v.armed and v.mode == v.flavour.mission_mode for v in fleet.vehicles)
     span = max(m.end_time_s for m in missions) + 4.0
     rows, reached = _record(fleet, [up.link for up in uploaders], span / SPEEDUP)
     for k, mission in enumerate(missions):
@@ -154,7 +157,7 @@ def test_start_and_fly_the_demo_plan(demo):
         assert lag.max() < 12.0, f"UAV {k + 1} is {lag.max():.1f} m from the plan"
         arrived = t[np.flatnonzero(np.linalg.norm(rec.xyz - path.xyz[-1], axis=1) < 0.3)[0]]
         assert path.t[-1] - 1.0 < arrived < path.t[-1] + 5.0  # SITL: T_c 2.5 s late
-        waypoints = [it.seq for it in mission.items[1:] if it.command == 16]
+        waypoints = [it.seq for it in mission.items if it.command == 16 and it.frame != 0]
         assert reached[k] == waypoints  # every waypoint reached, in order
         assert np.linalg.norm(rec.xyz[-1] - path.xyz[-1]) < 0.3
         speed = np.linalg.norm(rec.velocity[:, :2], axis=1)
