@@ -20,6 +20,7 @@ from prfi_ros.planning import (
     load_radio_profile,
     load_scene,
     relay_rates,
+    sampling,
     trajectories_from_configs,
     waypoint_times,
 )
@@ -307,11 +308,15 @@ def test_direct_link_is_decided_on_the_planning_channel(city, radio):
     assert res.ok and res.diagnostics["direct_link"] and res.connection_time_s == 0.0
 
 
-def test_sampling_draws_in_proportion_to_inverse_distance(radio):
+@pytest.mark.parametrize("draws", ["cumulative", "blocks"])
+def test_sampling_draws_in_proportion_to_inverse_distance(radio, draws, monkeypatch):
     """Sec. III-B: q̃_k from its set minus {q_k}, with probability ∝ 1/‖q̃_k − q_k‖.
 
-    An open scene, so no pair is rejected and each UAV's marginal is exactly that law.
+    An open scene, so no pair is rejected and each UAV's marginal is exactly that law;
+    drawn from the cumulative weights (small sets) or by rejection over blocks (large ones).
     """
+    if draws == "blocks":
+        monkeypatch.setattr(sampling, "BLOCK_DRAWS_MIN_POINTS", 0)
     scene = Scene(
         region_lo=(0, 0, 0),
         region_hi=(50, 50, 30),

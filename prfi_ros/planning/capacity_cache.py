@@ -214,7 +214,9 @@ class GridCapacities:
             todo[hit] = False
         # ... then every source for what is left (sources with a row at hand first, then
         # the highest, which see the most).
-        have = np.array([self.cached_row(int(s)) is not None for s in src])
+        with self._lock:
+            held = np.fromiter(self._rows.keys(), dtype=np.int64, count=len(self._rows))
+        have = np.isin(src, held)
         order = np.lexsort((src, -self.points[src, 2], ~have))
         src, have = src[order], have[order]
         n_have = int(have.sum())
@@ -222,7 +224,9 @@ class GridCapacities:
             if not np.any(todo):
                 return out
             cols = np.nonzero(todo)[0]
-            hit = cols[self.cached_row(int(s))[cols] >= threshold_bps]
+            row = self.cached_row(int(s))  # None if another plan's rows pushed it out
+            vals = row[cols] if row is not None else self._evaluate(np.full(cols.size, s), cols)
+            hit = cols[vals >= threshold_bps]
             out[hit] = True
             todo[hit] = False
         start = n_have

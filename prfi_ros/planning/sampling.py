@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from prfi_ros.planning.plan_types import Deadline
 from prfi_ros.planning.prepared import RequestContext
@@ -81,6 +82,68 @@ class _InverseDistanceDraws:
         return np.clip(col, 0, self.n_cols - 1)
 
 
+#: Sets with more points are drawn from by rejection over blocks (:class:`_BlockDraws`).
+BLOCK_DRAWS_MIN_POINTS = 20_000
+
+#: Blocks per axis of the largest extent of the set (block edge = extent / this).
+BLOCKS_PER_EXTENT = 32
+
+
+class _BlockDraws:
+    """Draws from a set ∝ 1/‖q − c_i‖ (the point itself excluded), exactly, by rejection.
+
+    The set is cut into cubic blocks. For centre c, every point q ≠ c of block b has
+    1/‖q − c‖ <= u_b = 1/max(dist(c, box_b), m_c), where m_c is the smallest non-zero
+    distance from c to the set; a block is drawn ∝ count_b·u_b, a point uniformly in it,
+    and kept with probability (1/‖q − c‖)/u_b. Costs (centres × blocks), not
+    (centres × points) as the cumulative weights of :class:`_InverseDistanceDraws` do.
+    """
+
+    def __init__(self, set_points: np.ndarray, centres: np.ndarray) -> None:
+        self.set_points = set_points
+        self.centres = centres
+        lo = set_points.min(axis=0)
+        edge = max(float(np.ptp(set_points, axis=0).max()) / BLOCKS_PER_EXTENT, 1e-9)
+        cell = np.floor((set_points - lo) / edge).astype(np.int64)
+        key = (cell[:, 0] * (cell[:, 1].max() + 1) + cell[:, 1]) * (cell[:, 2].max() + 1)
+        _, inv, self.count = np.unique(key + cell[:, 2], return_inverse=True, return_counts=True)
+        self.order = np.argsort(inv, kind="stable")
+        self.start = np.cumsum(self.count) - self.count
+        pts = set_points[self.order]
+        box_lo = np.minimum.reduceat(pts, self.start, axis=0)
+        box_hi = np.maximum.reduceat(pts, self.start, axis=0)
+        nearest, _ = cKDTree(set_points).query(centres, k=min(2, set_points.shape[0]))
+        nearest = nearest.reshape(centres.shape[0], -1)
+        m_c = np.where(nearest[:, 0] > 0, nearest[:, 0], nearest[:, -1])
+        gap = np.maximum(box_lo[None] - centres[:, None], centres[:, None] - box_hi[None])
+        #: (centres, blocks) the distance below which no point of the block lies (m)
+        self.floor = np.maximum(np.linalg.norm(np.maximum(gap, 0.0), axis=2), m_c[:, None])
+        mass = self.count[None, :] / self.floor
+        cdf = np.cumsum(mass, axis=1)
+        cdf /= cdf[:, -1:]
+        cdf[:, -1] = 1.0
+        self.n_blocks = self.count.size
+        self.flat = (cdf + np.arange(centres.shape[0])[:, None]).ravel()
+
+    def draw(self, rng: np.random.Generator, rows: np.ndarray) -> np.ndarray:
+        """For each entry of ``rows``, a set index drawn ∝ 1/distance to ``centres[row]``."""
+        out = np.empty(rows.size, dtype=np.int64)
+        todo = np.arange(rows.size)
+        while todo.size:
+            r = rows[todo]
+            pos = np.searchsorted(self.flat, rng.random(todo.size) + r, side="right")
+            b = np.clip(pos - r * self.n_blocks, 0, self.n_blocks - 1)
+            k = np.minimum(
+                (rng.random(todo.size) * self.count[b]).astype(np.int64), self.count[b] - 1
+            )
+            i = self.order[self.start[b] + k]
+            d = np.linalg.norm(self.set_points[i] - self.centres[r], axis=1)
+            keep = (d > 0) & (rng.random(todo.size) * d < self.floor[r, b])
+            out[todo[keep]] = i[keep]
+            todo = todo[~keep]
+        return out
+
+
 def sampling_sets(ctx: RequestContext) -> list[np.ndarray]:
     """Grid indices each UAV samples from: A_1 … A_K (R(q_BS, K r_CC) and, for K = 2, N₂).
 
@@ -117,13 +180,16 @@ def sample_around_path(
     if per_cp == 0 or any(s.size == 0 for s in sets):
         return np.zeros((0, k), dtype=np.int64), stats
     pts = ctx.grid.points
-    weights: list[_InverseDistanceDraws | None] = []
+    weights: list[_InverseDistanceDraws | _BlockDraws | None] = []
     for j, s in enumerate(sets):
         if s.size <= 1:
             stats.single_element_uavs.append(j + 1)
             weights.append(None)
             continue
-        weights.append(_InverseDistanceDraws(pts[s], configs[:, j, :]))
+        if s.size > BLOCK_DRAWS_MIN_POINTS:
+            weights.append(_BlockDraws(pts[s], configs[:, j, :]))
+        else:
+            weights.append(_InverseDistanceDraws(pts[s], configs[:, j, :]))
     need = np.full(n_tilde, per_cp, dtype=np.int64)
     out: list[np.ndarray] = []
     factor = 1.5
