@@ -32,6 +32,10 @@ from prfi_ros.planning.relay_chain import Leaders
 
 #: Bytes per search node held (heap entry, distance, predecessor, capacity cache entries).
 BYTES_PER_SEARCH_NODE = 600.0
+#: Rings of 26-neighbours whose membership is computed with a point asked for.
+PREFETCH_RINGS = 2
+#: Later layers (leader positions) whose membership of those points is computed with them.
+PREFETCH_LAYERS = 2
 #: The memory guard and the deadline are checked every this many expansions.
 CHECK_EVERY = 20_000
 
@@ -39,8 +43,9 @@ CHECK_EVERY = 20_000
 class _Membership:
     """Lazy N_j[n] membership: c(q_{j+1}[n], q) ≥ ``serve_bps`` for q in A_j, cached per pair.
 
-    A point asked for is computed together with its 26-neighbours in A_j (one batch of
-    links from the layer's leader; the search asks for them next).
+    A point asked for is computed together with the points of A_j up to
+    :data:`PREFETCH_RINGS` 26-neighbour steps away (one batch of links from the layer's
+    leader; the search asks for them next).
     """
 
     def __init__(self, ctx: RequestContext, q2: np.ndarray, a: np.ndarray, serve_bps: float):
@@ -49,32 +54,52 @@ class _Membership:
         #: per leader point: 0 unknown, 1 member, -1 not (over the grid)
         self.cache: dict[int, np.ndarray] = {}
 
-    def mask(self, n: int, q: np.ndarray) -> np.ndarray:
-        """Whether each grid point of ``q`` is in N_j[n]."""
-        centre = int(self.q2[n])
+    def _state(self, centre: int) -> np.ndarray:
         state = self.cache.get(centre)
         if state is None:
             state = np.zeros(self.ctx.grid.n_points, dtype=np.int8)
             state[~self.a] = -1
             self.cache[centre] = state
+        return state
+
+    def mask(self, n: int, q: np.ndarray) -> np.ndarray:
+        """Whether each grid point of ``q`` is in N_j[n]."""
+        state = self._state(int(self.q2[n]))
         miss = q[state[q] == 0]
         if miss.size:
-            indptr, nbr, _ = self.ctx.grid.neighbour_csr
-            lo, cnt = indptr[miss], indptr[miss + 1] - indptr[miss]
-            flat = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
-            ask = np.unique(np.concatenate([miss, nbr[flat]]))
-            ask = ask[state[ask] == 0]
-            row = self.ctx.capacities.cached_row(centre)
-            if row is not None:
-                cap = row[ask]
-            else:
-                cap = self.ctx.capacities.pairs(np.full(ask.size, centre), ask)
-            state[ask] = np.where(cap >= self.rcc, 1, -1)
+            ask = miss
+            for _ in range(PREFETCH_RINGS):
+                ask = _with_neighbours(self.ctx.grid.neighbour_csr, ask)
+            # the same points for the next layers' leaders too, in the same batch
+            centres = np.unique(self.q2[n : n + 1 + PREFETCH_LAYERS])
+            ii, jj, states = [], [], []
+            for c in centres.tolist():
+                st = self._state(c)
+                if self.ctx.capacities.cached_row(c) is not None:
+                    st[ask] = np.where(self.ctx.capacities.cached_row(c)[ask] >= self.rcc, 1, -1)
+                    continue
+                todo = ask[st[ask] == 0]
+                ii.append(np.full(todo.size, c, dtype=np.int64))
+                jj.append(todo)
+                states.append(st)
+            if ii:
+                cap = self.ctx.capacities.pairs(np.concatenate(ii), np.concatenate(jj))
+                ends = np.cumsum([x.size for x in jj])
+                for st, todo, part in zip(states, jj, np.split(cap, ends[:-1]), strict=True):
+                    st[todo] = np.where(part >= self.rcc, 1, -1)
         return state[q] > 0
 
     def layer(self, n: int, q: np.ndarray) -> np.ndarray:
         """The grid points of ``q`` in N_j[n]."""
         return q[self.mask(n, q)]
+
+
+def _with_neighbours(csr: tuple[np.ndarray, np.ndarray, np.ndarray], idx: np.ndarray) -> np.ndarray:
+    """``idx`` and their 26-neighbours (sorted, unique)."""
+    indptr, nbr, _ = csr
+    lo, cnt = indptr[idx], indptr[idx + 1] - indptr[idx]
+    flat = np.repeat(lo - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
+    return np.unique(np.concatenate([idx, nbr[flat]]))
 
 
 def tentative_path_on_demand(
