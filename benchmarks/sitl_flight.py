@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -35,6 +36,7 @@ from prfi_ros.experiments.flown import flown_report
 from prfi_ros.mission import MissionOptions, parse_origin, parse_plan
 from prfi_ros.mission.flight_path import flight_path
 from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.mission.timed import TimedOptions
 from prfi_ros.planning import Planner, PlanRequest, load_radio_profile, load_scene, make_channel
 
 ORIGIN = "-35.363261,149.165230,584"
@@ -64,7 +66,9 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
                 if args.instances:
                     n = args.instances[k]
                 else:
-                    candidates = range(6, 10) if autopilot == "px4" else range(8, 40)
+                    # Not the tests' instances (PX4 6..9, ArduCopter 8..39): a test run
+                    # beside a benchmark must not collide with it.
+                    candidates = range(0, 6) if autopilot == "px4" else range(0, 8)
                     n = free_instance(autopilot, candidates, taken)
                 taken.append(n)
                 vehicles.append(start_vehicle(args.sitl, autopilot, n, home, Path(tmp) / str(n)))
@@ -77,6 +81,7 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
                 autopilot,
                 options=options,
                 timed=args.timed,
+                timed_options=TimedOptions(**dict(args.set)),
                 on_status=lambda uav, text: print(f"  [{autopilot}] UAV {uav}: {text}"),
             )
         finally:
@@ -88,6 +93,8 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
         arrays = {}
         for k, rec in enumerate(flight.recordings, start=1):
             arrays |= {f"t{k}": rec.t, f"xyz{k}": rec.xyz, f"v{k}": rec.velocity}
+        for k, sent in enumerate(flight.commands, start=1):
+            arrays[f"cmd{k}"] = sent
         np.savez(args.json.with_suffix(f".{autopilot}.npz"), **arrays)
     paths = [flight_path(t, args.takeoff_alt) for t in plan.trajectories]
     report = flown_report(
@@ -113,6 +120,8 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
         "holding_s": flight.start.holding_s,
         "release_lateness_s": flight.start.lateness_s,
         "samples": [len(r.t) for r in flight.recordings],
+        "clock_lag_s": flight.clock_lag_s,
+        "load_average": os.getloadavg(),
     }
 
 
@@ -135,6 +144,13 @@ def _print(row: dict) -> None:
         f"release {row['release_lateness_s'] * 1000:.0f} ms behind schedule; "
         f"{row['samples']} position samples"
     )
+    if row["clock_lag_s"]:
+        lags = ", ".join(f"{v:.2f}" for v in row["clock_lag_s"])
+        print(f"  vehicle clocks fell behind real time by {lags} s during the flight")
+    print(
+        "  load average (1, 5, 15 min) at the end: "
+        + ", ".join(f"{v:.1f}" for v in row["load_average"])
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,8 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         "--instances",
         type=lambda s: [int(x) for x in s.split(",")],
         default=None,
-        help="SITL instance numbers of the two vehicles (default: free ones, ArduCopter 8..39, "
-        "PX4 6..9: PX4 knows 0..9 only)",
+        help="SITL instance numbers of the two vehicles (default: free ones, ArduCopter 0..7, "
+        "PX4 0..5, beside the tests' ArduCopter 8..39 and PX4 6..9; PX4 knows 0..9 only)",
     )
     parser.add_argument("--takeoff-alt", type=float, default=5.0)
     parser.add_argument("--resample", type=float, default=0.0)
@@ -154,6 +170,14 @@ def main(argv: list[str] | None = None) -> int:
         "--timed",
         action="store_true",
         help="fly in the timed mode (streamed position + velocity) instead of missions alone",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        type=lambda s: (s.split("=")[0], float(s.split("=")[1])),
+        metavar="NAME=VALUE",
+        help="a TimedOptions setting for the timed mode, e.g. --set lead_s=0.7 (repeatable)",
     )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args(argv)

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +32,11 @@ from prfi_ros.mission.items import (
 )
 from prfi_ros.mission.plan_file import Trajectory
 from prfi_ros.mission.profiles import get_profile
+from prfi_ros.mission.response import VehicleResponse
+from prfi_ros.mission.telemetry import Recording
+
+if TYPE_CHECKING:
+    from prfi_ros.mission.timed import TimedOptions
 
 
 @dataclass(frozen=True)
@@ -131,3 +137,70 @@ def max_deviation(
     gap = np.linalg.norm(plan.position_at(times) - track.position_at(times), axis=1)
     worst = int(np.argmax(gap))
     return float(gap[worst]), float(times[worst])
+
+
+@dataclass(frozen=True)
+class TimedReplay(Recording):
+    """A simulated timed flight: ``t`` (s, plan time), ``xyz`` (m), ``velocity`` (m/s) at
+    the controller's rate, as a :class:`~prfi_ros.mission.telemetry.Recording`, and the
+    velocities commanded then (m/s)."""
+
+    commands: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def replay_timed(
+    path: Trajectory,
+    response: VehicleResponse,
+    options: TimedOptions | None = None,
+    *,
+    limit_mps: float | None = None,
+    after_end_s: float = 3.0,
+    report_age_s: float = 0.05,
+    accel_ff_per_s: float = 0.0,
+) -> TimedReplay:
+    """The timed mode's controller (:class:`~prfi_ros.mission.timed.Controller`) flying
+    ``path`` with a vehicle that answers as ``response`` (fitted to SITL:
+    :func:`~prfi_ros.mission.response.sitl_response`).
+
+    The vehicle holds the path's start until the streaming begins (``lead_s`` before plan
+    time 0), its position reports reach the controller ``report_age_s`` late, and the
+    controller extrapolates them by the reported velocity as the real one does. Options
+    left ``None`` (``lead_s``, ``accel_ff_per_s``) are taken as the real flight takes them:
+    the feed-forward ``accel_ff_per_s`` and the mean delays of ``response`` with it.
+    """
+    from prfi_ros.mission.timed import Controller, TimedOptions
+
+    opts = options or TimedOptions()
+    limit = limit_mps or float(
+        np.max(np.linalg.norm(np.diff(path.xyz, axis=0), axis=1) / np.diff(path.t))
+    )
+    ff = accel_ff_per_s if opts.accel_ff_per_s is None else opts.accel_ff_per_s
+    if opts.lead_s is None:
+        control = Controller(path, limit, opts, response.lead_s(ff), response.lead_z_s, ff)
+    else:
+        control = Controller(path, limit, opts, opts.lead_s, opts.lead_s, ff)
+    lead = control.lead_total_s
+    period, dt = 1.0 / opts.rate_hz, 0.01
+    steps = round(period / dt)
+    lag = round(response.delay_s / dt)
+    age = round(report_age_s / dt)
+    t = -lead - 0.5
+    end = float(path.t[-1]) + after_end_s
+    x, v, s = path.xyz[0].astype(float).copy(), np.zeros(3), np.zeros(2)
+    history: list[tuple[np.ndarray, np.ndarray]] = [(x.copy(), v.copy())] * (age + 1)
+    pending = [np.zeros(3)] * (lag + 1)  # commands on their way to the controller
+    rows_t, rows_x, rows_v, rows_u = [], [], [], []
+    while t <= end:
+        seen_x, seen_v = history[-1 - age]
+        u = control.velocity(t, period, seen_x + seen_v * report_age_s, seen_v)
+        rows_t.append(t), rows_x.append(x.copy()), rows_v.append(v.copy()), rows_u.append(u)
+        for _ in range(steps):
+            pending.append(u)
+            v_next, s = response.step(v, s, pending.pop(0), dt, ff)
+            x = x + 0.5 * (v + v_next) * dt
+            v = v_next
+            history.append((x.copy(), v.copy()))
+            if len(history) > age + 2:
+                history.pop(0)
+        t += period
+    return TimedReplay(np.array(rows_t), np.array(rows_x), np.array(rows_v), np.array(rows_u))

@@ -17,8 +17,10 @@ import socket
 import subprocess
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+
+import numpy as np
 
 from prfi_ros.mission.builder import MissionOptions, build_missions
 from prfi_ros.mission.errors import MissionError
@@ -145,6 +147,10 @@ class Flight:
     start: StartReport
     recordings: list[Recording]
     start_command_to_release_s: float
+    #: Timed mode: per relay the velocities sent, rows ``(t s, v east, north, up m/s)``,
+    #: and how far its clock fell behind real time during the flight (s).
+    commands: list[np.ndarray] = field(default_factory=list)
+    clock_lag_s: list[float] = field(default_factory=list)
 
 
 def fly(
@@ -159,10 +165,11 @@ def fly(
     ready_timeout_s: float = 90.0,
     on_status: Callable[[int, str], None] | None = None,
     timed: bool = False,
+    timed_options: TimedOptions | None = None,
 ) -> Flight:
     """Upload, start and record: the plan's missions on ``links`` (relay k on ``links[k]``);
     ``timed``: the timed mode (:func:`~prfi_ros.mission.timed.fly_timed`) instead of the
-    missions alone."""
+    missions alone (``timed_options``: its settings; the speed limit is the plan's)."""
     missions = build_missions(plan, origin, autopilot, options=options or MissionOptions())
     uploaders = [
         MissionUploader(link, system, uav=k)
@@ -181,13 +188,22 @@ def fly(
             uploaders,
             missions,
             plan.trajectories,
-            options=TimedOptions(
-                after_end_s=after_end_s, speed_limit_mps=plan.extra.get("v_max_mps")
+            options=replace(
+                timed_options or TimedOptions(),
+                after_end_s=after_end_s,
+                speed_limit_mps=plan.extra.get("v_max_mps"),
             ),
             on_status=on_status,
             ready_timeout_s=ready_timeout_s,
         )
-        return Flight(missions, flown.start, flown.recordings, flown.release_monotonic - commanded)
+        return Flight(
+            missions,
+            flown.start,
+            flown.recordings,
+            flown.release_monotonic - commanded,
+            flown.commands,
+            flown.clock_lag_s,
+        )
     report = start_missions(
         uploaders, missions, ready_timeout_s=ready_timeout_s, on_status=on_status
     )

@@ -314,6 +314,8 @@ class ScriptedPeer:
         self.params = dict(self.script.params)
         #: ``(monotonic time, custom mode, sub mode)`` of every accepted DO_SET_MODE.
         self.modes: list[tuple[float, float, float]] = []
+        #: ``(monotonic time, v north, v east, v down m/s)`` of every velocity target received.
+        self.velocity_targets: list[tuple[float, float, float, float]] = []
         self._positions_until = 0.0
         self._last_position = 0.0
         self._stop = threading.Event()
@@ -370,6 +372,9 @@ class ScriptedPeer:
                 self.conn.mav.param_value_send(
                     name.encode(), self.params[name], 9, len(self.params), 0
                 )
+            return
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self.velocity_targets.append((time.monotonic(), msg.vx, msg.vy, msg.vz))
             return
         if kind == "MISSION_SET_CURRENT":
             self.set_current.append((time.monotonic(), msg.seq))

@@ -29,6 +29,8 @@ the last target; PX4 OFFBOARD without setpoints for ``COM_OF_LOSS_T`` runs
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -46,6 +48,7 @@ from prfi_ros.mission.items import (
 )
 from prfi_ros.mission.plan_file import Trajectory
 from prfi_ros.mission.replay import item_positions
+from prfi_ros.mission.response import sitl_feed_forward, sitl_response
 from prfi_ros.mission.start import MAV_RESULT_ACCEPTED, StartReport, _command, start_missions
 from prfi_ros.mission.telemetry import (
     Recording,
@@ -55,12 +58,16 @@ from prfi_ros.mission.telemetry import (
 )
 from prfi_ros.mission.uploader import MissionUploader
 
+#: Plan time that means "hold the start" (before any lead).
+HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_FRAME_LOCAL_NED = 1
 #: SET_POSITION_TARGET type mask: use the velocity only; ignore position, acceleration, yaw
 #: and yaw rate.
 VELOCITY_MASK = 1 | 2 | 4 | 64 | 128 | 256 | 1024 | 2048
+#: The same with the acceleration as a feed-forward (PX4 adds it to its velocity loop's).
+VELOCITY_ACCEL_MASK = 1 | 2 | 4 | 1024 | 2048
 #: (custom mode params 2, 3) per autopilot: the streamed mode and the mission mode.
 MODES = {
     3: {"timed": (4.0, 0.0), "mission": (3.0, 0.0), "timed_name": "GUIDED"},
@@ -84,6 +91,10 @@ class TimedOptions:
     speed_limit_mps: float | None = None
     speed_margin_mps: float = 0.03
     cap_gain_per_s: float = 0.5
+    cap_high_mps: float | None = None
+    lead_s: float | None = 0.0
+    smooth_s: float = 0.0
+    accel_ff_per_s: float | None = 0.0
 
 
 @dataclass
@@ -97,6 +108,11 @@ class TimedReport:
     release_monotonic: float
     fallbacks: dict[int, list[float]] = field(default_factory=dict)
     worst_send_lag_s: float = 0.0
+    #: Per relay, every velocity sent after the release: rows ``(t s, v east, north, up m/s)``.
+    commands: list[np.ndarray] = field(default_factory=list)
+    #: Per relay, how far its clock fell behind ours during the flight (s): a simulator
+    #: short of CPU stops its vehicle while the plan's clock runs on.
+    clock_lag_s: list[float] = field(default_factory=list)
 
 
 def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[int | None, str]:
@@ -112,6 +128,23 @@ def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[
     )
     texts = up.link.texts_since(up.target_system, since)
     return result, " / ".join(dict.fromkeys(texts[-3:]))
+
+
+def control_settings(opts: TimedOptions, autopilot: int) -> tuple[float, float, float]:
+    """``(lead_s, lead_z_s, accel_ff_per_s)`` for a vehicle of ``autopilot``
+    (``MAV_AUTOPILOT``): the options' where given, else from its SITL vehicle's fitted
+    response (:func:`~prfi_ros.mission.response.sitl_response`: the feed-forward its
+    calibration uses, the mean delays with it); 0 for other autopilots."""
+    name = {3: "ardupilot", 12: "px4"}.get(autopilot)
+    model = sitl_response(name) if name is not None else None
+    ff = opts.accel_ff_per_s
+    if ff is None:
+        ff = sitl_feed_forward(name) if name is not None else 0.0
+    if opts.lead_s is not None:
+        return opts.lead_s, opts.lead_s, ff
+    if model is None:
+        return 0.0, 0.0, ff
+    return model.lead_s(ff), model.lead_z_s, ff
 
 
 def velocity_command(
@@ -136,21 +169,27 @@ def velocity_command(
     return v
 
 
-def _send_velocity(up: MissionUploader, v: np.ndarray, boot_ms: int) -> None:
+def _send_velocity(
+    up: MissionUploader, v: np.ndarray, boot_ms: int, accel: np.ndarray | None = None
+) -> None:
+    """``SET_POSITION_TARGET_LOCAL_NED``: velocity ``v`` (m/s, ENU) and, if given, the
+    horizontal acceleration feed-forward ``accel`` (m/s², ENU; its vertical part is sent as
+    0)."""
+    a = np.zeros(3) if accel is None else np.asarray(accel, dtype=float)
     up.link.mav.set_position_target_local_ned_send(
         boot_ms & 0xFFFFFFFF,
         up.target_system,
         up.target_component,
         MAV_FRAME_LOCAL_NED,
-        VELOCITY_MASK,
+        VELOCITY_MASK if accel is None else VELOCITY_ACCEL_MASK,
         0.0,
         0.0,
         0.0,
         float(v[1]),  # north
         float(v[0]),  # east
         float(-v[2]),  # down
-        0.0,
-        0.0,
+        float(a[1]),
+        float(a[0]),
         0.0,
         0.0,
         0.0,
@@ -209,8 +248,35 @@ def fly_timed(
     """Fly ``trajectories[i]`` with ``uploaders[i]``'s vehicle on the plan's clock.
 
     ``missions[i]`` must be uploaded (it is checked, flies the take-off and hold, and is the
-    fallback). Blocks until the last path ends plus ``options.after_end_s``.
+    fallback). Blocks until the last path ends plus ``options.after_end_s``: it is
+    :func:`begin_timed` then :meth:`TimedFlight.run`.
     """
+    flight = begin_timed(
+        uploaders,
+        missions,
+        trajectories,
+        options=options,
+        on_status=on_status,
+        ready_timeout_s=ready_timeout_s,
+        hold_timeout_s=hold_timeout_s,
+    )
+    return flight.run()
+
+
+def begin_timed(
+    uploaders: Sequence[MissionUploader],
+    missions: Sequence[Mission],
+    trajectories: Sequence[Trajectory],
+    *,
+    options: TimedOptions | None = None,
+    on_status: Callable[[int, str], None] | None = None,
+    ready_timeout_s: float = 60.0,
+    hold_timeout_s: float = 60.0,
+) -> TimedFlight:
+    """Steps 1 and 2 of the timed flight: every relay holding at its safe take-off height
+    in GUIDED / OFFBOARD; :meth:`TimedFlight.run` (at once: PX4 leaves OFFBOARD without
+    setpoints for ``COM_OF_LOSS_T``) releases and flies them. :class:`StartError` as
+    :func:`~prfi_ros.mission.start.start_missions`, or if a relay refuses the mode."""
     opts = options or TimedOptions()
     say = on_status or (lambda uav, text: None)
     start = start_missions(
@@ -234,9 +300,9 @@ def fly_timed(
     # autopilots need setpoints before they take it.
     settle = time.monotonic() + opts.settle_s
     while time.monotonic() < settle:
-        _step(followers, -1.0, time.monotonic(), 0.0, time.monotonic() + 1.0 / opts.rate_hz)
+        _step(followers, HOLD, time.monotonic(), 0.0, time.monotonic() + 1.0 / opts.rate_hz)
     for k, f in enumerate(followers):
-        f.command(-1.0)
+        f.command(HOLD)
         result, reason = _set_mode(f.up, "timed")
         if result != MAV_RESULT_ACCEPTED:
             for back in followers[: k + 1]:
@@ -251,72 +317,163 @@ def fly_timed(
                 started=[m.uav for m in missions],
             )
         say(f.mission.uav, f"{f.mode_name} mode")
-    t0 = time.monotonic()
-    end = t0 + max(float(p.t[-1]) for p in paths) + opts.after_end_s
-    for f in followers:
-        f.rows.clear()
-        f.last_heard = t0
-    tick, worst_lag = t0, 0.0
-    while time.monotonic() < end:
-        worst_lag = max(worst_lag, time.monotonic() - tick)
-        tick += 1.0 / opts.rate_hz
-        _step(followers, time.monotonic() - t0, time.monotonic(), t0, min(tick, end), say)
-    for f in followers:
-        _hand_back(f.up, f.mission)
-    recordings = [
-        recording_from_rows(f.rows, f.mission.origin, f.mission.ground_z_m) for f in followers
-    ]
-    fallbacks = {f.mission.uav: f.fallbacks for f in followers if f.fallbacks}
-    return TimedReport(start, recordings, t0, fallbacks, worst_lag)
+    return TimedFlight(start, followers, opts, say)
 
 
-class _Follower:
-    """One relay in the timed flight: its latest reported position and what to command."""
+class TimedFlight:
+    """A timed flight whose relays hold in GUIDED / OFFBOARD (from :func:`begin_timed`)."""
 
     def __init__(
-        self, up: MissionUploader, mission: Mission, path: Trajectory, opts: TimedOptions
+        self,
+        start: StartReport,
+        followers: list[_Follower],
+        opts: TimedOptions,
+        say: Callable[[int, str], None],
     ) -> None:
-        self.up, self.mission, self.path, self.opts = up, mission, path, opts
-        limit = opts.speed_limit_mps or mission.speed_limit_mps
-        #: The speed the relay may fly (m/s); ``cap`` is the speed commanded at most, which
-        #: adapts while saturated so the *flown* speed comes to the limit (PX4 SITL flies
-        #: about 0.2 m/s below a commanded speed, ArduCopter a few cm/s above it).
-        self.target = max(limit - opts.speed_margin_mps, 0.5 * limit)
-        self.cap_bounds = (0.5 * limit, limit + 0.3)
+        self.start, self.followers, self.opts, self.say = start, followers, opts, say
+        #: Set from another thread to end the flight early: every relay is put back on its
+        #: mission at the next corner (it flies on by itself) and :meth:`run` returns.
+        self.stop = threading.Event()
+        self.stopped_at_s: float | None = None
+
+    @property
+    def uavs(self) -> list[int]:
+        """The relays flying, in order."""
+        return [f.mission.uav for f in self.followers]
+
+    def run(self) -> TimedReport:
+        """Release every relay together and stream the plan until it ends plus
+        ``after_end_s``; then each holds its final position in its mission (AUTO)."""
+        opts, followers = self.opts, self.followers
+        # The plan's clock: its t = 0 is lead_s from now, the vehicles are already told to
+        # set off (a vehicle flies a command about that late).
+        t0 = time.monotonic() + max(f.control.lead_total_s for f in followers)
+        end = t0 + max(float(f.path.t[-1]) for f in followers) + opts.after_end_s
+        for f in followers:
+            f.rows.clear()
+            f.boot_s.clear()
+            f.sent.clear()
+            f.t0 = t0
+            f.last_heard = time.monotonic()
+        tick, worst_lag = time.monotonic(), 0.0
+        while time.monotonic() < end and not self.stop.is_set():
+            worst_lag = max(worst_lag, time.monotonic() - tick)
+            tick += 1.0 / opts.rate_hz
+            _step(followers, time.monotonic() - t0, time.monotonic(), t0, min(tick, end), self.say)
+        if self.stop.is_set():
+            self.stopped_at_s = time.monotonic() - t0
+            for f in followers:
+                _fall_back(f.up, f.mission, f.path, max(self.stopped_at_s, 0.0))
+                self.say(f.mission.uav, "timed flight stopped: back on its mission")
+        else:
+            for f in followers:
+                _hand_back(f.up, f.mission)
+        recordings = [f.recording() for f in followers]
+        fallbacks = {f.mission.uav: f.fallbacks for f in followers if f.fallbacks}
+        commands = [np.array(f.sent, dtype=float).reshape(-1, 4) for f in followers]
+        lags = [clock_lag(np.array(f.boot_s).reshape(-1, 2)) for f in followers]
+        return TimedReport(self.start, recordings, t0, fallbacks, worst_lag, commands, lags)
+
+
+class VehicleClock:
+    """Maps a vehicle's boot clock (s) onto ``time.monotonic()``: the offset is the smallest
+    ``received - boot`` of the last ``window_s`` (the least-delayed message), so it follows
+    a vehicle clock that drifts (a simulator falling behind real time)."""
+
+    def __init__(self, window_s: float = 5.0) -> None:
+        self.window_s = window_s
+        self._seen: list[tuple[float, float]] = []  # (received, received - boot)
+        self._last_boot = -np.inf
+
+    def sample_time(self, boot_s: float, received: float) -> float:
+        """When (``time.monotonic()``) the vehicle took a sample stamped ``boot_s`` (a
+        vehicle whose stamps do not advance: when it was received)."""
+        if self._seen and boot_s <= self._last_boot:
+            return received
+        self._last_boot = boot_s
+        self._seen.append((received, received - boot_s))
+        while self._seen[0][0] < received - self.window_s:
+            self._seen.pop(0)
+        return boot_s + min(offset for _, offset in self._seen)
+
+
+def sample_times(received: np.ndarray, boot_s: np.ndarray, window_s: float = 5.0) -> np.ndarray:
+    """Sample times on the receiver's clock (s) of messages received at ``received`` and
+    stamped ``boot_s`` by the vehicle: boot time plus the smallest ``received - boot`` within
+    ``window_s`` either side."""
+    offset = received - boot_s
+    out = np.empty_like(offset)
+    for i, at in enumerate(received):
+        lo, hi = np.searchsorted(received, [at - window_s, at + window_s])
+        out[i] = offset[lo:hi].min()
+    return boot_s + out
+
+
+def clock_lag(seen: np.ndarray, window_s: float = 3.0) -> float:
+    """How far a vehicle's clock fell behind ours (s) between the first and last
+    ``window_s`` of ``seen`` (rows ``(received, vehicle boot time)``, s)."""
+    if len(seen) < 2:
+        return 0.0
+    offset = seen[:, 0] - seen[:, 1]
+    first = offset[seen[:, 0] <= seen[0, 0] + window_s].min()
+    last = offset[seen[:, 0] >= seen[-1, 0] - window_s].min()
+    return float(last - first)
+
+
+class Controller:
+    """The timed mode's control law for one relay, without any link (so a simulation can
+    run it: :func:`~prfi_ros.mission.replay.replay_timed`).
+
+    ``velocity(t, dt, xyz, v)`` is the velocity (m/s, ENU) to command at plan time ``t``
+    given where the relay is (``xyz`` m, ``v`` m/s; ``None``: not heard yet): the flown
+    path's velocity ``lead_s`` ahead (the vehicle flies a command that late, see
+    :mod:`~prfi_ros.mission.response`) plus ``gain_per_s`` times the distance to where the
+    plan is now, at most ``cap`` (3-D). ``cap`` starts ``speed_margin_mps`` below the limit
+    and adapts (``cap_gain_per_s``, between half the limit and ``cap_high_mps``) while the
+    command is saturated, so the *flown* speed comes to the target, never above the limit.
+    """
+
+    def __init__(
+        self,
+        path: Trajectory,
+        limit_mps: float,
+        opts: TimedOptions,
+        lead_s: float = 0.0,
+        lead_z_s: float | None = None,
+        accel_ff_per_s: float = 0.0,
+    ) -> None:
+        self.path, self.opts, self.lead_s = path, opts, float(lead_s)
+        self.lead_z_s = self.lead_s if lead_z_s is None else float(lead_z_s)
+        self.accel_ff_per_s = float(accel_ff_per_s)
+        self.limit = float(limit_mps)
+        self.target = max(self.limit - opts.speed_margin_mps, 0.5 * self.limit)
+        high = self.limit + 0.3 if opts.cap_high_mps is None else opts.cap_high_mps
+        self.cap_bounds = (0.5 * self.limit, max(high, self.target))
         self.cap = self.target
         self._saturated_s = 0.0
-        self._last_command = time.monotonic()
-        kind = up.autopilot.autopilot if up.autopilot is not None else 3
-        self.mode_name = str(MODES.get(kind, MODES[3])["timed_name"])
-        self.rows: list[tuple[float, ...]] = []
-        self.last_heard = time.monotonic()
-        self.last_fallback = -1e9
-        self.fallbacks: list[float] = []
-        self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
+        self._smoothed = np.zeros(3)
 
-    def heard(self, msg: object, t0: float) -> None:
-        now = time.monotonic()
-        self.last_heard = now
-        row = position_row(msg, now - t0)
-        self.rows.append(row)
-        x, y, z = global_to_enu(
-            [row[1]], [row[2]], [row[3]], self.mission.origin, self.mission.ground_z_m
-        )
-        self._where = (now, np.array([x[0], y[0], z[0]]), np.array([row[5], row[4], -row[6]]))
+    @property
+    def lead_total_s(self) -> float:
+        """How long before plan time 0 the first command that moves goes out (s)."""
+        return max(self.lead_s, self.lead_z_s) + self.opts.smooth_s
 
-    def command(self, t: float) -> None:
-        """Send the velocity for plan time ``t`` (before 0: hold the start)."""
-        at = max(t, 0.0)
-        plan_xyz = self.path.position_at(at)[0]
-        plan_v = velocity_at(self.path, t)[0] if t >= 0 else np.zeros(3)
-        vehicle = None
-        now = time.monotonic()
-        dt, self._last_command = min(now - self._last_command, 0.2), now
-        if self._where is not None:  # where it is now, from its last report
-            when, xyz, flown = self._where
-            vehicle = xyz + flown * min(now - when, 0.5)
-            wanted = velocity_command(plan_xyz, plan_v, vehicle, self.opts.gain_per_s, 1e9)
-            speed = float(np.linalg.norm(flown))
+    def velocity(
+        self, t: float, dt: float, xyz: np.ndarray | None, v: np.ndarray | None
+    ) -> np.ndarray:
+        """The command for plan time ``t`` (s; before ``-lead_s``: hold the start)."""
+        plan_xyz = self.path.position_at(max(t, 0.0))[0]
+        smooth = self.opts.smooth_s
+        plan_v = np.zeros(3)
+        for axes, lead in ((slice(0, 2), self.lead_s), (slice(2, 3), self.lead_z_s)):
+            if t + lead + smooth >= 0:
+                plan_v[axes] = velocity_at(self.path, t + lead + smooth)[0][axes]
+        if smooth > 0:  # a first-order filter: it never leaves the plan's velocities' hull
+            self._smoothed += (plan_v - self._smoothed) * (1.0 - math.exp(-dt / smooth))
+            plan_v = self._smoothed.copy()
+        if xyz is not None and v is not None:
+            wanted = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, 1e9)
+            speed = float(np.linalg.norm(v))
             low, high = self.cap_bounds
             if float(np.linalg.norm(wanted)) <= self.cap:
                 self._saturated_s = 0.0  # free: drift back to the target speed
@@ -326,11 +483,72 @@ class _Follower:
                 # Steer the flown speed only once it has settled near the cap (not while
                 # accelerating from a hover or a corner: that would wind the cap up).
                 if self._saturated_s > 1.0 and abs(speed - self.cap) < 0.6:
-                    error = self.target - speed
-                    self.cap += self.opts.cap_gain_per_s * error * dt
+                    self.cap += self.opts.cap_gain_per_s * (self.target - speed) * dt
             self.cap = min(max(self.cap, low), high)
-        v = velocity_command(plan_xyz, plan_v, vehicle, self.opts.gain_per_s, self.cap)
-        _send_velocity(self.up, v, int(at * 1000))
+        return velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, self.cap)
+
+
+class _Follower:
+    """One relay in the timed flight: its latest reported position and what to command."""
+
+    def __init__(
+        self, up: MissionUploader, mission: Mission, path: Trajectory, opts: TimedOptions
+    ) -> None:
+        self.up, self.mission, self.path, self.opts = up, mission, path, opts
+        kind = up.autopilot.autopilot if up.autopilot is not None else 3
+        lead, lead_z, ff = control_settings(opts, kind)
+        limit = opts.speed_limit_mps or mission.speed_limit_mps
+        self.control = Controller(path, limit, opts, lead, lead_z, ff)
+        self._last_command = time.monotonic()
+        self.mode_name = str(MODES.get(kind, MODES[3])["timed_name"])
+        self.rows: list[tuple[float, ...]] = []
+        #: ``(received at, vehicle boot time s)`` of each row.
+        self.boot_s: list[tuple[float, float]] = []
+        self.clock = VehicleClock()
+        self.sent: list[tuple[float, float, float, float]] = []
+        self.t0: float | None = None
+        self.last_heard = time.monotonic()
+        self.last_fallback = -1e9
+        self.fallbacks: list[float] = []
+        self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
+
+    def heard(self, msg: object, t0: float) -> None:
+        now = time.monotonic()
+        self.last_heard = now
+        # When the vehicle measured it, not when it was read: on a busy computer messages
+        # wait in the socket (seen: up to 0.7 s), and a late position looks like a lag.
+        when = self.clock.sample_time(float(msg.time_boot_ms) / 1000.0, now)  # type: ignore[attr-defined]
+        row = position_row(msg, when - t0)
+        self.rows.append(row)
+        self.boot_s.append((now, float(msg.time_boot_ms) / 1000.0))  # type: ignore[attr-defined]
+        x, y, z = global_to_enu(
+            [row[1]], [row[2]], [row[3]], self.mission.origin, self.mission.ground_z_m
+        )
+        self._where = (when, np.array([x[0], y[0], z[0]]), np.array([row[5], row[4], -row[6]]))
+
+    def recording(self) -> Recording:
+        """The flight as recorded, each sample at the time the vehicle took it (its boot
+        clock mapped onto ours by the least-delayed messages within 5 s)."""
+        rec = recording_from_rows(self.rows, self.mission.origin, self.mission.ground_z_m)
+        seen = np.array(self.boot_s).reshape(-1, 2)
+        if len(seen) == len(rec.t) > 1 and np.all(np.diff(seen[:, 1]) > 0) and self.t0 is not None:
+            times = sample_times(seen[:, 0], seen[:, 1]) - self.t0
+            rec = Recording(times, rec.xyz, rec.velocity)
+        return rec
+
+    def command(self, t: float) -> None:
+        """Send the velocity for plan time ``t`` (before ``-lead_s``: hold the start)."""
+        now = time.monotonic()
+        dt, self._last_command = min(now - self._last_command, 0.2), now
+        xyz = flown = None
+        if self._where is not None:  # where it is now, from its last report
+            when, xyz, flown = self._where
+            xyz = xyz + flown * min(max(now - when, 0.0), 1.0)
+        v = self.control.velocity(t, dt, xyz, flown)
+        ff = self.control.accel_ff_per_s
+        _send_velocity(self.up, v, int(max(t, 0.0) * 1000), ff * v if ff else None)
+        if self.t0 is not None:
+            self.sent.append((now - self.t0, float(v[0]), float(v[1]), float(v[2])))
 
 
 def _step(

@@ -7,7 +7,8 @@ mission library (resampled, timed, per autopilot profile). Nothing flies by itse
   verifies it by download; a failed upload leaves that vehicle's last good mission known
   (``uav<k>/mission_status.last_good_plan_id``) and the upload can simply be retried;
 - ``start_missions`` (std_srvs/Trigger) arms and starts all relays together, only if every
-  vehicle holds the current plan's mission;
+  vehicle holds the current plan's mission; with ``timed`` it then flies them on the plan's
+  clock (:mod:`prfi_ros.mission.timed`, missions kept as the fallback on link loss);
 - ``export_missions`` (prfi_interfaces/ExportMissions) writes ``.waypoints``/``.plan`` files;
 - in flight (relay_mission_node's replanning and cancel): ``switch_missions`` uploads and
   verifies the latest plan's missions on relays that fly and switches them all at one moment
@@ -56,6 +57,7 @@ from prfi_ros.mission import (
     start_missions,
 )
 from prfi_ros.mission.inflight import hold_position, return_home, switch_missions
+from prfi_ros.mission.timed import TimedFlight, TimedOptions, begin_timed
 from prfi_ros.nodes.mission_messages import plan_trajectories
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
@@ -118,6 +120,13 @@ PARAMETERS = (
         value_range=(1.0, 500.0),
     ),
     ParamSpec("auto_upload", False, "upload each new plan's missions at once (never starts)"),
+    ParamSpec(
+        "timed",
+        False,
+        "start_missions flies the plan in the timed mode: after the take-off and hold the "
+        "relays are streamed the plan's velocities on its clock (GUIDED / OFFBOARD, 20 Hz), "
+        "each put back on its mission if its position reports stop (link loss)",
+    ),
     ParamSpec(
         "export_wait_s",
         5.0,
@@ -219,6 +228,9 @@ class WaypointBridgeNode(Node):
         self._received_plan_id = 0
         self._received_error = ""
         self._closed = False
+        #: The timed flight in progress (start_missions with timed:=true) and its thread.
+        self._timed: TimedFlight | None = None
+        self._timed_thread: threading.Thread | None = None
         # A condition, so export_missions can wait for a plan it was asked for.
         self._state_lock = threading.Condition()
         self._status_pubs: dict[int, object] = {}
@@ -457,6 +469,8 @@ class WaypointBridgeNode(Node):
             results[link.uav] = None
 
     def _upload_all(self) -> tuple[bool, str]:
+        if self._timed_thread is not None and self._timed_thread.is_alive():
+            return False, "a timed flight is running: no upload until it ends"
         with self._state_lock:
             if self._plan is None:
                 return False, "no plan to upload: no relay_plan received, or it built no mission"
@@ -519,16 +533,14 @@ class WaypointBridgeNode(Node):
                 "call upload_missions first; nothing was armed or started"
             )
             return response
+        if bool(self._param("timed")):
+            return self._start_timed(links, response)
         try:
             report = start_missions(
                 [self._uploader(link) for link in links], [link.mission for link in links]
             )
         except Exception as exc:  # PrfiError, or anything else: a node never dies on a request
-            text = str(exc) if isinstance(exc, PrfiError) else f"start failed unexpectedly: {exc!r}"
-            response.success, response.message = False, text
-            self.get_logger().error(f"start_missions: {text}")
-            self._start_failed(links, exc, text)
-            return response
+            return self._start_failed(links, exc, response, "start_missions")
         for link in links:
             self._set(link, MissionStatus.STATE_STARTED, f"mission of plan {link.plan_id} started")
         response.success = True
@@ -539,8 +551,100 @@ class WaypointBridgeNode(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _start_failed(self, links: list[UavLink], exc: Exception, text: str) -> None:
-        """Each UAV's status after a failed start: STARTED for those flying, else FAILED."""
+    # ------------------------------------------------------------------ timed start
+    def _start_timed(self, links: list[UavLink], response: Trigger.Response) -> Trigger.Response:
+        """start_missions in the timed mode: take off, hold, switch to GUIDED / OFFBOARD here,
+        then stream the plan in a thread (the service answers once the relays are released)."""
+        if self._timed_thread is not None and self._timed_thread.is_alive():
+            response.success = False
+            response.message = (
+                f"a timed flight of UAV {', '.join(map(str, self._timed.uavs))} is running; "
+                "nothing was armed or started"
+            )
+            return response
+        with self._state_lock:
+            plan = self._plan
+        try:
+            trajectories = plan_trajectories(plan)
+            by_uav = {traj.uav: traj for traj in trajectories}
+            flight = begin_timed(
+                [self._uploader(link) for link in links],
+                [link.mission for link in links],
+                [by_uav[link.uav] for link in links],
+                options=TimedOptions(speed_limit_mps=float(plan.max_speed_mps) or None),
+                on_status=lambda uav, text: self._timed_status(uav, text),
+            )
+        except Exception as exc:  # PrfiError, or anything else: a node never dies on a request
+            return self._start_failed(links, exc, response, "start_missions (timed)")
+        self._timed = flight
+        self._timed_thread = threading.Thread(
+            target=self._fly_timed, args=(flight, links), name="timed_flight", daemon=True
+        )
+        self._timed_thread.start()
+        for link in links:
+            self._set(
+                link,
+                MissionStatus.STATE_STARTED,
+                f"plan {link.plan_id} flying in the timed mode ({flight.followers[0].mode_name})",
+            )
+        response.success = True
+        response.message = (
+            f"started UAV {', '.join(str(link.uav) for link in links)} in the timed mode: "
+            "released together, streaming the plan; each falls back to its mission on link loss"
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _timed_status(self, uav: int, text: str) -> None:
+        """A timed-flight event (mode switch, fallback) on that UAV's mission status."""
+        link = self._link(uav)
+        if link.state == MissionStatus.STATE_STARTED:
+            self._set(link, MissionStatus.STATE_STARTED, f"timed flight: {text}")
+        self.get_logger().info(f"UAV {uav}: {text}")
+
+    def _fly_timed(self, flight: TimedFlight, links: list[UavLink]) -> None:
+        """The timed flight's thread: stream until the plan ends, then report per UAV."""
+        try:
+            report = flight.run()
+        except Exception as exc:  # the link failed: the vehicles' own failsafes act
+            text = str(exc) if isinstance(exc, PrfiError) else repr(exc)
+            self.get_logger().error(f"timed flight: {text}\n{traceback.format_exc()}")
+            for link in links:
+                self._set(
+                    link,
+                    MissionStatus.STATE_FAILED,
+                    f"timed flight ended by an error ({text}); the vehicle's own failsafe "
+                    "acts: take control",
+                )
+            return
+        for link in links:
+            fell = report.fallbacks.get(link.uav)
+            if flight.stopped_at_s is not None:
+                what = f"timed flight stopped at t = {flight.stopped_at_s:.1f} s: on its mission"
+            elif fell:
+                what = (
+                    f"timed flight done; fell back to its mission at t = {fell[0]:.1f} s "
+                    "(no position reports)"
+                )
+            else:
+                what = "timed flight done; holding the final relay position (mission loiter)"
+            self._set(link, MissionStatus.STATE_STARTED, what)
+        self.get_logger().info(f"timed flight of UAV {', '.join(map(str, flight.uavs))} ended")
+
+    def _stop_timed(self, wait_s: float = 3.0) -> None:
+        """End a running timed flight: every relay back on its mission (it flies on)."""
+        if self._timed is not None and self._timed_thread is not None:
+            self._timed.stop.set()
+            self._timed_thread.join(timeout=wait_s)
+
+    def _start_failed(
+        self, links: list[UavLink], exc: Exception, response: Trigger.Response, what: str
+    ) -> Trigger.Response:
+        """The answer to a failed start, logged; each UAV's status: STARTED for those
+        flying, else FAILED."""
+        text = str(exc) if isinstance(exc, PrfiError) else f"start failed unexpectedly: {exc!r}"
+        response.success, response.message = False, text
+        self.get_logger().error(f"{what}: {text}")
         started = set(getattr(exc, "started", ()))
         for link in links:
             if link.uav in started:
@@ -557,6 +661,7 @@ class WaypointBridgeNode(Node):
                     f"start failed, not started; the vehicle holds plan "
                     f"{link.last_good_plan_id}'s mission: {text}",
                 )
+        return response
 
     # ------------------------------------------------------------------ in flight
     def _on_switch(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -685,6 +790,7 @@ class WaypointBridgeNode(Node):
         with self._state_lock:
             self._closed = True
             self._state_lock.notify_all()
+        self._stop_timed()
         self._telemetry.close()
         for link in self._links:
             if link.uploader is not None:

@@ -1,0 +1,108 @@
+"""The vehicle response model, its fit, and the timed mode's controller flown against it.
+
+The model stands in for a vehicle's velocity control (there is no autopilot in a unit
+test); its parameters for ArduCopter and PX4 are fitted to SITL recordings
+(prfi_ros/mission/sitl_calibration.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from prfi_ros.mission import MissionConfigError, trajectory_from_arrays
+from prfi_ros.mission.replay import replay_timed
+from prfi_ros.mission.response import (
+    VehicleResponse,
+    fit_response,
+    simulate_velocity,
+    sitl_feed_forward,
+    sitl_response,
+)
+from prfi_ros.mission.timed import TimedOptions
+
+
+def _steps() -> tuple[np.ndarray, np.ndarray]:
+    """Commands at 20 Hz: hover, 2.5 m/s east, a turn north while climbing, stop."""
+    t = np.arange(0.0, 20.0, 0.05)
+    v = np.zeros((len(t), 3))
+    v[(t >= 1) & (t < 8)] = [2.5, 0.0, 0.0]
+    v[(t >= 8) & (t < 15)] = [0.0, 2.3, 1.0]
+    return t, v
+
+
+def test_the_model_lags_and_limits_acceleration_without_overshoot():
+    t, v = _steps()
+    model = VehicleResponse(delay_s=0.2, p_per_s=2.0, i_per_s2=0.0, accel_mps2=2.0)
+    flown = simulate_velocity(model, t, v, t)
+    assert np.all(flown[t <= 1.2, 0] == 0.0)  # nothing before the delay has passed
+    rate = np.diff(flown[:, 0]) / 0.05
+    assert rate.max() <= 2.0 + 1e-6  # the acceleration limit
+    assert flown[:, 0].max() <= 2.5 + 1e-9  # never above the command
+    assert flown[t > 6, 0][0] == pytest.approx(2.5, abs=0.01)
+    # Against drag the integral makes it creep up to the command (PX4 SITL does so).
+    creeping = simulate_velocity(VehicleResponse(drag_per_s=1.0, accel_mps2=10.0), t, v, t)
+    assert creeping[np.searchsorted(t, 1.6), 0] < 2.0
+    assert creeping[np.searchsorted(t, 7.9), 0] == pytest.approx(2.5, abs=0.1)
+
+
+def test_the_fit_of_a_known_vehicle_predicts_it():
+    t, v = _steps()
+    truth = VehicleResponse(0.15, 2.0, 0.4, 1.0, 6.0, 0.6)  # PX4-like: a slow creep
+    rng = np.random.default_rng(3)
+    flown = simulate_velocity(truth, t, v, t) + rng.normal(0, 0.02, (len(t), 3))
+    fitted, rms = fit_response([(t, v, t, flown)])
+    assert rms < 0.03
+    assert fitted.delay_s == pytest.approx(truth.delay_s, abs=0.05)
+    # What matters: it predicts the vehicle under commands it was not fitted to.
+    t2 = np.arange(0.0, 30.0, 0.05)
+    v2 = np.zeros((len(t2), 3))
+    v2[(t2 >= 2) & (t2 < 12)] = [1.0, -1.5, -0.5]
+    v2[(t2 >= 12) & (t2 < 25)] = [0.5, 0.5, 0.3]  # steps no larger than fitted to
+    gap = simulate_velocity(fitted, t2, v2, t2) - simulate_velocity(truth, t2, v2, t2)
+    assert np.abs(gap).max() < 0.1
+    assert np.sqrt(np.mean(gap**2)) < 0.02
+
+
+def test_unknown_autopilot_names_the_field():
+    with pytest.raises(MissionConfigError) as err:
+        sitl_response("inav")
+    assert err.value.field == "autopilot"
+
+
+def _demo_like_path():
+    """UAV 2 of the demo plan above the 5 m safe height: 2.33 m/s, then 2.5 m/s climbing,
+    then 2.5 m/s level after a turn."""
+    return trajectory_from_arrays(
+        2,
+        [0.0, 5.53, 19.36, 36.36],
+        [[5.0, 5.0, 5.0], [5.95, 17.86, 5.0], [8.33, 50.0, 17.5], [0.0, 91.67, 17.5]],
+    )
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_with_lead_and_feed_forward_the_controller_keeps_the_plan(autopilot):
+    """Against the fitted SITL response, commanding the plan's velocity ahead by the
+    vehicle's mean delay (and, on PX4, the drag as acceleration feed-forward) keeps the
+    relay much nearer the plan than the plain command, at about the plan's speed."""
+    path = _demo_like_path()
+    model = sitl_response(autopilot)
+    ff = sitl_feed_forward(autopilot)
+    plain = replay_timed(path, model, TimedOptions(lead_s=0.0, accel_ff_per_s=0.0), limit_mps=2.5)
+    tuned = replay_timed(
+        path,
+        model,
+        TimedOptions(lead_s=None, accel_ff_per_s=None),
+        limit_mps=2.5,
+        accel_ff_per_s=ff,
+    )
+
+    def worst(flight):
+        on = flight.t >= 0
+        return float(np.linalg.norm(path.position_at(flight.t[on]) - flight.xyz[on], axis=1).max())
+
+    assert worst(tuned) < 0.7 * worst(plain)
+    assert worst(tuned) < 2.0
+    # PX4's PI velocity loop overshoots a step from the hover by about 0.06 m/s.
+    assert np.linalg.norm(tuned.velocity, axis=1).max() <= 2.5 + 0.1
+    np.testing.assert_allclose(tuned.xyz[-1], path.xyz[-1], atol=0.3)
