@@ -13,6 +13,7 @@ import time
 import pytest
 
 from prfi_ros.mission import MavLink, MissionUploader, Origin, build_missions, parse_plan
+from prfi_ros.mission.link import STALE_S
 from prfi_ros.mission.link_reader import LinkPool, TelemetryLink
 from prfi_ros.mission.sim_vehicle import SimConfig, SimVehicle
 from prfi_ros.mission.sitl import home_of
@@ -115,3 +116,24 @@ def test_the_pool_shares_one_link_per_connection(vehicle):
     finally:
         pool.close()
     assert pool.opened(sim.connection) is None
+
+
+def test_an_exchange_without_the_lock_gets_its_replies_but_not_old_ones(vehicle):
+    """Code that sends and waits without holding the link (the timed mode, the in-flight
+    mode changes) gets every reply; what waited longer than STALE_S is not handed to it."""
+    sim, _ = vehicle
+    link = MavLink(sim.connection)
+    link.start_reader()
+    try:
+        link.heartbeat()
+        assert link.wait_autopilot(2, 3.0).system == 2
+        for attempt in range(20):
+            link.mav.command_long_send(2, 1, 512, attempt, 242, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.01 * (attempt % 3))  # a busy caller, late to recv
+            ack = link.recv(["COMMAND_ACK"], time.monotonic() + 2.0, lambda m: m.command == 512)
+            assert ack is not None, f"attempt {attempt}"
+        link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
+        time.sleep(STALE_S + 0.5)  # its ACK was kept (a send was just made), then grew old
+        assert link.recv(["COMMAND_ACK"], time.monotonic() + 0.3) is None
+    finally:
+        link.close()

@@ -17,8 +17,10 @@ A link may have a reader of its own (:meth:`MavLink.start_reader`, the ROS bridg
 telemetry): a thread then reads the connection all the time, so pymavlink's message hooks
 see every message as it comes, and :meth:`MavLink.recv` takes its messages from the
 reader. Messages are kept for ``recv`` while an exchange holds :attr:`MavLink.lock` (from
-its start on) or while something called ``recv`` in the last :data:`RECV_GRACE_S`; the
-rest are dropped once the hooks have seen them, so an exchange never finds a backlog.
+its start on), or within :data:`RECV_GRACE_S` of another thread's last ``recv`` call or
+message sent (an exchange without the lock); the rest are dropped once the hooks have seen
+them, so an exchange never finds a backlog. Without the lock, ``recv`` also skips what has
+waited longer than :data:`STALE_S`.
 
 With a :class:`~prfi_ros.mission.signing.SigningConfig` every message we send is signed
 (MAVLink 2 signing) and messages from the link are checked: a wrong signature or a replayed
@@ -68,6 +70,8 @@ NEW_STREAM_WINDOW = 60 * 100_000
 RECV_GRACE_S = 0.5
 #: With a reader: at most this many messages wait for ``recv`` (the oldest are dropped).
 INBOX_MAX = 10000
+#: With a reader, without the lock: ``recv`` skips messages that waited longer than this, s.
+STALE_S = 2.0
 _RETRY_ERRORS = (ConnectionRefusedError, ConnectionResetError, ConnectionAbortedError, TimeoutError)
 
 
@@ -93,6 +97,7 @@ class ExchangeLock:
     def __init__(self, on_first_acquire: Callable[[], None] | None = None) -> None:
         self._lock = threading.RLock()
         self._depth = 0
+        self._owner: int | None = None
         self.on_first_acquire = on_first_acquire
 
     def acquire(self, blocking: bool = True, timeout: float = -1, *, notify: bool = True) -> bool:
@@ -100,6 +105,7 @@ class ExchangeLock:
         if not self._lock.acquire(blocking, timeout):
             return False
         self._depth += 1
+        self._owner = threading.get_ident()
         if notify and self._depth == 1 and self.on_first_acquire is not None:
             self.on_first_acquire()
         return True
@@ -107,12 +113,18 @@ class ExchangeLock:
     def release(self) -> None:
         """As ``threading.RLock.release``."""
         self._depth -= 1
+        if self._depth == 0:
+            self._owner = None
         self._lock.release()
 
     @property
     def held(self) -> bool:
         """True while some thread holds the lock."""
         return self._depth > 0
+
+    def owned(self) -> bool:
+        """True if the calling thread holds the lock."""
+        return self._owner == threading.get_ident()
 
     def __enter__(self) -> ExchangeLock:
         self.acquire()
@@ -203,11 +215,12 @@ class MavLink:
         #: Held for a whole transfer or start: one exchange at a time on a shared link.
         self.lock = ExchangeLock(self._drop_inbox)
         #: With a reader (:meth:`start_reader`): messages waiting for :meth:`recv`.
-        self._inbox: collections.deque[Any] = collections.deque(maxlen=INBOX_MAX)
+        self._inbox: collections.deque[tuple[float, Any]] = collections.deque(maxlen=INBOX_MAX)
         self._inbox_ready = threading.Condition()
         self._reader: threading.Thread | None = None
         self._reader_stop = threading.Event()
-        self._last_recv = -1e9
+        #: Another thread's last ``recv`` call or message sent (monotonic s).
+        self._last_activity = -1e9
         #: The reader's last error reading the connection (``''``: none).
         self.reader_error = ""
         #: The last STATUSTEXTs heard while waiting for anything (autopilots give the reason
@@ -440,6 +453,14 @@ class MavLink:
         if self._reader is not None:
             return
         self._reader_stop.clear()
+        write = self.conn.write
+
+        def write_noting_exchanges(buf: Any) -> Any:
+            if threading.current_thread() is not self._reader:
+                self._last_activity = time.monotonic()  # replies may follow: keep them
+            return write(buf)
+
+        self.conn.write = write_noting_exchanges
         self._reader = threading.Thread(
             target=self._read_loop, args=(each_turn,), name=f"reader {self.name}", daemon=True
         )
@@ -478,9 +499,9 @@ class MavLink:
         now = time.monotonic()
         if msg.get_type() == "STATUSTEXT":
             self.statustexts.append((msg.get_srcSystem(), now, str(msg.text)))
-        if self.lock.held or now - self._last_recv < RECV_GRACE_S:
+        if self.lock.held or now - self._last_activity < RECV_GRACE_S:
             with self._inbox_ready:
-                self._inbox.append(msg)
+                self._inbox.append((now, msg))
                 self._inbox_ready.notify_all()
 
     def _drop_inbox(self) -> None:
@@ -491,8 +512,9 @@ class MavLink:
     def _recv_from_reader(
         self, wanted: list[str], deadline: float, accept: Callable[[Any], bool] | None
     ) -> Any | None:
+        locked = self.lock.owned()
         while True:
-            self._last_recv = time.monotonic()
+            self._last_activity = time.monotonic()
             self._keepalive()
             with self._inbox_ready:
                 while not self._inbox:
@@ -500,8 +522,10 @@ class MavLink:
                     if left <= 0:
                         return None
                     self._inbox_ready.wait(min(left, self.heartbeat_period_s))
-                    self._last_recv = time.monotonic()
-                msg = self._inbox.popleft()
+                    self._last_activity = time.monotonic()
+                came, msg = self._inbox.popleft()
+            if not locked and time.monotonic() - came > STALE_S:
+                continue  # from before this exchange
             if msg.get_type() in wanted and (accept is None or accept(msg)):
                 return msg
 
