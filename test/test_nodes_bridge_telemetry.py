@@ -169,11 +169,26 @@ def test_telemetry_follows_the_relays_through_upload_start_and_a_lost_link(flyin
         state = watcher.state[k]
         assert state.mission_total == len(vehicle.mission) - 1  # ArduPilot: without home
         assert state.mission_current > 3
-        gap = np.linalg.norm(watcher.latest(k) - vehicle.position_enu(origin))
-        assert gap < 2.5 * 4.0 * 0.6  # at most ~0.6 s of flight behind (4x speed)
         assert 0.0 < state.battery_remaining <= 1.0
+    # At the end each relay holds its final position: the pose is where the vehicle is.
+    for k, vehicle in enumerate(fleet.vehicles, start=1):
+        final = len(vehicle.mission) - 1
+        c.wait_for(
+            lambda k=k, v=vehicle, final=final: (
+                watcher.state[k].mission_current == final
+                and np.linalg.norm(v.flight.body.velocity) < 0.01
+                and watcher.poses[k][-1][0] > time.monotonic() - 0.3
+            ),
+            30.0,
+            f"UAV {k} holding its final position",
+        )
+        settled = time.monotonic() + 0.5  # poses sent after it stopped
+        c.wait_for(lambda settled=settled: time.monotonic() > settled, 2.0, "settling")
+        gap = np.linalg.norm(watcher.latest(k) - vehicle.position_enu(origin))
+        assert gap < 0.05, f"UAV {k}: pose {gap:.2f} m from the vehicle"
+        assert np.linalg.norm(watcher.state[k].velocity.x) < 0.1
     moved = np.linalg.norm(watcher.latest(2) - watcher.poses[2][0][1])
-    assert moved > 10.0
+    assert moved > 50.0  # UAV 2 flies from (5, 5) to (58, 42)
 
     # UAV 2's radio falls silent: lost within the timeout (plus a state period), UAV 1 ok.
     silenced = time.monotonic()
