@@ -14,10 +14,12 @@ import math
 
 import pytest
 from action_msgs.msg import GoalStatus
+from geometry_msgs.msg import PointStamped
 from ros_client import RosClient
 from std_srvs.srv import Trigger
 
 from prfi_interfaces.action import RelayMission
+from prfi_interfaces.srv import SetAbsorption
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START
 from prfi_ros.mission.testing import PX4_PARAMS, PeerScript, ScriptedPeer
 from prfi_ros.nodes.node_set import NodeSet, relay_mission_nodes
@@ -90,6 +92,11 @@ def phases(call) -> list[str]:
         if not seen or seen[-1] != f.phase_name:
             seen.append(f.phase_name)
     return seen
+
+
+def serving_plan_tc(call) -> float:
+    """The predicted T_c the feedback gave when the UE was first served (the first plan's)."""
+    return next(f for f in call.feedback if f.phase == Feedback.PHASE_SERVING).connection_time_s
 
 
 def waiting(call, client: RosClient) -> Feedback:
@@ -227,6 +234,43 @@ def test_a_started_goal_flies_serves_and_holds_when_cancelled(node_set, client, 
     assert flying and min(f.ue_rate_bps for f in flying) < 100e6  # not served at once
     assert all(f.elapsed_s >= 0 and not f.positions_reported for f in flying)
 
+    # The UE walks 8 m (more than replan_distance_m 5): the mission replans from where the
+    # relays are and switches both to the new missions in flight.
+    stored = [p.stored for p in peers]
+    switches = [len(p.set_current) for p in peers]
+    ue_pub = client.node.create_publisher(PointStamped, "ue/position", 10)
+    moved = PointStamped()
+    moved.header.frame_id = "map"
+    moved.point.x, moved.point.y = 95.0, 52.0
+    replanned = None
+    for _ in range(40):  # until relay_mission_node's subscription has matched
+        ue_pub.publish(moved)
+        try:
+            replanned = call.wait_feedback(
+                lambda f: f.replans == 1 and f.phase == Feedback.PHASE_FLYING, 0.25, "replan"
+            )
+            break
+        except TimeoutError:
+            continue
+    assert replanned is not None, [f.message for f in call.feedback[-5:]]
+    assert "replanning" in phases(call) and replanned.plan_id > serving.plan_id
+    assert "switched" in replanned.message
+    assert all(p.stored != before for p, before in zip(peers, stored, strict=True))
+    new_switch = [p.set_current[n] for p, n in zip(peers, switches, strict=True)]
+    assert abs(new_switch[0][0] - new_switch[1][0]) < 0.1  # one moment for both
+
+    # A new channel-map revision (building b11 collapses) makes it replan once more.
+    collapse = SetAbsorption.Request(absorption_db_per_m=0.0, obstacle=False)
+    collapse.region.min.x, collapse.region.min.y = 40.0, 40.0
+    collapse.region.max.x, collapse.region.max.y, collapse.region.max.z = 50.0, 50.0, 40.0
+    changed = client.call(SetAbsorption, "set_absorption", collapse)
+    assert changed.voxels_changed > 0, changed.error_msg
+    again = call.wait_feedback(
+        lambda f: f.replans == 2 and f.phase == Feedback.PHASE_FLYING, 30.0, "map replan"
+    )
+    assert any("channel map revision" in f.message for f in call.feedback)
+    assert again.plan_id > replanned.plan_id
+
     call.cancel()
     status, result = call.result()
     assert status == GoalStatus.STATUS_CANCELED
@@ -235,9 +279,10 @@ def test_a_started_goal_flies_serves_and_holds_when_cancelled(node_set, client, 
     for peer in peers:
         assert peer.modes and peer.modes[-1][1:] == (4.0, 3.0), peer.modes
     assert "hold accepted" in result.error_msg
-    # Achieved T_c on the plan's positions: the plan's own T_c, within the mission's ticks.
-    planned = result.plan.connection_time_s
-    assert abs(result.connection_time_s - planned) < 0.5, (result.connection_time_s, planned)
+    assert result.replans == 2 and result.plan.plan_id == again.plan_id
+    assert result.plan.ue.y == 52.0
+    # Achieved T_c on the plan's positions: the first plan's own T_c, within the ticks.
+    assert abs(result.connection_time_s - serving_plan_tc(call)) < 0.5
     node_set.check_alive()
 
     # The bridge's in-flight switch: the latest missions again, verified, every relay sent

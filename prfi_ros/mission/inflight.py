@@ -5,7 +5,10 @@
   relay at its ``start_delay_s`` after one common moment (the start's own release,
   :mod:`~prfi_ros.mission.start`), confirmed by ``MISSION_CURRENT``. The new missions were
   built from a plan that starts where the relays are, so the take-off and the hold at its
-  start point are skipped and the relays fly on from where they are without landing.
+  start point are skipped and the relays fly on from where they are without landing. A
+  relay whose new plan waits before it moves (``start_delay_s`` > 0) is switched at the
+  same moment to the hold at its start point (where it is) and released from there on
+  time by a background thread, so the switch itself never waits for it.
   ArduPilot and PX4 both take ``MISSION_SET_CURRENT`` in a running mission (PX4 while in
   mission mode).
 - :func:`hold_position` / :func:`return_home`: a mode change (``MAV_CMD_DO_SET_MODE``)
@@ -15,6 +18,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -35,6 +40,8 @@ MODES: dict[int, dict[str, tuple[float, float]]] = {
     MAV_AUTOPILOT_PX4: {"hold": (4.0, 3.0), "return": (4.0, 5.0)},  # AUTO.LOITER, AUTO.RTL
 }
 MODE_NAMES = {"hold": "position hold", "return": "return to launch"}
+#: A start delay shorter than this is no delay (s).
+DELAY_EPS_S = 0.05
 
 
 @dataclass
@@ -45,6 +52,8 @@ class SwitchReport:
     switch_monotonic: float = 0.0
     sent_at_s: dict[int, float] = field(default_factory=dict)
     acked_at_s: dict[int, float] = field(default_factory=dict)
+    #: Relays switched to the hold at their start point, released this much later (s).
+    deferred_s: dict[int, float] = field(default_factory=dict)
 
     @property
     def spread_s(self) -> float:
@@ -68,13 +77,32 @@ def switch_missions(
     """
     say = on_status or (lambda _uav, _text: None)
     pairs = list(zip(uploaders, missions, strict=True))
+    waits = {i for i, (_, m) in enumerate(pairs) if m.start_delay_s > DELAY_EPS_S and m.hold_seq}
+    later = [pairs[i] for i in sorted(waits)]
+    # All at once: the item after the hold, or (a relay that waits first) the hold itself,
+    # which MISSION_SET_CURRENT to (hold_seq - 1) + 1 gives, confirmed by seq >= hold_seq.
+    now = [
+        (
+            up,
+            dataclasses.replace(m, start_delay_s=0.0, hold_seq=int(m.hold_seq or 0) - (i in waits)),
+        )
+        for i, (up, m) in enumerate(pairs)
+    ]
     start_report = StartReport()
-    failed = _release(pairs, start_report, timeout_s, retries, say)
+    failed = _release(now, start_report, timeout_s, retries, say)
     report = SwitchReport(
-        start_report.release_monotonic,
+        start_report.release_monotonic or time.monotonic(),
         dict(start_report.sent_at_s),
         dict(start_report.acked_at_s),
+        {m.uav: m.start_delay_s for _, m in later},
     )
+    if failed is None and later:
+        threading.Thread(
+            target=_release,
+            args=(later, StartReport(), timeout_s, retries, say),
+            name="deferred-release",
+            daemon=True,
+        ).start()
     if failed is not None:
         index, reason = failed
         _, mission = pairs[index]

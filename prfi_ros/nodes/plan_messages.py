@@ -41,6 +41,8 @@ def request_field(library_field: str | None) -> str:
 
     >>> request_field("rate_bps"), request_field("ue[2]"), request_field("bs_geo.lat")
     ('min_ue_rate_bps', 'ue.z', 'bs_geo.latitude')
+    >>> request_field("start_config[1]")
+    'start_config[1]'
     """
     if not library_field:
         return ""
@@ -48,6 +50,8 @@ def request_field(library_field: str | None) -> str:
     if dot and base in ("bs_geo", "ue_geo"):
         return f"{base}.{GEO_PARTS.get(part, part)}"
     base, _, rest = library_field.partition("[")
+    if base == "start_config":  # a list of points: the index is the relay's
+        return library_field
     name = REQUEST_FIELDS.get(base, base)
     if rest:
         index = rest.rstrip("]")
@@ -117,6 +121,11 @@ def subnormal_field(
         value = float(obj)  # type: ignore[arg-type]
         if value != 0.0 and abs(value) < sys.float_info.min:
             return name, value
+    for i, point in enumerate(getattr(request, "start_config", ())):
+        for axis in "xyz":
+            value = float(getattr(point, axis))
+            if value != 0.0 and abs(value) < sys.float_info.min:
+                return f"start_config[{i}].{axis}", value
     return None
 
 
@@ -148,6 +157,7 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         r_cc_bps=or_default(request.cc_rate_bps, defaults.cc_rate_bps),
         v_max=or_default(request.max_speed_mps, defaults.max_speed_mps),
         time_budget_s=or_default(request.time_budget_s, defaults.time_budget_s),
+        start_config=[point_array(p).tolist() for p in request.start_config] or None,
     )
 
 
