@@ -11,6 +11,8 @@ planner_node:
     max_speed_mps: 2.5              # v_max, m/s
     time_budget_s: 30.0             # s
     seed: 1                         # 0: a fresh seed every plan
+    takeoff_spacing_m: 6.0          # m; take-off ring around the BS (0 and 0 below: the paper)
+    min_separation_m: 5.0           # m; every pair of relays at every time (0: none)
     n_samples: 500                  # C
     neighbours: 50                  # nearest neighbours per roadmap node
     grid_spacing_m: [0.0, 0.0, 0.0] # m; all 0: the map's flight grid (paper: 12 x 12 x 8)

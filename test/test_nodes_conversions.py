@@ -201,6 +201,23 @@ def test_request_defaults_and_field_names():
     assert request_field("bs[0]") == "bs.x"
 
 
+def test_take_off_fields_and_their_defaults():
+    """Zero spacing and separation take the node's (6 m, 5 m); Point lists become points."""
+    defaults = RequestDefaults(100e6, 1000.0, 2, 2.5, "prfi", 30.0, 7, 6.0, 5.0)
+    req = PlanRelays.Request()
+    lib = plan_request(req, defaults)
+    assert (lib.takeoff_spacing_m, lib.min_separation_m) == (6.0, 5.0)
+    assert lib.takeoff_points is None and lib.start_config is None
+    req.min_separation_m, req.takeoff_spacing_m = 8.0, 9.0
+    req.start_config = [PlanRelays.Request().bs, PlanRelays.Request().ue]
+    req.start_config[1].x = 20.0
+    lib = plan_request(req, defaults)
+    assert (lib.takeoff_spacing_m, lib.min_separation_m) == (9.0, 8.0)
+    assert lib.start_config == [[0.0, 0.0, 0.0], [20.0, 0.0, 0.0]]
+    assert request_field("start_config[1][2]") == "start_config[1].z"
+    assert request_field("takeoff_points") == "takeoff_points"
+
+
 def test_failed_result_message_names_the_request_field(paper_model):
     planner = Planner(paper_model.base_scene, paper_model.radio)
     result = planner.plan(PlanRequest(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=-1.0))

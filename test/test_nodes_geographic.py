@@ -83,7 +83,8 @@ def test_geographic_requests_plan_like_metric_ones(geo_node_set, client):
     geo = call_plan(client, request, geo_node_set)
     assert geo.error_code == Code.SUCCESS, geo.error_msg
     first = geo.paths[0].poses[0].pose.position
-    assert np.allclose((first.x, first.y, first.z), (5.0, 5.0, 0.0), atol=1e-6)
+    want = metric.paths[0].poses[0].pose.position  # the same take-off ring around the BS
+    assert np.allclose((first.x, first.y, first.z), (want.x, want.y, want.z), atol=1e-6)
     assert geo.connection_time_s == pytest.approx(metric.connection_time_s, abs=1e-6)
     request.bs_geo.latitude = 95.0
     bad = call_plan(client, request, geo_node_set)
@@ -94,5 +95,9 @@ def test_geographic_requests_plan_like_metric_ones(geo_node_set, client):
     request.bs_geo = _geo_point(-30.0, 30.0)  # 30 m west of the city: planned for
     outside = call_plan(client, request, geo_node_set)
     assert outside.error_code == Code.SUCCESS, outside.error_msg
-    first = outside.paths[0].poses[0].pose.position
-    assert np.allclose((first.x, first.y, first.z), (0.0, 30.0, 0.0), atol=1e-6)
+    # the take-off ring around the region's ground point (0, 30, 0) nearest the BS
+    firsts = np.array(
+        [[p.poses[0].pose.position.x, p.poses[0].pose.position.y] for p in outside.paths]
+    )
+    assert np.all(np.linalg.norm(firsts - [0.0, 30.0], axis=1) < 10.0)
+    assert np.all(firsts[:, 0] >= 0.0)

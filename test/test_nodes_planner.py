@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import Point
 from nav_msgs.msg import Path
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -18,7 +19,7 @@ from prfi_interfaces.msg import RelayPlan
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.nodes.node_set import NodeSet
 from prfi_ros.nodes.qos import LATCHED_QOS
-from prfi_ros.planning.plan_types import PlanRequest
+from prfi_ros.planning.plan_types import RING_TAKEOFF, PlannerSettings, PlanRequest
 from prfi_ros.planning.planner import Planner
 from prfi_ros.planning.radio import load_radio_profile
 from prfi_ros.planning.scene_loader import load_scene
@@ -69,19 +70,33 @@ def call_plan(client: RosClient, request: PlanRelays.Request, node_set: NodeSet)
     return response
 
 
-def assert_good_plan(response: PlanRelays.Response, node_set: NodeSet, relays: int = 2) -> None:
+def assert_good_plan(
+    response: PlanRelays.Response,
+    node_set: NodeSet,
+    relays: int = 2,
+    bs: tuple[float, float, float] = (5.0, 5.0, 0.0),
+) -> None:
+    """A valid plan; the relays take off from the node's default ring (6 m apart) near the
+    BS, and stay 5 m apart throughout."""
     assert response.error_code == Code.SUCCESS, (response.error_msg, node_set.log("planner_node"))
     assert len(response.paths) == relays
     assert math.isfinite(response.connection_time_s) and response.connection_time_s > 0
     assert response.ue_rate_bps >= 100e6
+    assert response.min_relay_distance_m >= 5.0 - 1e-6
+    firsts = []
     for path in response.paths:
         epoch = seconds(path.header.stamp)
         stamps = [seconds(p.header.stamp) for p in path.poses]
         assert len(stamps) >= 2
-        assert stamps[0] == pytest.approx(epoch)  # t = 0 at the BS
+        assert stamps[0] == pytest.approx(epoch)  # t = 0 at the take-off point
         assert all(b > a for a, b in itertools.pairwise(stamps))
         first = path.poses[0].pose.position
-        assert (first.x, first.y, first.z) == (5.0, 5.0, 0.0)
+        firsts.append((first.x, first.y, first.z))
+    firsts = np.asarray(firsts)
+    assert np.allclose(firsts[:, 2], bs[2])
+    assert np.all(np.linalg.norm(firsts[:, :2] - np.asarray(bs[:2]), axis=1) < 15.0)
+    gaps = np.linalg.norm(firsts[:, None] - firsts[None], axis=2)[np.triu_indices(relays, 1)]
+    assert np.all(gaps >= 6.0 - 1e-6)
 
 
 @pytest.mark.parametrize("relays", [3, 5])
@@ -144,7 +159,30 @@ BAD_REQUESTS = [
         "min_ue_rate_bps",
     ),
     ("other frame", {"header__frame_id": "odom"}, Code.INVALID_ARGUMENT, "header.frame_id"),
+    (
+        "take-off point inside a building",
+        {"takeoff_points": [Point(x=5.0, y=5.0), Point(x=15.0, y=15.0)]},
+        Code.INSIDE_OBSTACLE,
+        "takeoff_points[1]",
+    ),
+    (
+        "start in the air for 1 of 2 relays",
+        {"start_config": [Point(x=20.0, y=5.0, z=30.0)]},
+        Code.INVALID_ARGUMENT,
+        "start_config",
+    ),
+    ("negative separation", {"min_separation_m": -1.0}, Code.INVALID_ARGUMENT, "min_separation_m"),
 ]
+
+
+def test_a_plan_from_the_relays_in_the_air(node_set, client):
+    """start_config: the paths begin at the relays' positions in the air (replanning)."""
+    config = [Point(x=8.0, y=30.0, z=45.0), Point(x=30.0, y=8.0, z=45.0)]  # above the roofs
+    response = call_plan(client, plan_request(start_config=config), node_set)
+    assert response.error_code == Code.SUCCESS, response.error_msg
+    for path, start in zip(response.paths, config, strict=True):
+        assert path.poses[0].pose.position == start
+    assert response.min_relay_distance_m >= 5.0 - 1e-6
 
 
 def test_bad_requests_get_their_code_and_field_then_a_good_one_works(node_set, client):
@@ -177,7 +215,10 @@ def test_ten_concurrent_clients_each_get_their_own_correct_answer(node_set):
     # Ten UEs that all need the relays to fly (no direct BS link at 100 Mbit/s).
     ues = [(95.0, 95.0), (95.0, 60.0), (60.0, 95.0), (30.0, 95.0), (95.0, 30.0),
            (65.0, 65.0), (95.0, 75.0), (75.0, 95.0), (60.0, 60.0), (62.0, 95.0)]  # fmt: skip
-    planner = Planner(load_scene("paper_city"), load_radio_profile("paper"))
+    # the node's default take-off: the ring of 6 m and a 5 m separation
+    planner = Planner(
+        load_scene("paper_city"), load_radio_profile("paper"), PlannerSettings(**RING_TAKEOFF)
+    )
     expected = [
         planner.plan(PlanRequest(bs=(5, 5, 0), ue=(x, y, 0), rate_bps=100e6, seed=1))
         for x, y in ues

@@ -148,8 +148,11 @@ def test_a_goal_plans_uploads_and_waits_for_the_operator_until_cancelled(node_se
     assert phases(call)[:3] == ["planning", "uploading", "waiting_to_start"]
     assert fb.plan_id > 0
     assert len(fb.relay_positions) == 2 and not fb.positions_reported
-    # Before the start the relays are at the take-off point (the BS).
-    assert all(abs(p.x - 5.0) < 1e-6 and abs(p.y - 5.0) < 1e-6 for p in fb.relay_positions)
+    # Before the start the relays are at their take-off points: planner_node's default
+    # ring around the BS (6 m apart).
+    assert all(math.hypot(p.x - 5.0, p.y - 5.0) < 10.0 for p in fb.relay_positions)
+    a, b = fb.relay_positions
+    assert math.hypot(a.x - b.x, a.y - b.y) >= 6.0 - 1e-6
     assert math.isfinite(fb.connection_time_s) and fb.connection_time_s > 0
     assert fb.elapsed_s == 0.0
     # The missions are on the autopilots, as many items as the feedback says; nothing armed.

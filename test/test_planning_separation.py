@@ -311,3 +311,31 @@ def test_paper_settings_keep_every_relay_at_the_launch_point():
     assert res.ok
     assert res.starts == [[5.0, 5.0, 0.0]] * 2
     assert res.min_relay_distance_m == 0.0  # both on the BS at take-off, as in the paper
+
+
+def test_experiment_rows_count_separation_violations(tmp_path):
+    """A Fig. 4 run with the ring and 5 m: the rows record the closest approach and the
+    violations (none for PRFI; benchmark 2's fixed points may break it), the summary
+    reports the count."""
+    from prfi_ros.experiments import ExperimentConfig, run_experiment, summary_markdown
+    from prfi_ros.planning import paper_settings
+
+    cfg = ExperimentConfig(
+        figure="fig4",
+        points=(60.0, 160.0),
+        mc=2,
+        seed=3,
+        methods=("prfi", "prfi_k3", "benchmark2"),
+        settings=paper_settings(**RING_TAKEOFF),
+    )
+    outcome = run_experiment(cfg, tmp_path, jobs=1)
+    rows = outcome.rows
+    assert {r["separation_violations"] for r in rows} <= {"0", "1"}
+    for r in rows:
+        if r["method"].startswith("prfi") and r["status"] == "success":
+            assert r["separation_violations"] == "0"
+            assert float(r["min_relay_distance_m"]) >= 5.0 - 1e-6
+        if r["status"] == "success":
+            assert r["separation_violations"] == "0"  # a violation is never a success
+    n = sum(int(r["separation_violations"]) for r in rows)
+    assert f"{n} violation(s)" in summary_markdown(outcome)

@@ -92,6 +92,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="time budget of each plan in s (default 120)",
     )
     parser.add_argument(
+        "--takeoff-spacing",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="take-off ring around the BS, neighbours M metres apart "
+        "(default 0: all at the BS, the paper's setting)",
+    )
+    parser.add_argument(
+        "--min-separation",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="every pair of relays at least M metres apart at every time (default 0, the "
+        "paper's setting); the summary counts the rows that break it",
+    )
+    parser.add_argument(
         "--restart", action="store_true", help="discard this figure's existing results"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
@@ -122,7 +138,7 @@ def _methods(args: argparse.Namespace) -> tuple[str, ...]:
 
 def _config(args: argparse.Namespace):
     from prfi_ros.experiments import ExperimentConfig
-    from prfi_ros.planning import InvalidArgumentError
+    from prfi_ros.planning import InvalidArgumentError, paper_settings
 
     if args.figure == "fig5":
         if args.rates:
@@ -146,6 +162,9 @@ def _config(args: argparse.Namespace):
         scene=args.scene,
         radio=args.radio,
         time_budget_s=args.time_budget,
+        settings=paper_settings(
+            takeoff_spacing_m=args.takeoff_spacing, min_separation_m=args.min_separation
+        ),
     )
 
 

@@ -29,7 +29,7 @@ from prfi_ros.experiments.figures import ALL_METHODS, FIGURES, FigureSpec
 from prfi_ros.planning import InvalidArgumentError, PlannerSettings, paper_settings
 
 #: Version of the CSV / sidecar layout; bumped when the columns change.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 #: Codes of the draw kinds in the seed derivation (never renumber: it changes every draw).
 DRAW_CODES: dict[str, int] = {"below_rate": 1, "at_distance": 2}

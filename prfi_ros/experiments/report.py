@@ -21,6 +21,7 @@ from prfi_ros.experiments.summary import (
     paired_table,
     paired_with_prfi,
     planning_time_table,
+    separation_summary,
     summarize,
 )
 
@@ -85,6 +86,7 @@ def summary_markdown(outcome: RunOutcome) -> str:
         f"`{rows_digest(outcome.rows, COLUMNS, NONDETERMINISTIC_COLUMNS)}`\n",
         "Failure probability and mean connection time given success:\n",
         markdown_table(summaries, head),
+        separation_summary(outcome.rows).markdown(cfg.settings.min_separation_m),
         "Mean (max) planning time per plan:\n",
         planning_time_table(summaries, head),
     ]

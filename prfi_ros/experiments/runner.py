@@ -43,8 +43,10 @@ from prfi_ros.experiments.store import (
     settings_differences,
     write_sidecar,
 )
-from prfi_ros.planning import ConfigError, Planner, PlanRequest, PlanResult
+from prfi_ros.planning import ConfigError, Planner, PlanRequest, PlanResult, PrfiError
 from prfi_ros.planning.bound import ReachabilityBound
+from prfi_ros.planning.separation import closest_approach
+from prfi_ros.planning.takeoff import takeoff_ring
 from prfi_ros.planning.validation import launch_point
 
 #: Columns of ``DIR/<fig>.csv``: one row per realization and method.
@@ -73,6 +75,8 @@ COLUMNS: tuple[str, ...] = (
     "planning_time_s",
     "planned_cost_s",
     "lower_bound_s",
+    "min_relay_distance_m",
+    "separation_violations",
     "message",
 )
 
@@ -90,6 +94,14 @@ def _num(x: float | None) -> str:
     if x is None or not math.isfinite(float(x)):
         return ""
     return f"{float(x):.12g}"
+
+
+def separation_violations(result: PlanResult, min_separation_m: float) -> int:
+    """1 if the result's trajectories bring two relays closer than ``min_separation_m`` (m,
+    exact closest approach), else 0 (also with no trajectory)."""
+    if not result.trajectories:
+        return 0
+    return int(not closest_approach(result.trajectories).keeps(min_separation_m))
 
 
 def row_key(row: Row) -> Key:
@@ -143,7 +155,14 @@ class Worker:
             )
         s = self.config.settings
         launch = launch_point(d.bs, self.planner.scene)
-        return self._bound.bound_s(d.bs, d.ue, launch, relays, rate_bps, s.r_cc_bps, s.v_max_mps)
+        lb = self._bound.bound_s(d.bs, d.ue, launch, relays, rate_bps, s.r_cc_bps, s.v_max_mps)
+        # on a take-off ring every relay starts that close to the launch point, or closer
+        try:
+            ring = takeoff_ring(launch, d.ue, relays, s.takeoff_spacing_m, self.planner.scene)
+        except PrfiError:  # no ring fits: the plans fail, the bound is the launch point's
+            ring = launch[None, :]
+        offset = float(np.linalg.norm(ring - launch, axis=1).max())
+        return max(0.0, lb - offset / s.v_max_mps)
 
     def draw(self, point: float, realization: int) -> tuple[int, Draw]:
         """The realization seed and BS–UE draw of ``(point, realization)``."""
@@ -221,6 +240,12 @@ class Worker:
             "ue_rate_end_bps": _num(result.ue_rate_bps) if result.trajectories else "",
             "planning_time_s": f"{result.planning_time_s:.6f}",
             "planned_cost_s": _num(result.planned_cost_s),
+            "min_relay_distance_m": _num(result.min_relay_distance_m)
+            if result.trajectories
+            else "",
+            "separation_violations": str(
+                separation_violations(result, self.config.settings.min_separation_m)
+            ),
             "message": result.message,
         }
 

@@ -311,3 +311,34 @@ def gap_table(gaps: Sequence[GapSummary], point_header: str) -> str:
                 cells.append(f"{_fmt(g.ratio)}{flag}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class SeparationSummary:
+    """Separation over a run's rows: violations, rows with a trajectory, closest approach (m)."""
+
+    violations: int
+    rows_with_trajectory: int
+    closest_m: float  # smallest min_relay_distance_m over those rows (NaN: none recorded)
+
+    def markdown(self, min_separation_m: float) -> str:
+        """One line for the run's summary."""
+        closest = "–" if math.isnan(self.closest_m) else f"{self.closest_m:.2f} m"
+        return (
+            f"Separation (min_separation_m = {min_separation_m:g} m): "
+            f"{self.violations} violation(s) in {self.rows_with_trajectory} rows with a "
+            f"trajectory; closest two relays came: {closest}\n"
+        )
+
+
+def separation_summary(rows: Iterable[Row]) -> SeparationSummary:
+    """Count the rows whose trajectories break the run's separation (``separation_violations``)."""
+    violations, with_traj, closest = 0, 0, math.inf
+    for r in rows:
+        violations += int(r.get("separation_violations") or 0)
+        d = r.get("min_relay_distance_m", "")
+        if r.get("ue_rate_end_bps", "") != "":
+            with_traj += 1
+        if d not in ("", None):
+            closest = min(closest, float(d))
+    return SeparationSummary(violations, with_traj, closest if math.isfinite(closest) else math.nan)

@@ -1,7 +1,7 @@
 """PlanRelays requests to library plan requests, and plan results to Paths and RelayPlans.
 
-Stamps: a plan's epoch is the time t = 0 of its trajectories (all UAVs at the take-off
-point: the BS, or the region's ground point nearest a BS outside the region). Every
+Stamps: a plan's epoch is the time t = 0 of its trajectories (every UAV at its start: its
+take-off point, or its position in the air for a plan from ``start_config``). Every
 ``nav_msgs/Path`` has ``header.stamp`` = epoch and each pose ``header.stamp`` = epoch + its
 planned arrival time, so a consumer recovers the time of pose i as pose stamp − path stamp.
 """
@@ -33,7 +33,12 @@ REQUEST_FIELDS = {
     "planner": "planner",
     "time_budget_s": "time_budget_s",
     "seed": "seed",
+    "takeoff_spacing_m": "takeoff_spacing_m",
+    "min_separation_m": "min_separation_m",
 }
+
+#: Library fields that are lists of points, one per relay (same names in PlanRelays).
+POINT_LIST_FIELDS = ("takeoff_points", "start_config")
 
 
 def request_field(library_field: str | None) -> str:
@@ -41,8 +46,8 @@ def request_field(library_field: str | None) -> str:
 
     >>> request_field("rate_bps"), request_field("ue[2]"), request_field("bs_geo.lat")
     ('min_ue_rate_bps', 'ue.z', 'bs_geo.latitude')
-    >>> request_field("start_config[1]")
-    'start_config[1]'
+    >>> request_field("start_config[1][2]"), request_field("takeoff_points[0]")
+    ('start_config[1].z', 'takeoff_points[0]')
     """
     if not library_field:
         return ""
@@ -50,8 +55,12 @@ def request_field(library_field: str | None) -> str:
     if dot and base in ("bs_geo", "ue_geo"):
         return f"{base}.{GEO_PARTS.get(part, part)}"
     base, _, rest = library_field.partition("[")
-    if base == "start_config":  # a list of points: the index is the relay's
-        return library_field
+    if base in POINT_LIST_FIELDS:  # a list of points: the first index is the relay's
+        relay, _, axis = rest.partition("][")
+        out = f"{base}[{relay.rstrip(']')}]" if relay else base
+        if axis:
+            out += "." + {"0": "x", "1": "y", "2": "z"}.get(axis.rstrip("]"), axis)
+        return out
     name = REQUEST_FIELDS.get(base, base)
     if rest:
         index = rest.rstrip("]")
@@ -75,6 +84,8 @@ class RequestDefaults:
     planner: str
     time_budget_s: float
     seed: int
+    takeoff_spacing_m: float = 6.0
+    min_separation_m: float = 5.0
 
 
 #: Float fields of a PlanRelays request, by name.
@@ -95,6 +106,8 @@ FLOAT_FIELDS = (
     "cc_rate_bps",
     "max_speed_mps",
     "time_budget_s",
+    "takeoff_spacing_m",
+    "min_separation_m",
 )
 
 
@@ -121,11 +134,12 @@ def subnormal_field(
         value = float(obj)  # type: ignore[arg-type]
         if value != 0.0 and abs(value) < sys.float_info.min:
             return name, value
-    for i, point in enumerate(getattr(request, "start_config", ())):
-        for axis in "xyz":
-            value = float(getattr(point, axis))
-            if value != 0.0 and abs(value) < sys.float_info.min:
-                return f"start_config[{i}].{axis}", value
+    for list_name in POINT_LIST_FIELDS:
+        for i, point in enumerate(getattr(request, list_name, ())):
+            for axis in "xyz":
+                value = float(getattr(point, axis))
+                if value != 0.0 and abs(value) < sys.float_info.min:
+                    return f"{list_name}[{i}].{axis}", value
     return None
 
 
@@ -157,8 +171,16 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         r_cc_bps=or_default(request.cc_rate_bps, defaults.cc_rate_bps),
         v_max=or_default(request.max_speed_mps, defaults.max_speed_mps),
         time_budget_s=or_default(request.time_budget_s, defaults.time_budget_s),
-        start_config=[point_array(p).tolist() for p in request.start_config] or None,
+        takeoff_spacing_m=or_default(request.takeoff_spacing_m, defaults.takeoff_spacing_m),
+        min_separation_m=or_default(request.min_separation_m, defaults.min_separation_m),
+        takeoff_points=point_list(request.takeoff_points),
+        start_config=point_list(request.start_config),
     )
+
+
+def point_list(points: list) -> list[list[float]] | None:
+    """Positions (m) of a geometry_msgs/Point[] field; None when it is empty."""
+    return [point_array(p).tolist() for p in points] if len(points) else None
 
 
 def geo_values(point: object) -> tuple[float, ...]:
@@ -217,6 +239,7 @@ def fill_response(
     response.connection_time_s = float(result.connection_time_s)
     response.ue_rate_bps = float(result.ue_rate_bps)
     response.planning_time_s = float(result.planning_time_s)
+    response.min_relay_distance_m = float(result.min_relay_distance_m)
     return response
 
 

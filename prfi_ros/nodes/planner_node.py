@@ -108,6 +108,19 @@ PARAMETERS = (
         "seed", 1, "default random seed; 0: a fresh seed for every plan", value_range=(0, 2**31 - 1)
     ),
     ParamSpec(
+        "takeoff_spacing_m",
+        6.0,
+        "default take-off ring around the launch point: neighbours this far apart, m "
+        "(0 with min_separation_m 0: all at the BS, the paper's setting)",
+        value_range=(0.0, 1000.0),
+    ),
+    ParamSpec(
+        "min_separation_m",
+        5.0,
+        "default minimum distance between any two relays at every time, m (0: none)",
+        value_range=(0.0, 1000.0),
+    ),
+    ParamSpec(
         "n_samples", 500, "C, configuration points sampled by PRFI/PRM", value_range=(1, 100_000)
     ),
     ParamSpec("neighbours", 50, "nearest neighbours per roadmap node", value_range=(1, 10_000)),
@@ -172,6 +185,8 @@ def request_defaults(values: Mapping[str, Any]) -> RequestDefaults:
         planner=str(values["planner"]),
         time_budget_s=float(values["time_budget_s"]),
         seed=int(values["seed"]),
+        takeoff_spacing_m=float(values["takeoff_spacing_m"]),
+        min_separation_m=float(values["min_separation_m"]),
     )
 
 
