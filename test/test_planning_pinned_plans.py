@@ -1,7 +1,10 @@
 """The same plans as before the lazy preparation: same seeds, same trajectories, same T_c.
 
-``test/data/paper_city_plans.json`` was written by ``tools/pin_paper_city_plans.py`` on main
-at 9c97b5f, whose preparation still built the all-pairs grid capacity matrix. Each case is
+``test/data/paper_city_plans.<level>.json`` was written by ``tools/pin_paper_city_plans.py``
+with the planner of main at 9c97b5f, whose preparation still built the all-pairs grid
+capacity matrix, once per numpy SIMD level (x86-64-v4 with AVX-512, x86-64-v3 with AVX2: their
+float64 log/exp loops differ in the last place, and a capacity on the r_CC threshold flips an
+edge); the test compares with the fixture of the level this machine runs. Each case is
 planned again here and every pinned field must be equal: status, code, message, T_c, costs,
 the UE rate, the deterministic diagnostics, and every trajectory's times and positions
 bit for bit (the random draws must happen in the same order over the same candidate sets),
@@ -20,7 +23,6 @@ import pytest
 from prfi_ros.planning import sampling
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURE = json.loads((ROOT / "test/data/paper_city_plans.json").read_text())
 
 
 def _pin_module():
@@ -33,6 +35,28 @@ def _pin_module():
 
 
 PIN = _pin_module()
+LEVEL = PIN.numpy_simd_level()
+FIXTURES = {
+    p.name.split(".")[1]: p for p in sorted((ROOT / "test/data").glob("paper_city_plans.*.json"))
+}
+if LEVEL not in FIXTURES:
+    raise RuntimeError(
+        f"no pinned plans for numpy SIMD level {LEVEL!r} (have {sorted(FIXTURES)}): check out "
+        "9c97b5f, run tools/pin_paper_city_plans.py there on this machine and add the file"
+    )
+FIXTURE = json.loads(FIXTURES[LEVEL].read_text())
+
+
+def test_fixtures_pin_the_same_requests_at_every_simd_level():
+    """Each level's fixture plans the same requests with the same planner commit."""
+    fixtures = [json.loads(p.read_text()) for p in FIXTURES.values()]
+    assert {f["numpy_simd"] for f in fixtures} == set(FIXTURES)
+    assert {f["planner_commit"] for f in fixtures} == {"9c97b5f"}
+
+    def requests(f):
+        return [{k: v for k, v in c.items() if k != "expected"} for c in f["cases"]]
+
+    assert all(requests(f) == requests(FIXTURE) for f in fixtures)
 
 
 def test_fixture_covers_successes_failures_lifts_and_every_planner():

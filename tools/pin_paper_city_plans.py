@@ -1,14 +1,23 @@
 """Pin a handful of paper-city (and downtown) plans as a JSON fixture for the same-plans test.
 
-Usage: ``python tools/pin_paper_city_plans.py [--out test/data/paper_city_plans.json]``
+Usage: ``python tools/pin_paper_city_plans.py [--out test/data/paper_city_plans.LEVEL.json]``
 
 Run it on a commit whose plans are the reference: the fixture records each case's request
 (BS/UE drawn here once, with the experiments' own Fig. 4 / Fig. 5 draws, and stored, so the
 test does not depend on the draw code), the planner settings, and the planner's output
 (status, code, message, T_c, costs, UE rate, the rate-independent diagnostics and every
 trajectory's waypoints at full float precision). ``test/test_planning_pinned_plans.py``
-plans the same cases again and compares. The fixture in the repository was written by this
-script on main at 9c97b5f, before the lazy preparation replaced the N × N capacity matrix.
+plans the same cases again and compares. The fixtures in the repository were written with
+the planner of main at 9c97b5f, before the lazy preparation replaced the N × N capacity
+matrix.
+
+Bit-for-bit results depend on the CPU as well as on the code: numpy picks its float64
+``log``/``exp``/``power`` loops by the SIMD level it finds at import (AVX-512 loops on an
+x86-64-v4 CPU, libm on an x86-64-v3 one), and a capacity one unit in the last place apart can
+flip an edge that sits on the r_CC threshold (16,125 roadmap edges instead of 16,126). So one
+fixture is kept per SIMD level, ``test/data/paper_city_plans.<level>.json``, each written at
+9c97b5f on a machine of that level, and the test compares with the one of the machine it
+runs on.
 """
 
 from __future__ import annotations
@@ -32,6 +41,29 @@ from prfi_ros.planning import (
     load_scene,
     paper_settings,
 )
+
+FIXTURE_DIR = Path(__file__).resolve().parents[1] / "test/data"
+
+
+def numpy_simd_level() -> str:
+    """The x86-64 micro-architecture level whose numpy loops run here ("x86_v4", "x86_v3", …).
+
+    Other CPUs give their machine name (``platform.machine()``), e.g. "aarch64".
+    """
+    import platform
+
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    for level in ("X86_V4", "X86_V3", "X86_V2"):
+        if __cpu_features__.get(level):
+            return level.lower()
+    return platform.machine().lower() or "unknown"
+
+
+def fixture_path(level: str | None = None) -> Path:
+    """The pinned-plans fixture for a SIMD level (default: this machine's)."""
+    return FIXTURE_DIR / f"paper_city_plans.{level or numpy_simd_level()}.json"
+
 
 #: Diagnostics that are deterministic (no wall-clock times).
 PINNED_DIAGNOSTICS = (
@@ -123,9 +155,9 @@ def plan_case(case: dict) -> dict:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(fixture_path()), help="default: %(default)s")
     parser.add_argument(
-        "--out",
-        default=str(Path(__file__).resolve().parents[1] / "test/data/paper_city_plans.json"),
+        "--commit", default="9c97b5f", help="the planner commit this runs on (recorded)"
     )
     args = parser.parse_args()
     radio = load_radio_profile("paper")
@@ -160,7 +192,8 @@ def main() -> int:
         e = case["expected"]
         print(f"{name:28s} {e['status']:8s} {e['error_name']:18s} T_c={e['connection_time_s']}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps({"cases": cases}, indent=1) + "\n")
+    fixture = {"numpy_simd": numpy_simd_level(), "planner_commit": args.commit, "cases": cases}
+    Path(args.out).write_text(json.dumps(fixture, indent=1) + "\n")
     print(f"wrote {len(cases)} cases to {args.out}")
     return 0
 
