@@ -119,6 +119,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         help="bound on each wait, s (60; the scene's planning budget + 30 s if larger)",
     )
+    from prfi_ros.cli.demo_live import add_options
+
+    add_options(p)
     p.set_defaults(func=run)
 
 
@@ -339,6 +342,14 @@ def run(args: argparse.Namespace) -> int:
         _usage(f"prfi demo: --relays must be in 1..{MAX_RELAYS}, got {args.relays}")
     connections = _connections(args.autopilot, args.relays)
     _check_configuration(args)
+    fleet = None
+    if args.live:
+        from prfi_ros.cli.demo_live import start_fleet_at, walk_points
+
+        walk_points(args, ue)  # exit 2 on a bad walk before anything starts
+        args.autopilot_profile = "ardupilot"  # the simulated fleet's flavour
+        fleet = start_fleet_at(args, bs)
+        connections = fleet.connections
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
@@ -372,7 +383,13 @@ def run(args: argparse.Namespace) -> int:
                 # A node that refused its parameters (exit 2) is bad input; else it failed.
                 code = EXIT_BAD_INPUT if err.exit_code == EXIT_INVALID_CONFIG else EXIT_FAILED
             else:
-                code = _mission(args, bs, ue, connections, out, started)
+                from prfi_ros.cli.demo_live import live_mission
+
+                code = (
+                    _mission(args, bs, ue, connections, out, started)
+                    if fleet is None
+                    else live_mission(args, bs, ue, fleet, out, started)
+                )
         except KeyboardInterrupt as exc:
             why = str(exc) or "SIGINT"
             print(
@@ -387,6 +404,8 @@ def run(args: argparse.Namespace) -> int:
         _restore_handlers(previous)
         if lease is not None:
             lease.release()
+        if fleet is not None:
+            fleet.close()
     alive = [name for name, proc in node_set.processes.items() if proc.alive()]
     if alive:
         print(f"prfi demo: processes still running: {', '.join(alive)}", file=sys.stderr)
@@ -400,6 +419,22 @@ def run(args: argparse.Namespace) -> int:
     return code
 
 
+def plan_fields(target: Any, args: argparse.Namespace, bs: list[float], ue: list[float]) -> Any:
+    """Fill the PlanRelays fields of ``target`` (a request or a RelayMission goal)."""
+    from geometry_msgs.msg import Point
+
+    target.header.frame_id = "map"
+    target.bs, target.ue = Point(x=bs[0], y=bs[1], z=bs[2]), Point(x=ue[0], y=ue[1], z=ue[2])
+    target.min_ue_rate_bps = float(args.rate)
+    target.num_relays = int(args.relays)
+    target.planner = args.planner
+    target.seed = int(args.seed)
+    target.cc_rate_bps = float(args.r_cc)
+    target.max_speed_mps = float(args.v_max)
+    target.time_budget_s = float(args.time_budget)  # 0: the planner node's own
+    return target
+
+
 def _mission(
     args: argparse.Namespace,
     bs: list[float],
@@ -409,7 +444,6 @@ def _mission(
     started: float,
 ) -> int:
     """Plan over DDS, export (and upload) the missions, draw; the node set is running."""
-    from geometry_msgs.msg import Point
 
     from prfi_interfaces.srv import ExportMissions, PlanRelays
     from prfi_ros.nodes.ros_client import RosClient
@@ -421,16 +455,7 @@ def _mission(
 
         recorder = TopicRecorder(client.node, node_set_topics(args.relays))
     try:
-        request = PlanRelays.Request()
-        request.header.frame_id = "map"
-        request.bs, request.ue = Point(x=bs[0], y=bs[1], z=bs[2]), Point(x=ue[0], y=ue[1], z=ue[2])
-        request.min_ue_rate_bps = float(args.rate)
-        request.num_relays = int(args.relays)
-        request.planner = args.planner
-        request.seed = int(args.seed)
-        request.cc_rate_bps = float(args.r_cc)
-        request.max_speed_mps = float(args.v_max)
-        request.time_budget_s = float(args.time_budget)  # 0: the planner node's own
+        request = plan_fields(PlanRelays.Request(), args, bs, ue)
         print(
             f"prfi demo: plan_relays BS {tuple(bs)} -> UE {tuple(ue)} at "
             f"{args.rate / 1e6:g} Mbit/s ({args.planner}, {args.relays} relays) ..."

@@ -169,10 +169,13 @@ class MissionRunner:
         assert self.plan is not None
         k = len(self.plan.trajectories)
         reported = self.ports.positions(k)
-        if reported is not None:
-            return reported, True
         t = self._elapsed() - self.t_plan if self.t_start is not None else 0.0
-        return planned_positions(self.plan.trajectories, max(t, 0.0)), False
+        planned = planned_positions(self.plan.trajectories, max(t, 0.0))
+        if reported is None:
+            return planned, False
+        # A relay that reports nothing (lost) is where the plan has it.
+        missing = ~np.all(np.isfinite(reported), axis=1)
+        return np.where(missing[:, None], planned, reported), not bool(np.any(missing))
 
     def _ue(self) -> np.ndarray:
         assert self.plan is not None
@@ -355,6 +358,19 @@ class MissionRunner:
         assert self.plan is not None
         self._enter(Phase.REPLANNING, f"replanning: {reason}")
         positions, _ = self._where()
+        lost = sorted(uav for uav in triggers.lost if uav <= len(positions))
+        if lost:
+            # Relay k flies the plan's UAV k: the others can go on only when the lost ones
+            # are the last of the chain (a plan with fewer relays drops the last ones).
+            keep = len(positions) - len(lost)
+            if keep < 1 or lost != list(range(keep + 1, len(positions) + 1)):
+                step = self.ports.stop_flight()
+                return self._outcome(
+                    ErrorCode.RELAY_LOST,
+                    f"{reason}: the other relays cannot take its place in the chain; "
+                    f"stopping them: {step.message}",
+                )
+            positions = positions[:keep]
         ue = self._ue()
         t_replan = self._elapsed()
         plan = self.ports.plan(ue, positions)

@@ -28,7 +28,7 @@ from rclpy.qos import qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
 from prfi_interfaces.action import RelayMission
-from prfi_interfaces.msg import ChannelMap, MissionStatus, RelayPlan
+from prfi_interfaces.msg import ChannelMap, MissionStatus, RelayPlan, RelayState
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.live.prediction import RatePredictor
 from prfi_ros.live.runner import (
@@ -138,6 +138,7 @@ class RelayMissionNode(Node):
         self._lock = threading.Condition()
         self._closing = False
         self._status: dict[int, MissionStatus] = {}
+        self._states: dict[int, RelayState] = {}
         self._poses: dict[int, tuple[float, np.ndarray]] = {}
         self._plans: dict[int, RelayPlan] = {}
         self._ue: np.ndarray | None = None
@@ -168,6 +169,13 @@ class RelayMissionNode(Node):
                 MissionStatus,
                 f"uav{k}/mission_status",
                 self._on_status,
+                LATCHED_QOS,
+                callback_group=topics,
+            )
+            self.create_subscription(
+                RelayState,
+                f"uav{k}/relay_state",
+                self._on_state,
                 LATCHED_QOS,
                 callback_group=topics,
             )
@@ -220,6 +228,10 @@ class RelayMissionNode(Node):
         with self._lock:
             self._status[int(msg.uav)] = msg
             self._lock.notify_all()
+
+    def _on_state(self, msg: RelayState) -> None:
+        with self._lock:
+            self._states[int(msg.uav)] = msg
 
     def _on_pose(self, uav: int, msg: PoseStamped) -> None:
         p = msg.pose.position
@@ -486,14 +498,24 @@ class _NodePorts:
         fresh = time.monotonic() - float(self.node._param("pose_timeout_s"))
         with self.node._lock:
             poses = [self.node._poses.get(k) for k in range(1, k_relays + 1)]
-        if any(p is None or p[0] < fresh for p in poses):
+        if all(p is None or p[0] < fresh for p in poses):
             return None
-        return np.stack([p[1] for p in poses if p is not None])
+        nan = np.full(3, np.nan)
+        return np.stack([p[1] if p is not None and p[0] >= fresh else nan for p in poses])
 
     def progress(self, k_relays: int) -> tuple[list[int], list[int]]:
         statuses = self._statuses()[:k_relays]
-        counts = [int(s.item_count) if s is not None else 0 for s in statuses]
-        return [0] * len(counts), counts
+        with self.node._lock:
+            states = [self.node._states.get(k) for k in range(1, len(statuses) + 1)]
+        current, counts = [], []
+        for status, state in zip(statuses, states, strict=True):
+            heard = state is not None and state.mission_current >= 0
+            current.append(max(0, int(state.mission_current)) if heard else 0)  # type: ignore[union-attr]
+            if heard and state.mission_total >= 0:  # type: ignore[union-attr]
+                counts.append(int(state.mission_total))  # type: ignore[union-attr]
+            else:
+                counts.append(int(status.item_count) if status is not None else 0)
+        return current, counts
 
     def ue_position(self) -> np.ndarray | None:
         with self.node._lock:
@@ -504,7 +526,14 @@ class _NodePorts:
             return self.node._map_revision
 
     def lost_relays(self) -> list[int]:
-        return []
+        k = self._k()
+        with self.node._lock:
+            states = [self.node._states.get(uav) for uav in range(1, k + 1)]
+        return [
+            uav
+            for uav, state in enumerate(states, start=1)
+            if state is not None and state.link_state == RelayState.LINK_LOST
+        ]
 
     def ue_rate(self, plan: PlanOutcome, positions: np.ndarray, ue: np.ndarray) -> float:
         predictor = self.node.predictor()

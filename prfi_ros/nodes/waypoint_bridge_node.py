@@ -716,9 +716,14 @@ class WaypointBridgeNode(Node):
 
     def _command_all(self, what: str, command: object) -> tuple[bool, str]:
         """``command(uploader)`` on every connected relay; (all accepted, what each said)."""
-        wired = [link for link in self._links if link.connection and link.uploader is not None]
+        # The relays of the current plan (a relay dropped from it, e.g. lost, is left alone).
+        wired = [
+            link
+            for link in self._links
+            if link.connection and link.uploader is not None and link.mission is not None
+        ]
         if not wired:
-            return False, f"{what}: no relay was connected (nothing uploaded or started)"
+            return False, f"{what}: no relay of the plan was connected (nothing uploaded)"
         parts, ok = [], True
         for link in wired:
             try:
