@@ -63,8 +63,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
+        default=None,
         help="worker processes (default: all cores)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the realizations on a Dask cluster instead of local processes: "
+        "tcp://HOST:PORT of a running scheduler (e.g. tcp://10.0.0.5:8786), or local:N to "
+        "start N worker processes here; same CSV, digest and resuming",
     )
     parser.add_argument("--out", default=DEFAULT_OUT, help=f"output directory ({DEFAULT_OUT})")
     parser.add_argument(
@@ -150,6 +157,12 @@ def _config(args: argparse.Namespace):
                 "distances", f"{args.figure} sweeps the rate: use --rates only"
             )
         points = tuple(args.rates or ())
+    if args.jobs is not None and args.scheduler is not None:
+        raise InvalidArgumentError(
+            "jobs", "--jobs and --scheduler exclude each other: a cluster has its own workers"
+        )
+    if args.jobs is None:
+        args.jobs = os.cpu_count() or 1
     if args.jobs < 1:
         raise InvalidArgumentError("jobs", f"need at least 1 worker, got {args.jobs}")
     return ExperimentConfig(
@@ -202,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             restart=args.restart,
             progress=None if args.quiet else progress,
+            scheduler=args.scheduler,
         )
         png = write_figure(outcome)
         gap_png = write_gap_figure(outcome)

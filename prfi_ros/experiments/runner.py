@@ -374,14 +374,21 @@ def run_experiment(
     jobs: int = 1,
     restart: bool = False,
     progress: ProgressFactory | None = None,
+    scheduler: str | None = None,
 ) -> RunOutcome:
     """Compute every missing row of ``config`` into ``out_dir``; returns the extent's rows.
 
     Existing rows are kept if the sidecar's settings match (else :class:`ConfigError`,
     unless ``restart``, which deletes the figure's files first). ``jobs`` > 1 runs tasks in
-    that many worker processes.
+    that many worker processes; ``scheduler`` (``tcp://HOST:PORT`` or ``local:N``) runs them
+    on a Dask cluster instead (:mod:`prfi_ros.experiments.cluster`), with the same rows.
     """
     t0 = time.perf_counter()
+    cluster = None
+    if scheduler is not None:
+        from prfi_ros.experiments.cluster import parse_scheduler
+
+        cluster = parse_scheduler(scheduler)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, curves_path, sidecar = output_paths(out_dir, config.figure)
@@ -418,7 +425,11 @@ def run_experiment(
             bar.update(len(output.rows))
 
     try:
-        if jobs <= 1 or len(tasks) <= 1:
+        if cluster is not None and tasks:
+            from prfi_ros.experiments.cluster import run_on_dask
+
+            run_on_dask(config, tasks, cluster, record)
+        elif jobs <= 1 or len(tasks) <= 1:
             worker = Worker(config) if tasks else None
             for task in tasks:
                 assert worker is not None
