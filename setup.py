@@ -16,6 +16,7 @@ NODE_EXECUTABLES = {
     "channel_map_node": "prfi_ros.nodes.channel_map_node:main",
     "waypoint_bridge_node": "prfi_ros.nodes.waypoint_bridge_node:main",
     "relay_mission_node": "prfi_ros.nodes.relay_mission_node:main",
+    "recorder_node": "prfi_ros.nodes.recorder_node:main",
 }
 
 setup(
@@ -28,7 +29,10 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         (
             f"share/{PACKAGE}/config",
-            glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.rviz"),
+            glob("config/*.yaml")
+            + glob("config/*.xml")
+            + glob("config/*.rviz")
+            + glob("config/*.json"),
         ),
         (f"share/{PACKAGE}/config/scenes", glob("config/scenes/*.yaml")),
         (f"share/{PACKAGE}/config/radio", glob("config/radio/*.yaml")),

@@ -3,6 +3,7 @@ relay_mission_node (the RelayMission action).
 
     ros2 launch prfi_ros relay_mission.launch.py
     ros2 launch prfi_ros relay_mission.launch.py scene_file:=/path/city.yaml radio_profile:=paper
+    ros2 launch prfi_ros relay_mission.launch.py record:=/tmp/run.mcap   # + recorder_node
 
 Without ``ros2 launch`` (e.g. a pip-only venv), ``prfi_ros.nodes.node_set.NodeSet`` starts
 the same nodes with the same parameter files as processes.
@@ -10,7 +11,8 @@ the same nodes with the same parameter files as processes.
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
@@ -49,6 +51,11 @@ def generate_launch_description() -> LaunchDescription:
             default_value="paper",
             description="radio profile YAML path or bundled profile name",
         ),
+        DeclareLaunchArgument(
+            "record",
+            default_value="",
+            description="MCAP file recorder_node writes the node set's topics to (empty: none)",
+        ),
     ]
     channel_map_node = Node(
         package="prfi_ros",
@@ -84,6 +91,21 @@ def generate_launch_description() -> LaunchDescription:
         output="screen",
         parameters=[LaunchConfiguration("mission_params")],
     )
+    recorder_node = Node(
+        package="prfi_ros",
+        executable="recorder_node",
+        name="recorder_node",
+        output="screen",
+        parameters=[{"output_file": LaunchConfiguration("record")}],
+        condition=IfCondition(NotEqualsSubstitution(LaunchConfiguration("record"), "")),
+    )
     return LaunchDescription(
-        [*arguments, channel_map_node, planner_node, waypoint_bridge_node, relay_mission_node]
+        [
+            *arguments,
+            recorder_node,
+            channel_map_node,
+            planner_node,
+            waypoint_bridge_node,
+            relay_mission_node,
+        ]
     )

@@ -53,3 +53,21 @@ def test_parameter_files_match_the_declared_parameters():
             default = by_name[name].default
             assert type(value) is type(default), (name, value, default)
             assert check_value(by_name[name], value) is None, name
+
+
+def test_launch_file_and_node_set_have_the_recorder_option(tmp_path):
+    from prfi_ros.nodes.node_set import NodeSet, recorder_node
+    from prfi_ros.nodes.recorder_node import PARAMETERS as RECORDER_PARAMETERS
+
+    strings = _string_constants(ast.parse(LAUNCH_FILE.read_text()))
+    spec = recorder_node(tmp_path / "x.mcap")
+    assert {spec.name, "record", "output_file"} <= strings
+    assert set(spec.parameters) == {p.name for p in RECORDER_PARAMETERS}
+    for p in RECORDER_PARAMETERS:
+        if p.name != "output_file":
+            assert check_value(p, spec.parameters[p.name]) is None, p.name
+    assert check_value(RECORDER_PARAMETERS[0], "") is not None  # output_file is required
+    # the recorder starts first, so it stops last
+    nodes = NodeSet(relay_mission_nodes(), env={}, recorder=tmp_path / "x.mcap", relays=3)
+    assert nodes.specs[0].name == "recorder_node"
+    assert nodes.specs[0].parameters["relays"] == 3

@@ -28,6 +28,7 @@ CHANNEL_MAP_READY = "published channel_map revision"
 PLANNER_READY = "prepared map revision"
 BRIDGE_READY = "waiting for relay_plan"
 MISSION_READY = "serving relay_mission"
+RECORDER_READY = "recording to"
 
 
 class NodeSetError(RuntimeError):
@@ -131,8 +132,30 @@ def relay_mission_nodes(
     ]
 
 
+def recorder_node(
+    output_file: str | Path, relays: int = 2, record_telemetry: bool = True
+) -> NodeSpec:
+    """recorder_node writing the set's topics to the MCAP file ``output_file``."""
+    return NodeSpec(
+        "recorder_node",
+        "prfi_ros.nodes.recorder_node",
+        None,
+        {
+            "output_file": str(output_file),
+            "relays": int(relays),
+            "record_telemetry": bool(record_telemetry),
+        },
+        RECORDER_READY,
+    )
+
+
 class NodeSet:
-    """A set of node processes on one DDS domain, started and stopped together."""
+    """A set of node processes on one DDS domain, started and stopped together.
+
+    ``recorder`` (an ``.mcap`` path) adds recorder_node, started first and stopped last, so
+    the file holds everything the set published (its ``relays`` UAVs' paths and statuses,
+    telemetry topics as they appear); it is complete once :meth:`stop` returns.
+    """
 
     def __init__(
         self,
@@ -141,10 +164,14 @@ class NodeSet:
         log_dir: str | Path | None = None,
         startup_timeout_s: float = 30.0,
         python: str | None = None,
+        recorder: str | Path | None = None,
+        relays: int = 2,
     ) -> None:
         import sys
 
         self.specs = list(nodes) if nodes is not None else default_nodes()
+        if recorder is not None:
+            self.specs.insert(0, recorder_node(recorder, relays))
         if env is None:
             env = ros_environment(int(os.environ.get("ROS_DOMAIN_ID", "0")))
         self.env = dict(env)

@@ -14,19 +14,23 @@ from __future__ import annotations
 import os
 import re
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.writer import Writer
 
-from prfi_ros.planning.errors import ErrorCode, PrfiError
+from prfi_ros.recording.bag_metadata import (
+    LATCHED,
+    ROS_DISTRO,
+    QosProfile,
+    TopicRecord,
+    bag_metadata_yaml,
+    qos_profiles_yaml,
+)
+from prfi_ros.recording.errors import RecordingError
 
-
-class RecordingError(PrfiError):
-    """A message type whose definition cannot be found or named."""
-
-    code = ErrorCode.INVALID_ARGUMENT
+__all__ = ["BagWriter", "Recorded", "RecordingError", "message_definition", "write_mcap"]
 
 
 #: The field types of the ROS 2 interface language that are not messages.
@@ -142,34 +146,124 @@ def message_definition(type_name: str, prefixes: Sequence[Path] | None = None) -
     return "\n".join(parts) + "\n"
 
 
-def write_mcap(
-    path: Path | str, messages: Iterable[Recorded], prefixes: Sequence[Path] | None = None
-) -> dict[str, int]:
-    """Write ``messages`` to the MCAP file ``path`` (one schema per type, one channel per
-    topic, ``ros2`` profile); return the message count per topic."""
-    counts: dict[str, int] = {}
-    schemas: dict[str, int] = {}
-    channels: dict[str, int] = {}
-    with open(path, "wb") as stream:
-        writer = Writer(stream)
-        writer.start(profile="ros2", library="prfi_ros")
-        for msg in sorted(messages, key=lambda m: m.log_time_ns):
-            if msg.type_name not in schemas:
-                schemas[msg.type_name] = writer.register_schema(
-                    name=msg.type_name,
-                    encoding="ros2msg",
-                    data=message_definition(msg.type_name, prefixes).encode(),
-                )
-            if msg.topic not in channels:
-                channels[msg.topic] = writer.register_channel(
-                    topic=msg.topic, message_encoding="cdr", schema_id=schemas[msg.type_name]
-                )
-            writer.add_message(
-                channel_id=channels[msg.topic],
-                log_time=msg.log_time_ns,
-                data=msg.cdr,
-                publish_time=msg.log_time_ns,
+class BagWriter:
+    """Streams messages into an MCAP file as ``ros2 bag record -s mcap`` writes them.
+
+    One schema per type, one channel per topic (``ros2`` profile) with the topic's
+    ``offered_qos_profiles`` and ``topic_type_hash``; :meth:`close` adds the ``rosbag2``
+    metadata record (:mod:`prfi_ros.recording.bag_metadata`) and the summary. A topic not
+    announced with :meth:`add_topic` gets the latched profile of the node set's topics.
+    """
+
+    def __init__(
+        self,
+        path: Path | str,
+        prefixes: Sequence[Path] | None = None,
+        custom_data: Mapping[str, str] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self._prefixes = list(prefixes) if prefixes is not None else ament_prefixes()
+        self._custom = dict(custom_data or {})
+        self._stream = self.path.open("wb")
+        self._writer = Writer(self._stream)
+        self._writer.start(profile="ros2", library="prfi_ros")
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._topics: dict[str, tuple[str, tuple[QosProfile, ...], str]] = {}
+        self.counts: dict[str, int] = {}
+        self._first_ns: int | None = None
+        self._last_ns = 0
+        self.closed = False
+
+    def add_topic(
+        self,
+        topic: str,
+        type_name: str,
+        offered_qos: Sequence[QosProfile] = (LATCHED,),
+        type_hash: str = "",
+    ) -> None:
+        """Register ``topic`` (``/name``) of ``type_name`` and what its publishers offer."""
+        if topic in self._channels:
+            return
+        if type_name not in self._schemas:
+            self._schemas[type_name] = self._writer.register_schema(
+                name=type_name,
+                encoding="ros2msg",
+                data=message_definition(type_name, self._prefixes).encode(),
             )
-            counts[msg.topic] = counts.get(msg.topic, 0) + 1
-        writer.finish()
+        profiles = tuple(offered_qos) or (LATCHED,)
+        self._channels[topic] = self._writer.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self._schemas[type_name],
+            metadata={
+                "offered_qos_profiles": qos_profiles_yaml(profiles),
+                "topic_type_hash": type_hash,
+            },
+        )
+        self._topics[topic] = (type_name, profiles, type_hash)
+        self.counts[topic] = 0
+
+    def write(self, msg: Recorded) -> None:
+        """Append one message (its topic registered on first use)."""
+        if msg.topic not in self._channels:
+            self.add_topic(msg.topic, msg.type_name)
+        self._writer.add_message(
+            channel_id=self._channels[msg.topic],
+            log_time=msg.log_time_ns,
+            data=msg.cdr,
+            publish_time=msg.log_time_ns,
+        )
+        self.counts[msg.topic] += 1
+        if self._first_ns is None or msg.log_time_ns < self._first_ns:
+            self._first_ns = msg.log_time_ns
+        self._last_ns = max(self._last_ns, msg.log_time_ns)
+
+    def close(self) -> dict[str, int]:
+        """Write the ``rosbag2`` record and the summary, close the file (idempotent); return
+        the message count per topic."""
+        if self.closed:
+            return dict(self.counts)
+        topics = [
+            TopicRecord(name, type_name, profiles, type_hash, self.counts[name])
+            for name, (type_name, profiles, type_hash) in self._topics.items()
+        ]
+        start = self._first_ns if self._first_ns is not None else 0
+        self._writer.add_metadata(
+            name="rosbag2",
+            data={
+                "ROS_DISTRO": ROS_DISTRO,
+                "serialized_metadata": bag_metadata_yaml(
+                    self.path.name, topics, start, max(self._last_ns, start), self._custom
+                ),
+            },
+        )
+        self._writer.finish()
+        self._stream.close()
+        self.closed = True
+        return dict(self.counts)
+
+
+def write_mcap(
+    path: Path | str,
+    messages: Iterable[Recorded],
+    prefixes: Sequence[Path] | None = None,
+    offered_qos: Mapping[str, Sequence[QosProfile]] | None = None,
+    type_hashes: Mapping[str, str] | None = None,
+) -> dict[str, int]:
+    """Write ``messages`` (in time order) to the MCAP file ``path``; ``offered_qos`` and
+    ``type_hashes`` per topic (default: latched, no hash). Returns the count per topic."""
+    writer = BagWriter(path, prefixes)
+    try:
+        for msg in sorted(messages, key=lambda m: m.log_time_ns):
+            if offered_qos is not None or type_hashes is not None:
+                writer.add_topic(
+                    msg.topic,
+                    msg.type_name,
+                    tuple((offered_qos or {}).get(msg.topic, (LATCHED,))),
+                    (type_hashes or {}).get(msg.topic, ""),
+                )
+            writer.write(msg)
+    finally:
+        counts = writer.close()
     return counts
