@@ -9,6 +9,7 @@ waypoint_bridge_node:
     resample_interval_s: 0.0            # s; 0 = corner waypoints only
     takeoff_alt_m: 5.0                  # m, safe take-off height (relays hold there until released)
     auto_upload: false                  # upload each new plan at once (never starts the missions)
+    timed: false                        # start_missions flies the plan on its clock (GUIDED / OFFBOARD, 20 Hz; missions as the fallback)
     export_wait_s: 5.0                  # s: export_missions waits this long for a plan_id not received yet
     frame_id: map
     connect_timeout_s: 10.0             # s: wait for a vehicle that is not up yet
