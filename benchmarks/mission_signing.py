@@ -4,8 +4,9 @@ The autopilots are the scripted stand-in peers (prfi_ros.mission.testing.Scripte
 pymavlink), keyed for the signed runs (they sign and require signatures); MAVSDK's peer
 cannot sign. Each repeat opens fresh links and peers and uploads both missions one after
 the other, verified by download. Prints the median and quartiles of each mode and the
-ratio signed / unsigned (issue 13's target: within 10 %). On a loaded machine the spread
-between runs is larger than the difference: use many repeats.
+ratio signed / unsigned (issue 13's target: within 10 %), and the same for the CPU time the
+process spent (uploaders and peers), which other load disturbs less. On a loaded machine
+the spread between runs is larger than the difference: use many repeats.
 
     .venv/bin/python benchmarks/mission_signing.py [--repeats 9]
 """
@@ -41,7 +42,7 @@ def missions() -> list:
     return [dataclasses.replace(m, items=m.items[:ITEMS]) for m in built]
 
 
-def run_once(todo: list, signed: bool) -> float:
+def run_once(todo: list, signed: bool) -> tuple[float, float]:
     key = SECRET if signed else None
     config = SigningConfig(SigningKey(SECRET, "benchmark")) if signed else None
     peers = [ScriptedPeer(PeerScript(), system_id=k + 1, signing_key=key) for k in range(2)]
@@ -52,13 +53,13 @@ def run_once(todo: list, signed: bool) -> float:
         ]
         for up in uploaders:
             up.connect()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for up, mission in zip(uploaders, todo, strict=True):
             assert up.upload(mission).verified
-        took = time.perf_counter() - t0
+        took, cpu = time.perf_counter() - t0, time.process_time() - c0
         for up in uploaders:
             up.close()
-        return took
+        return took, cpu
     finally:
         for p in peers:
             p.close()
@@ -70,9 +71,12 @@ def main() -> None:
     args = parser.parse_args()
     todo = missions()
     times: dict[str, list[float]] = {"unsigned": [], "signed": []}
+    cpus: dict[str, list[float]] = {"unsigned": [], "signed": []}
     for _ in range(args.repeats):  # interleaved, so load changes hit both modes alike
         for mode in times:
-            times[mode].append(run_once(todo, mode == "signed"))
+            took, cpu = run_once(todo, mode == "signed")
+            times[mode].append(took)
+            cpus[mode].append(cpu)
     for mode, values in times.items():
         q1, median, q3 = statistics.quantiles(values, n=4)
         print(
@@ -83,6 +87,12 @@ def main() -> None:
     ratio = statistics.median(times["signed"]) / statistics.median(times["unsigned"])
     fastest = min(times["signed"]) / min(times["unsigned"])
     print(f"signed / unsigned: {ratio:.3f} (medians), {fastest:.3f} (fastest runs)")
+    # CPU of this process (uploaders and stand-in peers): less hit by other load than wall time
+    cpu = statistics.median(cpus["signed"]) / statistics.median(cpus["unsigned"])
+    print(
+        f"CPU: unsigned median {statistics.median(cpus['unsigned']) * 1000:.1f} ms, signed "
+        f"{statistics.median(cpus['signed']) * 1000:.1f} ms, signed / unsigned {cpu:.3f}"
+    )
 
 
 if __name__ == "__main__":

@@ -272,6 +272,51 @@ def test_our_signing_timestamps_follow_the_wall_clock_and_never_go_back():
     assert mavlink.MAVLINK_IFLAG_SIGNED == 1
 
 
+def test_our_signer_writes_pymavlink_s_bytes_and_our_check_reads_them():
+    """The faster signer (a cached keyed SHA-256 state) against pymavlink's own sign_packet,
+    byte for byte, over messages of several types, links, timestamps and keys."""
+    import importlib.util
+
+    from prfi_ros.mission._mavlink import mavlink
+    from prfi_ros.mission.signing import Check, check_signature
+
+    original = importlib.import_module(mavlink.__name__)  # the module our patch lives in
+    reference = original.MAVLink_message.__dict__["sign_packet"]
+    assert reference.__module__ == "prfi_ros.mission.signing"  # ours is installed
+    dialect = importlib.util.find_spec(mavlink.__name__)
+    assert dialect is not None
+    fresh = importlib.util.module_from_spec(dialect)
+    dialect.loader.exec_module(fresh)  # an unpatched copy of the dialect: pymavlink's signer
+
+    def packets(module, key, link_id, start):
+        mav = module.MAVLink(None, srcSystem=255, srcComponent=190)
+        mav.signing.secret_key, mav.signing.sign_outgoing = key, True
+        mav.signing.link_id, mav.signing.timestamp = link_id, start
+        out = [module.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)]
+        for seq in range(20):
+            out.append(
+                module.MAVLink_mission_item_int_message(
+                    1, 1, seq, 6, 16, 0, 1, 0.5, 2.0, 0.0, float("nan"), 47 + seq, 8, 30.0, 0
+                ).pack(mav)
+            )
+        out.append(module.MAVLink_mission_count_message(1, 1, 20, 0).pack(mav))
+        return out, mav.signing.timestamp
+
+    for key, link_id, start in ((SECRET, 1, signing_timestamp()), (bytes(range(32)), 7, 5)):
+        ours, end_ours = packets(mavlink, key, link_id, start)
+        theirs, end_theirs = packets(fresh, key, link_id, start)
+        assert ours == theirs and end_ours == end_theirs == start + len(ours)
+        rx = mavlink.MAVLink(None)
+        rx.signing.secret_key, rx.signing.timestamp = key, 0
+        assert [check_signature(rx.signing, bytearray(b), 255, 190) for b in ours] == [
+            Check.GOOD
+        ] * len(ours)
+        assert check_signature(rx.signing, bytearray(ours[3]), 255, 190) is Check.REPLAYED
+        forged = bytearray(ours[-1])
+        forged[-1] ^= 1
+        assert check_signature(rx.signing, forged, 255, 190) is Check.BAD_SIGNATURE
+
+
 # -- the command line ----------------------------------------------------------------------
 
 

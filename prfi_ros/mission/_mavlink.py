@@ -4,6 +4,10 @@ pymavlink chooses the wire protocol when :mod:`pymavlink.mavutil` is first impor
 ``MAVLINK20`` environment variable; MAVLink 1 has no ``mission_type`` field. Every mission
 module imports ``mavutil`` and ``mavlink`` from here. If something imported pymavlink earlier
 in MAVLink 1 mode, the dialect is reloaded as MAVLink 2.
+
+Outgoing signatures are made by :func:`prfi_ros.mission.signing.sign_packet` (the same bytes
+as pymavlink's ``sign_packet``, from a cached keyed SHA-256 state instead of hashing the key
+for every message).
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier without M
 
 from pymavlink import mavwp
 
+from prfi_ros.mission.signing import sign_packet
+
 mavlink = mavutil.mavlink
+mavlink.MAVLink_message.sign_packet = sign_packet
 
 __all__ = ["mavlink", "mavutil", "mavwp"]

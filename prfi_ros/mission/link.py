@@ -41,8 +41,6 @@ from __future__ import annotations
 
 import collections
 import contextlib
-import hashlib
-import hmac
 import socket
 import threading
 import time
@@ -51,7 +49,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from prfi_ros.mission.errors import LinkError, MissionConfigError, MissionError
-from prfi_ros.mission.signing import SigningConfig, signing_timestamp
+from prfi_ros.mission.signing import (
+    Check,
+    SigningConfig,
+    check_signature,
+    signing_timestamp,
+)
 
 NET_SCHEMES = ("udpin", "udpout", "udpbcast", "udp", "tcpin", "tcp")
 DEFAULT_BAUD = 57600
@@ -63,9 +66,6 @@ MAV_AUTOPILOT_INVALID = 8
 AUTOPILOT_NAMES = {0: "generic", 3: "ArduPilot", 12: "PX4", 8: "none"}
 #: Pause between attempts to open a refused TCP connection, s.
 CONNECT_RETRY_S = 0.5
-#: A new signed stream is accepted if its timestamp is at most this far behind ours
-#: (MAVLink signing spec: one minute, in 10 us units).
-NEW_STREAM_WINDOW = 60 * 100_000
 #: With a reader: messages are kept for ``recv`` this long after its last call, s.
 RECV_GRACE_S = 0.5
 #: With a reader: at most this many messages wait for ``recv`` (the oldest are dropped).
@@ -320,28 +320,19 @@ class MavLink:
         return True
 
     def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
-        """The MAVLink 2 signature check, signature first: a forged message never moves a
-        stream's timestamp (pymavlink's own check records the timestamp before it checks the
-        signature, so one forged message with a huge timestamp would silence the vehicle)."""
-        state = self.mav.signing
-        expected = hashlib.sha256(state.secret_key + bytes(msgbuf[:-6])).digest()[:6]
-        if not hmac.compare_digest(expected, bytes(msgbuf[-6:])):
-            return False
-        stamp = int.from_bytes(bytes(msgbuf[-12:-6]), "little")
-        stream = (msgbuf[-13], src_system, src_component)
-        last = state.stream_timestamps.get(stream)
-        if last is not None:
-            if stamp <= last:  # replayed or reordered
-                return False
-        elif stamp + NEW_STREAM_WINDOW < state.timestamp:  # a new stream from the past
+        """:func:`~prfi_ros.mission.signing.check_signature` (signature first), counting
+        correctly signed messages of a new stream that is more than a minute old."""
+        result = check_signature(self.mav.signing, msgbuf, src_system, src_component)
+        if result is Check.STALE_STREAM:
             self.stale_streams += 1
-            return False
-        state.stream_timestamps[stream] = stamp
-        state.timestamp = max(state.timestamp, stamp)
-        return True
+        return result is Check.GOOD
 
     def _sync_signing_clock(self) -> None:
-        """Our next timestamp is the later of the wall clock and the last one used + 1."""
+        """Our next timestamp is the later of the wall clock and the last one used + 1.
+
+        Done with every heartbeat (each ``heartbeat_period_s``), not before every message:
+        between two, the timestamp still rises by one per message sent, so it is never
+        more than a heartbeat period behind the wall clock (the spec's window is a minute)."""
         if self.signing is not None:
             state = self.mav.signing
             state.timestamp = max(state.timestamp, signing_timestamp())
@@ -406,7 +397,6 @@ class MavLink:
         self._last_heartbeat = time.monotonic()
 
     def _keepalive(self) -> None:
-        self._sync_signing_clock()
         if time.monotonic() - self._last_heartbeat >= self.heartbeat_period_s:
             self.heartbeat()
 

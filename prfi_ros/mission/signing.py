@@ -22,9 +22,13 @@ SigningKey(test, fingerprint bf7ffba9)
 from __future__ import annotations
 
 import hashlib
+import hmac
+import struct
 import time
 from dataclasses import dataclass, field
+from enum import Enum
 from pathlib import Path
+from typing import Any
 
 from prfi_ros.mission.errors import MissionConfigError
 
@@ -129,6 +133,71 @@ def _strip_newline(data: bytes) -> bytes:
     if data.endswith(b"\n"):
         return data[:-1]
     return data
+
+
+#: A new signed stream is accepted if its timestamp is at most this far behind ours
+#: (MAVLink signing spec: one minute, in 10 us units).
+NEW_STREAM_WINDOW = 60 * 100_000
+_LINK_AND_STAMP = struct.Struct("<BQ")
+
+
+def keyed_hash(signing: Any) -> Any:
+    """SHA-256 state after ``signing.secret_key`` (pymavlink's ``MAVLinkSigning``), cached on
+    it: every signature is SHA-256(key + message), so each one starts from a copy of this
+    state instead of hashing the key again (about half the cost of a signature)."""
+    key = signing.secret_key
+    cached = getattr(signing, "_prfi_keyed", None)
+    if cached is None or cached[0] is not key:
+        cached = (key, hashlib.sha256(key))
+        signing._prfi_keyed = cached
+    return cached[1].copy()
+
+
+def sign_packet(message: Any, mav: Any) -> None:
+    """Append the MAVLink 2 signature to ``message._msgbuf`` (link id, 48-bit timestamp,
+    the first 6 bytes of SHA-256(key + packet)) and advance the timestamp. The same bytes
+    as pymavlink's ``MAVLink_message.sign_packet``, which :mod:`prfi_ros.mission._mavlink`
+    replaces with this."""
+    signing = mav.signing
+    buf = message._msgbuf
+    buf += _LINK_AND_STAMP.pack(signing.link_id, signing.timestamp)[:7]
+    digest = keyed_hash(signing)
+    digest.update(buf)
+    buf += digest.digest()[:6]
+    signing.timestamp += 1
+
+
+class Check(Enum):
+    """What :func:`check_signature` found."""
+
+    GOOD = "good"
+    BAD_SIGNATURE = "bad signature"
+    REPLAYED = "replayed or reordered"
+    STALE_STREAM = "new stream more than a minute behind"
+
+
+def check_signature(signing: Any, msgbuf: bytearray, src_system: int, src_component: int) -> Check:
+    """The MAVLink 2 signature check of a signed packet, signature first: a forged message
+    never moves a stream's timestamp (pymavlink's own check records the timestamp before it
+    checks the signature, so one forged message with a huge timestamp would silence the
+    vehicle). A good one updates the stream's timestamp and ``signing.timestamp``."""
+    with memoryview(msgbuf) as view:
+        digest = keyed_hash(signing)
+        digest.update(view[:-6])
+        if not hmac.compare_digest(digest.digest()[:6], view[-6:]):
+            return Check.BAD_SIGNATURE
+        stamp = int.from_bytes(view[-12:-6], "little")
+    stream = (msgbuf[-13], src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if last is not None:
+        if stamp <= last:
+            return Check.REPLAYED
+    elif stamp + NEW_STREAM_WINDOW < signing.timestamp:
+        return Check.STALE_STREAM
+    signing.stream_timestamps[stream] = stamp
+    if stamp > signing.timestamp:
+        signing.timestamp = stamp
+    return Check.GOOD
 
 
 def signing_timestamp(unix_s: float | None = None) -> int:

@@ -295,6 +295,7 @@ class ScriptedPeer:
                 allow_unsigned_callback=None if require_signed else (lambda _mav, _id: True),
                 link_id=0,
             )
+            self._check_signatures_as_the_spec_says()
         self.stored: tuple[MissionItem, ...] = ()
         self.requests: list[int] = []
         self.acks_sent: list[int] = []
@@ -321,6 +322,17 @@ class ScriptedPeer:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
+
+    def _check_signatures_as_the_spec_says(self) -> None:
+        """Check signatures as the MAVLink C library (and so an autopilot) does: signature
+        first, then the stream's timestamp (pymavlink's own check records the timestamp of
+        a forged message)."""
+        from prfi_ros.mission.signing import Check, check_signature
+
+        mav = self.conn.mav
+        mav.check_signature = lambda buf, system, component: (
+            check_signature(mav.signing, buf, system, component) is Check.GOOD
+        )
 
     # -- loop -------------------------------------------------------------------------
 
@@ -388,6 +400,7 @@ class ScriptedPeer:
                 initial_timestamp=msg.initial_timestamp,
                 link_id=0,
             )
+            self._check_signatures_as_the_spec_says()
             return
         if not self.script.answer_missions:
             return
