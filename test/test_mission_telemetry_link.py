@@ -77,27 +77,32 @@ def test_telemetry_flows_through_an_upload_and_a_silent_vehicle_is_lost(vehicle)
         tlink.close()
 
 
-def test_an_exchange_sees_only_what_came_after_it_began(vehicle):
+@pytest.fixture
+def read_link(vehicle):
+    """A link to the vehicle with a reader of its own, the vehicle heard."""
     sim, _ = vehicle
     link = MavLink(sim.connection)
     link.start_reader()
-    try:
-        link.heartbeat()
-        assert link.wait_autopilot(2, 3.0).system == 2
-        # A command answered while nobody waits: its ACK is not kept for a later exchange.
+    link.heartbeat()
+    assert link.wait_autopilot(2, 3.0).system == 2
+    yield link
+    link.close()
+
+
+def test_an_exchange_sees_only_what_came_after_it_began(read_link):
+    link = read_link
+    # A command answered while nobody waits: its ACK is not kept for a later exchange.
+    link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
+    time.sleep(1.0)
+    with link.lock:
+        assert link.recv(["COMMAND_ACK"], time.monotonic() + 0.5) is None
         link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
-        time.sleep(1.0)
-        with link.lock:
-            assert link.recv(["COMMAND_ACK"], time.monotonic() + 0.5) is None
-            link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
-            got = {}
-            while len(got) < 2:
-                msg = link.recv(["COMMAND_ACK", "HOME_POSITION"], time.monotonic() + 2.0)
-                assert msg is not None, f"only {sorted(got)}"
-                got[msg.get_type()] = msg
-            assert got["COMMAND_ACK"].command == 512 and got["COMMAND_ACK"].result == 0
-    finally:
-        link.close()
+        got = {}
+        while len(got) < 2:
+            msg = link.recv(["COMMAND_ACK", "HOME_POSITION"], time.monotonic() + 2.0)
+            assert msg is not None, f"only {sorted(got)}"
+            got[msg.get_type()] = msg
+        assert got["COMMAND_ACK"].command == 512 and got["COMMAND_ACK"].result == 0
 
 
 def test_the_pool_shares_one_link_per_connection(vehicle):
@@ -118,22 +123,15 @@ def test_the_pool_shares_one_link_per_connection(vehicle):
     assert pool.opened(sim.connection) is None
 
 
-def test_an_exchange_without_the_lock_gets_its_replies_but_not_old_ones(vehicle):
+def test_an_exchange_without_the_lock_gets_its_replies_but_not_old_ones(read_link):
     """Code that sends and waits without holding the link (the timed mode, the in-flight
     mode changes) gets every reply; what waited longer than STALE_S is not handed to it."""
-    sim, _ = vehicle
-    link = MavLink(sim.connection)
-    link.start_reader()
-    try:
-        link.heartbeat()
-        assert link.wait_autopilot(2, 3.0).system == 2
-        for attempt in range(20):
-            link.mav.command_long_send(2, 1, 512, attempt, 242, 0, 0, 0, 0, 0, 0)
-            time.sleep(0.01 * (attempt % 3))  # a busy caller, late to recv
-            ack = link.recv(["COMMAND_ACK"], time.monotonic() + 2.0, lambda m: m.command == 512)
-            assert ack is not None, f"attempt {attempt}"
-        link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
-        time.sleep(STALE_S + 0.5)  # its ACK was kept (a send was just made), then grew old
-        assert link.recv(["COMMAND_ACK"], time.monotonic() + 0.3) is None
-    finally:
-        link.close()
+    link = read_link
+    for attempt in range(20):
+        link.mav.command_long_send(2, 1, 512, attempt, 242, 0, 0, 0, 0, 0, 0)
+        time.sleep(0.01 * (attempt % 3))  # a busy caller, late to recv
+        ack = link.recv(["COMMAND_ACK"], time.monotonic() + 2.0, lambda m: m.command == 512)
+        assert ack is not None, f"attempt {attempt}"
+    link.mav.command_long_send(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
+    time.sleep(STALE_S + 0.5)  # its ACK was kept (a send was just made), then grew old
+    assert link.recv(["COMMAND_ACK"], time.monotonic() + 0.3) is None

@@ -233,3 +233,43 @@ def test_a_connection_that_cannot_open_is_reported_and_retried(ros_env, tmp_path
     finally:
         watcher.client.close()
         bridge.stop()
+
+
+def test_telemetry_off_publishes_nothing_and_uploads_still_work(ros_env, tmp_path):
+    """``telemetry:=false``: no telemetry topics; the connection opens at the upload."""
+    plan = parse_plan(demo_plan())
+    origin = parse_origin(ORIGIN)
+    with start_fleet(2, homes=home_of(plan, origin)) as fleet:
+        bridge = NodeProcess(
+            "waypoint_bridge_node",
+            node_command(
+                "prfi_ros.nodes.waypoint_bridge_node",
+                {
+                    "origin": ORIGIN,
+                    "autopilot": "ardupilot",
+                    "connections": str(fleet.connections),
+                    "system_ids": str(fleet.system_ids),
+                    "telemetry": False,
+                },
+            ),
+            env=ros_env,
+            log_path=tmp_path / "bridge.log",
+        ).start()
+        watcher = Watcher()
+        try:
+            watcher.client.node.create_publisher(
+                type(_relay_plan()), "relay_plan", LATCHED_QOS
+            ).publish(_relay_plan(plan_id=5))
+            watcher.client.wait_for(
+                lambda: all(k in watcher.status and watcher.status[k].plan_id == 5 for k in (1, 2)),
+                20.0,
+                "missions built",
+            )
+            upload = watcher.trigger("upload_missions")
+            assert upload.success, upload.message
+            assert all(len(v.mission) > 0 for v in fleet.vehicles)
+            assert not watcher.state and not watcher.poses[1] and not watcher.fix
+            assert bridge.alive()
+        finally:
+            watcher.client.close()
+            bridge.stop()

@@ -123,7 +123,9 @@ class BridgeTelemetry:
         self.frame_id = frame_id
         self.enabled = bool(node.get_parameter("telemetry").value)
         self._relays = {
-            (conn, sysid): _Relay(node, uav, sysid, conn) for uav, sysid, conn in relays if conn
+            (conn, sysid): _Relay(node, uav, sysid, conn)
+            for uav, sysid, conn in relays
+            if conn and self.enabled
         }
         systems: dict[str, list[int]] = {}
         for conn, sysid in self._relays:
