@@ -121,8 +121,21 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
         "release_lateness_s": flight.start.lateness_s,
         "samples": [len(r.t) for r in flight.recordings],
         "clock_lag_s": flight.clock_lag_s,
+        "max_distance_vehicle_clock_m": _on_vehicle_clock(paths, flight),
         "load_average": os.getloadavg(),
     }
+
+
+def _on_vehicle_clock(paths: list, flight: object) -> list[float]:
+    """Per relay, the largest distance to the plan with each sample at its time on the
+    vehicle's own clock (a simulator short of CPU falls behind real time)."""
+    out = []
+    for path, rec, own in zip(paths, flight.recordings, flight.vehicle_t, strict=False):
+        if len(own) != len(rec.t):
+            continue
+        keep = own <= rec.t[-1]
+        out.append(float(np.linalg.norm(path.position_at(own[keep]) - rec.xyz[keep], axis=1).max()))
+    return out
 
 
 def _print(row: dict) -> None:
@@ -146,7 +159,11 @@ def _print(row: dict) -> None:
     )
     if row["clock_lag_s"]:
         lags = ", ".join(f"{v:.2f}" for v in row["clock_lag_s"])
-        print(f"  vehicle clocks fell behind real time by {lags} s during the flight")
+        own = " / ".join(f"{v:.2f}" for v in row["max_distance_vehicle_clock_m"])
+        print(
+            f"  vehicle clocks fell behind real time by {lags} s during the flight; on the "
+            f"vehicles' own clocks the max distance is {own} m"
+        )
     print(
         "  load average (1, 5, 15 min) at the end: "
         + ", ".join(f"{v:.1f}" for v in row["load_average"])

@@ -2,10 +2,14 @@
 
 The model stands in for a vehicle's velocity control (there is no autopilot in a unit
 test); its parameters for ArduCopter and PX4 are fitted to SITL recordings
-(prfi_ros/mission/sitl_calibration.py).
+(prfi_ros/mission/sitl_calibration.py), and a stored part of those recordings (test/data:
+the commands the timed mode sent and the velocities and positions the SITL vehicle
+reported) checks that the fitted model predicts the real flight.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +24,12 @@ from prfi_ros.mission.response import (
     sitl_response,
 )
 from prfi_ros.mission.timed import TimedOptions
+
+DATA = Path(__file__).parent / "data"
+#: What the stored flights were flown with (acceleration feed-forward, 1/s) and how well the
+#: fitted model must predict them: velocity RMS (m/s), largest position error (m). PX4's
+#: recording has simulator stalls (its clock fell 0.9 s behind) that the model has not.
+STORED = {"ardupilot": (0.0, 0.06, 1.0), "px4": (0.725, 0.12, 6.0)}
 
 
 def _steps() -> tuple[np.ndarray, np.ndarray]:
@@ -106,3 +116,25 @@ def test_with_lead_and_feed_forward_the_controller_keeps_the_plan(autopilot):
     # PX4's PI velocity loop overshoots a step from the hover by about 0.06 m/s.
     assert np.linalg.norm(tuned.velocity, axis=1).max() <= 2.5 + 0.1
     np.testing.assert_allclose(tuned.xyz[-1], path.xyz[-1], atol=0.3)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_the_fitted_model_predicts_a_stored_sitl_flight(autopilot):
+    """UAV 2's commands from a SITL timed flight of the demo plan, flown open loop through
+    the fitted model from the recorded start, give the recorded velocities and positions."""
+    ff, velocity_rms, position_max = STORED[autopilot]
+    rec = np.load(DATA / f"sitl_timed_{autopilot}_uav2.npz")
+    cmd, t, xyz, v = (rec[k].astype(float) for k in ("cmd", "t", "xyz", "v"))
+    keep = (t >= cmd[0, 0]) & (t <= cmd[-1, 0])
+    t, xyz, v = t[keep], xyz[keep], v[keep]
+    model = sitl_response(autopilot)
+    flown = simulate_velocity(model, cmd[:, 0], cmd[:, 1:], t, v0=v[0], ff=ff)
+    assert np.sqrt(np.mean((flown - v) ** 2)) < velocity_rms
+    steps = np.diff(t)[:, None]
+    pos = xyz[0] + np.vstack([np.zeros(3), np.cumsum(0.5 * (flown[1:] + flown[:-1]) * steps, 0)])
+    assert np.linalg.norm(pos - xyz, axis=1).max() < position_max
+    # A model that does not lag (the command flown at once) predicts it worse.
+    instant = simulate_velocity(
+        VehicleResponse(0.0, 50.0, 0.0, 0.0, 1e3, 0.01), cmd[:, 0], cmd[:, 1:], t, v0=v[0]
+    )
+    assert np.sqrt(np.mean((instant - v) ** 2)) > np.sqrt(np.mean((flown - v) ** 2))

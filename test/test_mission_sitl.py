@@ -13,6 +13,7 @@ bounded; the vehicles are killed in the fixture's teardown; each has a fresh wor
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from pathlib import Path
 
@@ -24,10 +25,14 @@ from prfi_ros.mission import (
     MissionRejectedError,
     Origin,
     StartError,
+    build_missions,
     parse_plan,
 )
 from prfi_ros.mission.flight_path import flight_path
+from prfi_ros.mission.readiness import wait_ready
 from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.mission.telemetry import record
+from prfi_ros.mission.timed import begin_timed
 from prfi_ros.mission.uploader import MissionUploader
 
 SITL = Path(__file__).resolve().parents[1].parent / "shared" / "sitl"
@@ -61,11 +66,12 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def vehicles(tmp_path_factory):
-    """Two ArduCopter and two PX4 vehicles, booting together; killed at the end."""
+    """Two ArduCopter and two PX4 vehicles, and one more ArduCopter for the stopped flight,
+    booting together; killed at the end."""
     plan = parse_plan(PLAN)
-    started = {"ardupilot": [], "px4": []}
+    started = {"ardupilot": [], "px4": [], "stopped": []}
     try:
-        for autopilot in started:
+        for autopilot in ("ardupilot", "px4"):
             taken: list[int] = []
             for home in home_of(plan, ORIGIN):
                 # PX4 knows instances 0..9 only (0-5 are used by hand on this machine)
@@ -74,6 +80,12 @@ def vehicles(tmp_path_factory):
                 taken.append(n)
                 work = tmp_path_factory.mktemp(f"{autopilot}{n}")
                 started[autopilot].append(start_vehicle(SITL, autopilot, n, home, work))
+        taken = [v.instance for v in started["ardupilot"]]
+        n = free_instance("ardupilot", range(8, 40), taken)
+        work = tmp_path_factory.mktemp(f"stopped{n}")
+        started["stopped"].append(
+            start_vehicle(SITL, "ardupilot", n, home_of(plan, ORIGIN)[0], work)
+        )
         yield started
     finally:
         for group in started.values():
@@ -131,7 +143,7 @@ def test_a_refused_arm_says_the_autopilot_s_reason(tmp_path):
     link = None
     try:
         link = open_link(vehicle)
-        from prfi_ros.mission import build_missions, start_missions
+        from prfi_ros.mission import start_missions
 
         mission = build_missions(plan, ORIGIN, "ardupilot")[0]
         up = MissionUploader(link, vehicle.system_id, uav=1)
@@ -157,3 +169,37 @@ def test_a_refused_arm_says_the_autopilot_s_reason(tmp_path):
             with contextlib.suppress(Exception):
                 link.close()
         vehicle.stop()
+
+
+def test_a_stopped_timed_flight_goes_on_with_its_mission(vehicles):
+    """The fallback on a real autopilot: 5 s into a timed flight the streaming stops (as on
+    a link loss, or a bridge shut down): the relay is given its mission back
+    (DO_CHANGE_SPEED, MISSION_SET_CURRENT to the next corner, AUTO) and flies the rest of
+    it by itself, to its final loiter."""
+    vehicle = vehicles["stopped"][0]
+    plan = parse_plan(PLAN)
+    link = open_link(vehicle)
+    try:
+        up = MissionUploader(link, vehicle.system_id, uav=1)
+        up.connect(timeout_s=120.0)
+        wait_ready([(link, vehicle.system_id)], 120.0)
+        mission = build_missions(plan, ORIGIN, "ardupilot")[0]
+        up.upload(mission)
+        flight = begin_timed([up], [mission], [plan.trajectories[0]], ready_timeout_s=120.0)
+        timer = threading.Timer(5.0 + flight.followers[0].control.lead_total_s, flight.stop.set)
+        timer.start()
+        report = flight.run()
+        timer.join()
+        assert flight.stopped_at_s == pytest.approx(5.0, abs=0.5)
+        assert report.recordings[0].t[-1] < 6.0  # the streaming ended there
+        # From then on the mission flies it: to its final loiter (the plan's end point).
+        path = flight_path(plan.trajectories[0], 5.0)
+        until = time.monotonic() + path.t[-1] - flight.stopped_at_s + 15.0
+        after = record([(link, vehicle.system_id)], ORIGIN, until)[0]
+        assert len(after.t) > 50
+        gap = np.linalg.norm(after.xyz - path.xyz[-1], axis=1)
+        assert gap[-1] < 1.5, f"{gap[-1]:.2f} m from the final point at the end"
+        moving = np.linalg.norm(after.velocity, axis=1)
+        assert moving.max() > 1.0  # it did fly on, not hold where it was stopped
+    finally:
+        link.close()

@@ -151,6 +151,7 @@ class Flight:
     #: and how far its clock fell behind real time during the flight (s).
     commands: list[np.ndarray] = field(default_factory=list)
     clock_lag_s: list[float] = field(default_factory=list)
+    vehicle_t: list[np.ndarray] = field(default_factory=list)
 
 
 def fly(
@@ -203,6 +204,7 @@ def fly(
             flown.release_monotonic - commanded,
             flown.commands,
             flown.clock_lag_s,
+            flown.vehicle_t,
         )
     report = start_missions(
         uploaders, missions, ready_timeout_s=ready_timeout_s, on_status=on_status

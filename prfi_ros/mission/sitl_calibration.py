@@ -14,30 +14,38 @@ from __future__ import annotations
 CALIBRATION: dict[str, dict] = {
     "ardupilot": {
         "response": {
-            "delay_s": 0.301,
-            "p_per_s": 2.531,
+            "delay_s": 0.264,
+            "p_per_s": 2.828,
             "i_per_s2": 0.0,
-            "drag_per_s": 0.023,
-            "accel_mps2": 2.144,
-            "tau_z_s": 0.757,
+            "drag_per_s": 0.026,
+            "accel_mps2": 1.934,
+            "tau_z_s": 0.579,
         },
         "accel_ff_per_s": 0.0,
         "vehicle": "ArduCopter 4.7.0-dev SITL (ArduPilot 90700977c5), GUIDED, WPNAV_ACCEL 250",
-        "measured": "2026-12-17, demo plan, timed mode without lead, load average 18-21 on 2 cores",
-        "prediction": "velocity RMS 0.070 m/s",
+        "measured": "2026-12-17, demo plan, timed mode with lead, load average 18-21 on 2 cores, "
+        "vehicle clocks 0.02 s behind real time over the flight",
+        "prediction": "velocity RMS 0.044 / 0.024 m/s, position max 0.78 / 0.70 m (UAV 1 / 2)",
+        "test_data": "test/data/sitl_timed_ardupilot_uav2.npz",
     },
     "px4": {
         "response": {
-            "delay_s": 0.075,
-            "p_per_s": 1.611,
-            "i_per_s2": 0.238,
-            "drag_per_s": 0.725,
-            "accel_mps2": 8.356,
-            "tau_z_s": 0.260,
+            "delay_s": 0.073,
+            "p_per_s": 2.414,
+            "i_per_s2": 0.930,
+            "drag_per_s": 0.991,
+            "accel_mps2": 3.728,
+            "tau_z_s": 0.168,
         },
-        "accel_ff_per_s": 0.725,
+        # Sent: 0.5 /s, below the fitted drag. Measured on the demo plan: 0.725 /s flew up to
+        # 2.60-2.64 m/s (its integral on top), none lagged 6.5 m behind (the creep).
+        "accel_ff_per_s": 0.5,
         "vehicle": "PX4 v1.15.2 SITL (SIH quad), OFFBOARD, default MPC_XY_VEL_P/I_ACC 1.8/0.4",
-        "measured": "2026-12-17, demo plan, timed mode without lead, load average 18-21 on 2 cores",
-        "prediction": "velocity RMS 0.098 m/s",
+        "measured": "2026-12-17, demo plan, timed mode with lead and a 0.725 /s feed-forward, "
+        "load average 18-21 on 2 cores, vehicle clocks 0.55 / 0.90 s behind real time over the "
+        "flight and position reports up to 0.9 s apart (the simulator short of CPU)",
+        "prediction": "velocity RMS 0.104 / 0.082 m/s, position max 7.8 / 5.3 m (UAV 1 / 2): "
+        "the stalls are not in the model",
+        "test_data": "test/data/sitl_timed_px4_uav2.npz",
     },
 }

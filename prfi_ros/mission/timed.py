@@ -22,9 +22,10 @@ ArduCopter's GUIDED or PX4's OFFBOARD mode.
 Link loss: a relay whose position reports stop for ``link_loss_s`` is put back on its
 mission (AUTO, ``MISSION_SET_CURRENT`` to the next corner, ``DO_CHANGE_SPEED`` to the
 leg's horizontal speed), sent again every second until it reports again or the flight
-ends. If the link is down for good, the vehicle's own failsafe acts (ArduCopter GUIDED holds
-the last target; PX4 OFFBOARD without setpoints for ``COM_OF_LOSS_T`` runs
-``COM_OBL_RC_ACT``).
+ends; once its reports are back for ``RESUME_S`` it is switched to the streamed mode again
+(a link that was only busy: seen on a loaded machine). If the link is down for good,
+the vehicle's own failsafe acts (ArduCopter GUIDED holds the last target; PX4 OFFBOARD
+without setpoints for ``COM_OF_LOSS_T`` runs ``COM_OBL_RC_ACT``).
 """
 
 from __future__ import annotations
@@ -58,6 +59,9 @@ from prfi_ros.mission.telemetry import (
 )
 from prfi_ros.mission.uploader import MissionUploader
 
+#: A relay that fell back to its mission is streamed again once its reports are back this
+#: long (s).
+RESUME_S = 1.0
 #: Plan time that means "hold the start" (before any lead).
 HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
@@ -81,20 +85,27 @@ class TimedOptions:
     the mode switch, streaming after the path ends, silence that counts as link loss (s),
     the position gain (1/s) and the speed cap (m/s; default: each relay's fastest leg),
     commanded ``speed_margin_mps`` below it (the vehicles overshoot a commanded speed by a
-    few cm/s: measured on ArduCopter SITL, 2.55 m/s flown for 2.50 commanded)."""
+    few cm/s: measured on ArduCopter SITL, 2.55 m/s flown for 2.50 commanded), its
+    adaptation rate (1/s) and upper bound (m/s, default the limit: never above it).
+
+    ``lead_s``: command the plan's velocity this far ahead (s, every axis; ``None``: the
+    autopilot's fitted SITL response, :func:`control_settings`); ``smooth_s``: a first-order
+    filter on that velocity (s, 0 = none); ``accel_ff_per_s``: send this times the commanded
+    velocity as the acceleration feed-forward (1/s; ``None``: the autopilot's SITL
+    calibration, PX4 its drag, ArduCopter 0)."""
 
     rate_hz: float = 20.0
     settle_s: float = 1.0
     after_end_s: float = 5.0
-    link_loss_s: float = 1.5
+    link_loss_s: float = 2.5
     gain_per_s: float = 1.0
     speed_limit_mps: float | None = None
     speed_margin_mps: float = 0.03
     cap_gain_per_s: float = 0.5
     cap_high_mps: float | None = None
-    lead_s: float | None = 0.0
+    lead_s: float | None = None
     smooth_s: float = 0.0
-    accel_ff_per_s: float | None = 0.0
+    accel_ff_per_s: float | None = None
 
 
 @dataclass
@@ -113,6 +124,9 @@ class TimedReport:
     #: Per relay, how far its clock fell behind ours during the flight (s): a simulator
     #: short of CPU stops its vehicle while the plan's clock runs on.
     clock_lag_s: list[float] = field(default_factory=list)
+    #: Per relay, each recorded sample's time on the vehicle's own clock (s, 0 at the
+    #: release): what the flight looks like to a vehicle whose simulator fell behind.
+    vehicle_t: list[np.ndarray] = field(default_factory=list)
 
 
 def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[int | None, str]:
@@ -220,8 +234,13 @@ def _fall_back(up: MissionUploader, mission: Mission, path: Trajectory, t: float
             0, 0, 0, 0,
         )  # fmt: skip
     up.link.mav.mission_set_current_send(up.target_system, up.target_component, seq)
+    _send_mode(up, "mission")
+
+
+def _send_mode(up: MissionUploader, which: str) -> None:
+    """``MAV_CMD_DO_SET_MODE`` to the streamed or the mission mode, without waiting."""
     kind = up.autopilot.autopilot if up.autopilot is not None else 0
-    main, sub = MODES.get(kind, MODES[3])["mission"]
+    main, sub = MODES.get(kind, MODES[3])[which]
     up.link.mav.command_long_send(
         up.target_system, up.target_component, MAV_CMD_DO_SET_MODE, 0,
         MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, 0, 0, 0, 0,
@@ -371,8 +390,10 @@ class TimedFlight:
         recordings = [f.recording() for f in followers]
         fallbacks = {f.mission.uav: f.fallbacks for f in followers if f.fallbacks}
         commands = [np.array(f.sent, dtype=float).reshape(-1, 4) for f in followers]
-        lags = [clock_lag(np.array(f.boot_s).reshape(-1, 2)) for f in followers]
-        return TimedReport(self.start, recordings, t0, fallbacks, worst_lag, commands, lags)
+        seen = [np.array(f.boot_s).reshape(-1, 2) for f in followers]
+        lags = [clock_lag(x) for x in seen]
+        own = [vehicle_times(x, t0) for x in seen]
+        return TimedReport(self.start, recordings, t0, fallbacks, worst_lag, commands, lags, own)
 
 
 class VehicleClock:
@@ -420,6 +441,16 @@ def clock_lag(seen: np.ndarray, window_s: float = 3.0) -> float:
     return float(last - first)
 
 
+def vehicle_times(seen: np.ndarray, t0: float, window_s: float = 3.0) -> np.ndarray:
+    """Each sample's time on the vehicle's clock (s), 0 at our ``t0`` as mapped by the
+    least-delayed messages of the first ``window_s`` (rows ``(received, boot time)``)."""
+    if len(seen) == 0:
+        return np.zeros(0)
+    offset = seen[:, 0] - seen[:, 1]
+    first = offset[seen[:, 0] <= seen[0, 0] + window_s].min()
+    return seen[:, 1] + first - t0
+
+
 class Controller:
     """The timed mode's control law for one relay, without any link (so a simulation can
     run it: :func:`~prfi_ros.mission.replay.replay_timed`).
@@ -447,7 +478,7 @@ class Controller:
         self.accel_ff_per_s = float(accel_ff_per_s)
         self.limit = float(limit_mps)
         self.target = max(self.limit - opts.speed_margin_mps, 0.5 * self.limit)
-        high = self.limit + 0.3 if opts.cap_high_mps is None else opts.cap_high_mps
+        high = self.limit if opts.cap_high_mps is None else opts.cap_high_mps
         self.cap_bounds = (0.5 * self.limit, max(high, self.target))
         self.cap = self.target
         self._saturated_s = 0.0
@@ -510,11 +541,16 @@ class _Follower:
         self.last_heard = time.monotonic()
         self.last_fallback = -1e9
         self.fallbacks: list[float] = []
+        #: On its mission after a fallback, and since when its reports are back.
+        self.on_mission = False
+        self.heard_again: float | None = None
         self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
 
     def heard(self, msg: object, t0: float) -> None:
         now = time.monotonic()
         self.last_heard = now
+        if self.on_mission and self.heard_again is None:
+            self.heard_again = now
         # When the vehicle measured it, not when it was read: on a busy computer messages
         # wait in the socket (seen: up to 0.7 s), and a late position looks like a lag.
         when = self.clock.sample_time(float(msg.time_boot_ms) / 1000.0, now)  # type: ignore[attr-defined]
@@ -567,9 +603,17 @@ def _step(
         if t >= 0 and silent > f.opts.link_loss_s and now - f.last_fallback > 1.0:
             _fall_back(f.up, f.mission, f.path, t)
             f.last_fallback = now
-            f.fallbacks.append(t)
+            if not f.on_mission:
+                f.fallbacks.append(t)
+            f.on_mission, f.heard_again = True, None
             if say is not None:
                 say(f.mission.uav, f"no position for {silent:.1f} s: back on its mission")
+        elif f.on_mission and f.heard_again is not None and now - f.heard_again > RESUME_S:
+            # Its reports are back (a busy link, not a lost one): streamed again, on time.
+            _send_mode(f.up, "timed")
+            f.on_mission, f.heard_again = False, None
+            if say is not None:
+                say(f.mission.uav, f"positions back: {f.mode_name} mode again")
     while time.monotonic() < until:
         for f in followers:
             msg = f.up.link.recv(
