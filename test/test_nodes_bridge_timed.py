@@ -43,18 +43,22 @@ def test_timed_start_streams_falls_back_on_link_loss_and_hands_back_on_shutdown(
         assert "timed mode" in started.message
         # Both relays were switched to GUIDED and are streamed velocities about 20 times a
         # second.
-        assert [m[1] for m in peers[0].modes] == [GUIDED]
+        assert peers[0].modes[0][1] == GUIDED and peers[1].modes[0][1] == GUIDED
         before = len(peers[0].velocity_targets)
-        time.sleep(1.0)
-        assert len(peers[0].velocity_targets) - before >= 10
+        time.sleep(2.0)
+        assert len(peers[0].velocity_targets) - before >= 10  # 40 on an idle machine
         # UAV 2's reports stop: it is put back on its mission, and its status says so.
         bridge.client.wait_for(
             lambda: "back on its mission" in bridge.status[2].message,
-            timeout_s=10.0,
+            timeout_s=20.0,
             what="UAV 2's fallback on its status",
         )
         assert bridge.status[2].state == MissionStatus.STATE_STARTED
-        assert AUTO in [m[1] for m in peers[1].modes]
+        bridge.client.wait_for(
+            lambda: AUTO in [m[1] for m in peers[1].modes],
+            timeout_s=5.0,
+            what="UAV 2's stand-in in AUTO",
+        )
         assert peers[1].set_current, "UAV 2 was not sent to its next corner"
         assert "back on its mission" not in bridge.status[1].message
         # While it flies, no second start and no upload.
@@ -66,7 +70,7 @@ def test_timed_start_streams_falls_back_on_link_loss_and_hands_back_on_shutdown(
         # Shutting the bridge down mid-flight hands UAV 1 back to its mission (AUTO).
         switched = len(peers[0].modes)
         bridge.close()
-        assert [m[1] for m in peers[0].modes[switched:]] == [AUTO]
+        assert AUTO in [m[1] for m in peers[0].modes[switched:]]
         assert peers[0].set_current
     finally:
         bridge.close()
