@@ -23,9 +23,10 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where it is used: `prfi --help` stays light
+    import numpy as np
 
 #: The paper city's walk: along the street east of the last building column, southwards.
 DEFAULT_WALK = "95,95,0;95,30,0"
@@ -62,6 +63,8 @@ def add_options(p: argparse.ArgumentParser) -> None:
 
 def walk_points(args: argparse.Namespace, ue: list[float]) -> np.ndarray:
     """The walk's points (N x 3, m), starting at ``ue``; exit 2 on a bad ``--walk``."""
+    import numpy as np
+
     from prfi_ros.cli.demo import _point, _usage
 
     text = args.walk or DEFAULT_WALK
@@ -164,6 +167,7 @@ def _fly(
     flight: _Flight,
 ) -> None:
     """Spin until the walk is over (and SETTLE_S more); sample the flight meanwhile."""
+    import numpy as np
     from geometry_msgs.msg import PointStamped
 
     from prfi_interfaces.action import RelayMission
@@ -213,6 +217,8 @@ def _write(
     out: Path,
 ) -> dict[str, Any]:
     """flown.json and the two pictures; the summary figures."""
+    import numpy as np
+
     from prfi_ros.live import RatePredictor
     from prfi_ros.live.walk import served_fraction
     from prfi_ros.planning import Trajectory, load_radio_profile, load_scene
