@@ -15,7 +15,6 @@ waypoint_bridge_node:
     connect_timeout_s: 10.0             # s: wait for a vehicle that is not up yet
     signing_key_file: ""                # MAVLink 2 signing key file; "" = unsigned (see docs/MISSION.md)
     require_signed: true                # with a key: drop unsigned messages from the vehicles
-    timed: false                        # start_missions flies the timed mode (see docs/MISSION.md)
     telemetry: true                     # publish uav<k>/pose, uav<k>/fix, uav<k>/relay_state from each connection
     link_timeout_s: 3.0                 # s without a heartbeat: the relay is reported lost
     telemetry_rate_hz: 5.0              # Hz: GLOBAL_POSITION_INT rate asked of each autopilot
