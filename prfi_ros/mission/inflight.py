@@ -27,11 +27,10 @@ from dataclasses import dataclass, field
 from prfi_ros.mission.errors import StartError
 from prfi_ros.mission.items import Mission
 from prfi_ros.mission.results import command_result_name
-from prfi_ros.mission.start import StartReport, _command, _release
+from prfi_ros.mission.start import StartReport, _release
+from prfi_ros.mission.timed import set_custom_mode
 from prfi_ros.mission.uploader import MissionUploader
 
-MAV_CMD_DO_SET_MODE = 176
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_PX4 = 12
 #: (custom main mode, sub mode) of the position hold and of the return, per MAV_AUTOPILOT.
@@ -116,17 +115,9 @@ def _set_mode(up: MissionUploader, which: str, timeout_s: float) -> str | None:
     """Change ``up``'s vehicle to its ``which`` mode; None if accepted, else the reason."""
     kind = up.autopilot.autopilot if up.autopilot is not None else MAV_AUTOPILOT_ARDUPILOTMEGA
     main, sub = MODES.get(kind, MODES[MAV_AUTOPILOT_ARDUPILOTMEGA])[which]
-    since = time.monotonic()
-    result = _command(
-        up,
-        MAV_CMD_DO_SET_MODE,
-        [MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub],
-        timeout_s=timeout_s,
-        retries=2,
-    )
+    result, texts = set_custom_mode(up, main, sub, timeout_s)
     if result == 0:
         return None
-    texts = " / ".join(dict.fromkeys(up.link.texts_since(up.target_system, since)[-3:]))
     why = "no answer" if result is None else command_result_name(result)
     return f"{MODE_NAMES[which]} refused ({why})" + (f": {texts}" if texts else "")
 

@@ -129,9 +129,11 @@ class TimedReport:
     vehicle_t: list[np.ndarray] = field(default_factory=list)
 
 
-def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[int | None, str]:
-    kind = up.autopilot.autopilot if up.autopilot is not None else 0
-    main, sub = MODES.get(kind, MODES[3])[which]
+def set_custom_mode(
+    up: MissionUploader, main: float, sub: float, timeout_s: float = 1.5
+) -> tuple[int | None, str]:
+    """DO_SET_MODE to custom mode ``(main, sub)``: the MAV_RESULT (None: no answer) and the
+    vehicle's last distinct STATUSTEXTs since the command, joined."""
     since = time.monotonic()
     result = _command(
         up,
@@ -142,6 +144,12 @@ def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[
     )
     texts = up.link.texts_since(up.target_system, since)
     return result, " / ".join(dict.fromkeys(texts[-3:]))
+
+
+def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[int | None, str]:
+    kind = up.autopilot.autopilot if up.autopilot is not None else 0
+    main, sub = MODES.get(kind, MODES[3])[which]
+    return set_custom_mode(up, main, sub, timeout_s)
 
 
 def control_settings(opts: TimedOptions, autopilot: int) -> tuple[float, float, float]:
