@@ -113,11 +113,11 @@ def test_telemetry_follows_the_relays_through_upload_start_and_a_lost_link(flyin
     c.wait_for(
         lambda: all(
             k in watcher.state and watcher.state[k].link_state == RelayState.LINK_OK
-            and watcher.state[k].position_valid and watcher.poses[k]
+            and watcher.state[k].position_valid and watcher.poses[k] and k in watcher.fix
             for k in (1, 2)
         ),
         30.0,
-        "both relays' link ok with positions",
+        "both relays' link ok with positions and fixes",
     )  # fmt: skip
     for k, vehicle in enumerate(fleet.vehicles, start=1):
         state = watcher.state[k]
