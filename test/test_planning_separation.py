@@ -240,22 +240,80 @@ def test_take_off_points_that_cannot_see_each_other_are_refused_naming_them(ring
     assert res.field == "takeoff_points" and "UAV-1→UAV-2" in res.message
 
 
-def test_a_trajectory_breaking_the_separation_is_never_a_success():
-    """Benchmark 2 flies to fixed points 1/3 and 2/3 of the way to a near UE: 30 m apart is
-    too close for a 40 m separation, reported as SEPARATION_VIOLATION, never success."""
-    planner = Planner(CITY, load_radio_profile("paper"), PlannerSettings(min_separation_m=40.0))
+def test_a_trajectory_breaking_the_separation_is_never_a_success_nor_flown():
+    """Benchmark 3 with UAV-1 taking off right under UAV-2's straight way to above the UE:
+    no timing keeps 5 m, so it is SEPARATION_VIOLATION, with no trajectory to fly."""
+    planner = Planner(CITY, load_radio_profile("paper"), PlannerSettings(min_separation_m=5.0))
     res = planner.plan(
         PlanRequest(
             bs=(5, 5, 0),
             ue=(5, 95, 0),
             rate_bps=1e6,
-            planner="benchmark2",
-            takeoff_points=[[5, 5, 0], [50, 5, 0]],
+            planner="benchmark3",
+            takeoff_points=[[5, 60, 0], [5, 30, 0]],
         )
     )
     assert res.status == "failure"
     assert res.error_code == ErrorCode.SEPARATION_VIOLATION
     assert res.field == "min_separation_m" and "apart" in res.message
+    assert res.trajectories == []
+
+
+def test_benchmark_points_too_close_are_moved_apart_by_the_least_amount():
+    """Benchmark 2 with a UE 9 m from the BS: its points 1/3 and 2/3 of the way are 3 m
+    apart, so they are spread along the BS–UE line about their centre to 5 m apart; with
+    a UE far away they stay the paper's points."""
+    from prfi_ros.planning.baselines import benchmark_height, benchmark_trajectories
+
+    bs, h = np.array([30.0, 5.0, 0.0]), benchmark_height(CITY)
+    ring = takeoff_ring(bs, np.array([39.0, 5.0, 0.0]), 2, 6.0, CITY)
+    near = benchmark_trajectories(
+        "benchmark2",
+        CITY,
+        bs,
+        np.array([39.0, 5.0, 0.0]),
+        2,
+        2.5,
+        starts=ring,
+        min_separation_m=5.0,
+    )
+    ends = np.array([tr.positions[-1] for tr in near])
+    assert ends[:, 2] == pytest.approx([h, h])
+    assert ends[:, 1] == pytest.approx([5.0, 5.0])  # still on the BS–UE line
+    assert ends[:, 0] == pytest.approx([34.5 - 2.5, 34.5 + 2.5])  # centred on 34.5, 5 m apart
+    assert closest_approach(near).keeps(5.0)
+    ue = np.array([95.0, 5.0, 0.0])
+    ring = takeoff_ring(bs, ue, 2, 6.0, CITY)
+    far = benchmark_trajectories(
+        "benchmark2", CITY, bs, ue, 2, 2.5, starts=ring, min_separation_m=5.0
+    )
+    plain = benchmark_trajectories("benchmark2", CITY, bs, ue, 2, 2.5, starts=ring)
+    for a, b in zip(far, plain, strict=True):
+        assert np.array_equal(a.times, b.times) and np.array_equal(a.positions, b.positions)
+
+
+@pytest.mark.parametrize("name", ["benchmark2", "benchmark3"])
+def test_benchmarks_with_a_near_ue_keep_the_separation_or_fly_nothing(ring_city, name):
+    """UEs 2–14 m from the BS (the benchmarks' points then fall within 5 m of each other):
+    every trajectory a benchmark answers with, success or not, keeps 5 m at every time."""
+    rng = np.random.default_rng(7)
+    flown = 0
+    for _ in range(16):
+        bs = np.array([*rng.uniform(2, 98, 2), 0.0])
+        if not free_takeoff(bs, CITY)[0]:
+            continue
+        angle, dist = rng.uniform(0, 2 * np.pi), rng.uniform(2, 14)
+        ue = np.clip(bs + dist * np.array([np.cos(angle), np.sin(angle), 0.0]), 0, 100)
+        if not free_takeoff(ue, CITY)[0]:
+            continue
+        res = ring_city.plan(PlanRequest(bs=tuple(bs), ue=tuple(ue), rate_bps=60e6, planner=name))
+        if res.error_code == ErrorCode.SEPARATION_VIOLATION:
+            assert res.trajectories == []
+            continue
+        assert res.trajectories, res.message
+        flown += 1
+        assert closest_approach(res.trajectories).keeps(5.0), (bs, ue)
+    assert flown >= 6
 
 
 _BAD = [
@@ -315,8 +373,8 @@ def test_paper_settings_keep_every_relay_at_the_launch_point():
 
 def test_experiment_rows_count_separation_violations(tmp_path):
     """A Fig. 4 run with the ring and 5 m: the rows record the closest approach and the
-    violations (none for PRFI; benchmark 2's fixed points may break it), the summary
-    reports the count."""
+    violations (none: the benchmarks move their fixed points apart, and a flight that
+    cannot keep it is refused with no trajectory), the summary reports the count."""
     from prfi_ros.experiments import ExperimentConfig, run_experiment, summary_markdown
     from prfi_ros.planning import paper_settings
 
@@ -330,12 +388,16 @@ def test_experiment_rows_count_separation_violations(tmp_path):
     )
     outcome = run_experiment(cfg, tmp_path, jobs=1)
     rows = outcome.rows
-    assert {r["separation_violations"] for r in rows} <= {"0", "1"}
+    assert {r["separation_violations"] for r in rows} == {"0"}
     for r in rows:
         if r["method"].startswith("prfi") and r["status"] == "success":
             assert r["separation_violations"] == "0"
             assert float(r["min_relay_distance_m"]) >= 5.0 - 1e-6
         if r["status"] == "success":
             assert r["separation_violations"] == "0"  # a violation is never a success
-    n = sum(int(r["separation_violations"]) for r in rows)
-    assert f"{n} violation(s)" in summary_markdown(outcome)
+    refused = sum(r["error_name"] == "SEPARATION_VIOLATION" for r in rows)
+    for r in rows:
+        if r["error_name"] == "SEPARATION_VIOLATION":
+            assert r["min_relay_distance_m"] == ""  # nothing flown
+    text = summary_markdown(outcome)
+    assert "0 violation(s)" in text and f"{refused} row(s) refused" in text

@@ -315,11 +315,13 @@ def gap_table(gaps: Sequence[GapSummary], point_header: str) -> str:
 
 @dataclass(frozen=True)
 class SeparationSummary:
-    """Separation over a run's rows: violations, rows with a trajectory, closest approach (m)."""
+    """Separation over a run's rows: violations, rows with a trajectory, closest approach
+    (m), and rows refused because no flight kept it (SEPARATION_VIOLATION, nothing flown)."""
 
     violations: int
     rows_with_trajectory: int
     closest_m: float  # smallest min_relay_distance_m over those rows (NaN: none recorded)
+    refused: int = 0
 
     def markdown(self, min_separation_m: float) -> str:
         """One line for the run's summary."""
@@ -327,18 +329,22 @@ class SeparationSummary:
         return (
             f"Separation (min_separation_m = {min_separation_m:g} m): "
             f"{self.violations} violation(s) in {self.rows_with_trajectory} rows with a "
-            f"trajectory; closest two relays came: {closest}\n"
+            f"trajectory; closest two relays came: {closest}; {self.refused} row(s) "
+            "refused as SEPARATION_VIOLATION (no trajectory flown)\n"
         )
 
 
 def separation_summary(rows: Iterable[Row]) -> SeparationSummary:
     """Count the rows whose trajectories break the run's separation (``separation_violations``)."""
-    violations, with_traj, closest = 0, 0, math.inf
+    violations, with_traj, closest, refused = 0, 0, math.inf, 0
     for r in rows:
         violations += int(r.get("separation_violations") or 0)
+        refused += r.get("error_name") == "SEPARATION_VIOLATION"
         d = r.get("min_relay_distance_m", "")
         if r.get("ue_rate_end_bps", "") != "":
             with_traj += 1
         if d not in ("", None):
             closest = min(closest, float(d))
-    return SeparationSummary(violations, with_traj, closest if math.isfinite(closest) else math.nan)
+    return SeparationSummary(
+        violations, with_traj, closest if math.isfinite(closest) else math.nan, refused
+    )

@@ -14,17 +14,36 @@ nearest a UE outside the region), then:
 Each flies at v_max and stops where the UE rate (on the evaluation channel) is maximum along
 its trajectory. The benchmarks ignore r_CC and no-fly zones by construction; their
 evaluation says whether they stayed feasible.
+
+**With a minimum separation** ``d`` (not in the paper: every UAV starts at the BS there),
+fixed points closer than ``d`` are moved apart by the least amount, and the flights are
+timed so that every pair keeps ``d`` at every time (:func:`separate_benchmark`):
+
+* benchmark 2's points, a fraction k/(K+1) of the way along the BS–UE line, are spread
+  along that line about their centre to ``d`` apart when they are closer (the least
+  total squared shift that keeps their order), then shifted along the line, as little as
+  possible, back into the region;
+* benchmark 3's UAV-2 goes at least ``d`` beyond UAV-1 on the line from UAV-1 to above
+  the UE (UAV-1 does not move);
+* the UAVs fly at once, as in the paper, if that keeps ``d`` throughout (exact closest
+  approach, :func:`~prfi_ros.planning.separation.closest_approach`); otherwise the
+  horizontal legs are flown one after another, the UAV with the farthest point first, the
+  others hovering at h. If that too breaks ``d``, the benchmark has no trajectory:
+  :class:`~prfi_ros.planning.errors.SeparationViolationError`, never a flown row.
 """
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from prfi_ros.planning.channels import Channel
-from prfi_ros.planning.errors import InvalidArgumentError
+from prfi_ros.planning.errors import InvalidArgumentError, SeparationViolationError
 from prfi_ros.planning.evaluation import positions_at, sample_times
 from prfi_ros.planning.rates import relay_rates
 from prfi_ros.planning.scene import Scene
+from prfi_ros.planning.separation import closest_approach
 from prfi_ros.planning.trajectory import Trajectory
 
 
@@ -49,6 +68,124 @@ def _straight(points: list[np.ndarray], v_max: float) -> Trajectory:
     return Trajectory(np.concatenate([[0.0], np.cumsum(dt)]), pts)
 
 
+def _spread_along(
+    points: np.ndarray, u: np.ndarray, d: float, scene: Scene, fixed: int | None = None
+) -> np.ndarray:
+    """(K, 3) ``points``, in order on a line of direction ``u``, moved to be ``d`` (m) apart.
+
+    When two consecutive points are closer than ``d`` all are spread about their centre
+    (or away from point ``fixed``, which stays): the least total squared shift keeping
+    their order for the equally spaced points of the benchmarks. Then the moved ones are
+    shifted along ``u`` as little as possible to lie in the region (x, y).
+    """
+    k = points.shape[0]
+    along = (points - points[0]) @ u
+    if k < 2 or np.all(np.diff(along) >= d):
+        return points
+    if fixed is None:
+        pos = (np.arange(k) - 0.5 * (k - 1)) * d + along.mean()
+    else:
+        pos = along[fixed] + (np.arange(k) - fixed) * d
+    out = points + np.outer(pos - along, u)
+    moved = np.ones(k, dtype=bool) if fixed is None else np.arange(k) != fixed
+    lo, hi = np.asarray(scene.region_lo[:2]), np.asarray(scene.region_hi[:2])
+    t_lo, t_hi = -np.inf, np.inf
+    for c in range(2):  # the shifts t along u that keep every moved point inside on axis c
+        if abs(u[c]) < 1e-12:
+            continue
+        ends = np.stack([(lo[c] - out[moved, c]) / u[c], (hi[c] - out[moved, c]) / u[c]])
+        t_lo = max(t_lo, float(ends.min(axis=0).max()))
+        t_hi = min(t_hi, float(ends.max(axis=0).min()))
+    if t_lo <= t_hi:
+        out[moved] += float(np.clip(0.0, t_lo, t_hi)) * u
+    return out
+
+
+def _direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Horizontal unit vector from ``a`` to ``b`` (x if they share x, y)."""
+    v = np.array([b[0] - a[0], b[1] - a[1], 0.0])
+    n = float(np.linalg.norm(v))
+    return v / n if n > 0 else np.array([1.0, 0.0, 0.0])
+
+
+def _one_after_another(
+    own: np.ndarray, tops: np.ndarray, targets: np.ndarray, v_max: float, order: list[int]
+) -> list[Trajectory]:
+    """All climb to their tops at once; then, in ``order``, each flies its horizontal leg
+    while the others hover (those before it at their targets, those after at their tops)."""
+    climb = np.linalg.norm(tops - own, axis=1) / v_max
+    leg = np.linalg.norm(targets - tops, axis=1) / v_max
+    begin = np.full(own.shape[0], float(climb.max()))
+    for n, j in enumerate(order):
+        begin[j] += float(sum(leg[i] for i in order[:n]))
+    out = []
+    for j in range(own.shape[0]):
+        times = np.array([0.0, climb[j], begin[j], begin[j] + leg[j]])
+        pts = np.stack([own[j], tops[j], tops[j], targets[j]])
+        keep = np.concatenate([[True], np.diff(times) > 0])
+        out.append(Trajectory(times[keep], pts[keep]))
+    return out
+
+
+def _orders(movers: list[int], targets: np.ndarray, u: np.ndarray) -> list[list[int]]:
+    """Orders of the horizontal legs tried: farthest target first, nearest first, then
+    (up to 4 movers) every other permutation."""
+    front = sorted(movers, key=lambda j: -float(targets[j] @ u))
+    out = [front, front[::-1]]
+    if len(movers) <= 4:
+        out += [list(p) for p in itertools.permutations(front) if list(p) not in out]
+    return out
+
+
+def separate_benchmark(
+    name: str,
+    own: np.ndarray,
+    tops: np.ndarray,
+    targets: np.ndarray,
+    u: np.ndarray,
+    v_max_mps: float,
+    min_separation_m: float,
+    scene: Scene,
+    launch_top: np.ndarray,
+) -> list[Trajectory]:
+    """Benchmark trajectories keeping ``min_separation_m`` (m) in continuous time.
+
+    Tries, in turn, until one keeps the separation at every time (exact closest approach):
+    the fixed ``targets`` (K, 3) moved apart (benchmark 2: spread along ``u``; benchmark
+    3: UAV-2 beyond UAV-1) flown at once; benchmark 2 in its take-off formation (each
+    target offset as its top is from ``launch_top``, above the launch point) flown at
+    once; then both with the horizontal legs one after another (:func:`_orders`). Raises
+    :class:`SeparationViolationError` on ``min_separation_m`` when none does.
+    """
+    d = min_separation_m
+    if name == "benchmark2":
+        spread = _spread_along(targets, u, d, scene)
+        formation = targets + (tops - launch_top)
+        formation[:, 2] = targets[:, 2]
+        sets = [spread, formation]
+    else:
+        sets = [_spread_along(targets, u, d, scene, fixed=0)]
+    first = None
+    for goal in sets:
+        trajs = [_straight([own[j], tops[j], goal[j]], v_max_mps) for j in range(own.shape[0])]
+        closest = closest_approach(trajs)
+        if closest.keeps(d):
+            return trajs
+        first = first or closest
+    for goal in sets:
+        movers = [j for j in range(own.shape[0]) if np.any(goal[j] != tops[j])]
+        for order in _orders(movers, goal, u):
+            trajs = _one_after_another(own, tops, goal, v_max_mps, order)
+            if closest_approach(trajs).keeps(d):
+                return trajs
+    assert first is not None
+    raise SeparationViolationError(
+        "min_separation_m",
+        f"{name}: no flight to its fixed points, moved apart, keeps the separation, at once "
+        "or one after another; at once " + first.describe(d),
+    )
+
+
 def benchmark_trajectories(
     name: str,
     scene: Scene,
@@ -59,12 +196,14 @@ def benchmark_trajectories(
     height_m: float | None = None,
     launch: np.ndarray | None = None,
     starts: np.ndarray | None = None,
+    min_separation_m: float = 0.0,
 ) -> list[Trajectory]:
     """Untruncated trajectories of benchmark ``name`` (``benchmark1`` … ``benchmark3``).
 
     They start at ``launch`` (m; default the BS), where the relays take off, or each UAV at
     its own point of ``starts`` (K, 3), climbing straight up above it to h (the targets
-    stay those above ``launch``).
+    stay those above ``launch``). A ``min_separation_m`` > 0 (m) moves fixed points apart
+    and times the flights to keep it (:func:`separate_benchmark`).
     """
     h = benchmark_height(scene, height_m)
     bs = np.asarray(bs if launch is None else launch, dtype=float)
@@ -84,19 +223,19 @@ def benchmark_trajectories(
     if name == "benchmark1":
         return [_straight([own[0], tops[0], 0.5 * (top_bs + top_ue)], v_max_mps)]
     if name == "benchmark2":
-        return [
-            _straight(
-                [own[j], tops[j], (1 - f) * top_bs + f * top_ue],
-                v_max_mps,
-            )
-            for j, f in enumerate(np.arange(1, relays + 1) / (relays + 1))
-        ]
-    if name == "benchmark3":
-        return [
-            _straight([own[0], tops[0]], v_max_mps),
-            _straight([own[1], tops[1], top_ue], v_max_mps),
-        ]
-    raise InvalidArgumentError("planner", f"unknown benchmark {name!r}")
+        fractions = np.arange(1, relays + 1) / (relays + 1)
+        targets = np.stack([(1 - f) * top_bs + f * top_ue for f in fractions])
+        u = _direction(top_bs, top_ue)
+    elif name == "benchmark3":
+        targets = np.stack([tops[0], top_ue])
+        u = _direction(tops[0], top_ue)
+    else:
+        raise InvalidArgumentError("planner", f"unknown benchmark {name!r}")
+    if min_separation_m > 0:
+        return separate_benchmark(
+            name, own, tops, targets, u, v_max_mps, min_separation_m, scene, top_bs
+        )
+    return [_straight([own[j], tops[j], targets[j]], v_max_mps) for j in range(targets.shape[0])]
 
 
 def stop_at_best_rate(

@@ -368,6 +368,7 @@ class Planner:
             self.settings.benchmark_height_m,
             launch=valid.launch,
             starts=valid.starts,
+            min_separation_m=valid.min_separation_m,
         )
         trajs = stop_at_best_rate(
             trajs,
@@ -409,5 +410,10 @@ def _start_problem(ctx: RequestContext, valid: ValidRequest) -> str:
 
 
 def _keeps_failed_trajectory(result: PlanResult) -> bool:
-    """Benchmarks keep their (failed) trajectory, for rate-vs-time curves."""
-    return result.planner.startswith("benchmark") and bool(result.trajectories)
+    """Benchmarks keep their (failed) trajectory, for rate-vs-time curves, unless it breaks
+    the separation: such a trajectory is not flown."""
+    return (
+        result.planner.startswith("benchmark")
+        and bool(result.trajectories)
+        and result.error_code != ErrorCode.SEPARATION_VIOLATION
+    )
