@@ -401,3 +401,38 @@ def test_experiment_rows_count_separation_violations(tmp_path):
             assert r["min_relay_distance_m"] == ""  # nothing flown
     text = summary_markdown(outcome)
     assert "0 violation(s)" in text and f"{refused} row(s) refused" in text
+
+
+@pytest.mark.parametrize("relays", [3, 4, 5, 6])
+def test_prfi_plus_with_k_relays_keeps_the_separation_and_is_never_later(ring_city, relays):
+    """PRFI+ for K = 3 … 6 from the 6 m ring with 5 m: valid in continuous time (the
+    evaluation's LOS, rates and speeds), every pair 5 m apart at every time, and it
+    connects no later than PRFI on the same request (it starts from PRFI's path)."""
+    req = dict(bs=(5, 5, 0), ue=(95, 80, 0), rate_bps=160e6, relays=relays, seed=4)
+    base = ring_city.plan(PlanRequest(planner="prfi", **req))
+    plus = ring_city.plan(PlanRequest(planner="prfi_plus", **req))
+    assert base.ok and plus.ok, (base.message, plus.message)
+    assert len(plus.trajectories) == relays
+    assert plus.diagnostics["evaluation_valid"], plus.diagnostics["evaluation_problems"]
+    _assert_separated(plus, 5.0)
+    assert plus.connection_time_s <= base.connection_time_s + 1e-6
+
+
+def test_separated_take_off_widens_its_candidates_before_failing():
+    """A BS 6.5 m from the region's east edge, a 12 m ring and 12 m separation: on the
+    8.3 m grid no assignment among the 48 points nearest each relay (12 choices for
+    UAV-2) keeps 12 m on the straight way up with UAV-1 serving UAV-2, so the search
+    widens twice to farther points (without it: NO_VALID_TRAJECTORY), and the plan keeps
+    12 m at every time."""
+    planner = Planner(
+        CITY,
+        load_radio_profile("paper"),
+        PlannerSettings(takeoff_spacing_m=12.0, min_separation_m=12.0),
+    )
+    req = PlanRequest(bs=(93.51, 81.59, 0), ue=(0.27, 85.74, 0), rate_bps=140e6, seed=2)
+    res = planner.plan(req)
+    assert res.ok, res.message
+    assert res.diagnostics["takeoff_widenings"] == 2
+    _assert_separated(res, 12.0)
+    for tr, s in zip(res.trajectories, res.starts, strict=True):
+        assert np.array_equal(tr.positions[0], s)

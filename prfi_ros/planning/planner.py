@@ -306,6 +306,8 @@ class Planner:
                 diag.update(roadmap_cost_s=rm.cost_s, refined_cps=int(configs.shape[0]))
             trajs = trajectories_from_configs(configs, valid.v_max_mps)
         diag["edges_checked"] = ctx.edges_checked
+        if ctx.takeoff_widenings:
+            diag["takeoff_widenings"] = ctx.takeoff_widenings
         deadline.check("evaluation")
         ev = self._finish(result, trajs, valid)
         if not math.isfinite(ev.connection_time_s):

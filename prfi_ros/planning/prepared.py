@@ -122,6 +122,8 @@ class RequestContext:
         self.thr_feasible = hop_thresholds(self.relays, self.r_cc_bps)
         self.thr_connect = hop_thresholds(self.relays, self.r_cc_bps, self.rate_bps)
         self.edges_checked = 0
+        #: times the separated take-off search widened its candidates (takeoff.py)
+        self.takeoff_widenings = 0
         self._sets: dict[tuple, np.ndarray] = {}
         self._members: dict[tuple, np.ndarray] = {}
 

@@ -122,16 +122,25 @@ CANDIDATES_PER_RELAY = 48
 #: Choices of UAV-K's take-off grid point from which the others are assigned.
 ANCHORS = 12
 
+#: When no assignment passes, the candidate lists and anchors are widened by this factor,
+#: up to :data:`WIDENINGS` times, before failing (the next candidates farther away).
+WIDEN_FACTOR = 4
 
-def _clear_nearest(ctx: RequestContext, cand: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Up to :data:`CANDIDATES_PER_RELAY` grid indices nearest ``start`` reached straight."""
+#: Widenings tried (so at most 48·4² = 768 candidates per relay and 192 anchors).
+WIDENINGS = 2
+
+
+def _clear_nearest(
+    ctx: RequestContext, cand: np.ndarray, start: np.ndarray, wanted: int = CANDIDATES_PER_RELAY
+) -> np.ndarray:
+    """Up to ``wanted`` grid indices nearest ``start`` reached straight."""
     pts = ctx.grid.points
     order = cand[np.argsort(np.linalg.norm(pts[cand] - start, axis=1), kind="stable")]
     scene = ctx.prepared.scene
     found: list[np.ndarray] = []
     n = 0
-    for lo in range(0, order.size, 4 * CANDIDATES_PER_RELAY):
-        chunk = order[lo : lo + 4 * CANDIDATES_PER_RELAY]
+    for lo in range(0, order.size, 4 * wanted):
+        chunk = order[lo : lo + 4 * wanted]
         if scene.flight_solids.empty:
             ok = np.ones(chunk.size, dtype=bool)
         else:
@@ -139,9 +148,9 @@ def _clear_nearest(ctx: RequestContext, cand: np.ndarray, start: np.ndarray) -> 
             ok = ~scene.segments_blocked_flight(np.ascontiguousarray(a), pts[chunk])
         found.append(chunk[ok])
         n += int(ok.sum())
-        if n >= CANDIDATES_PER_RELAY:
+        if n >= wanted:
             break
-    return np.concatenate(found)[:CANDIDATES_PER_RELAY] if found else np.zeros(0, np.int64)
+    return np.concatenate(found)[:wanted] if found else np.zeros(0, np.int64)
 
 
 def _assign(ctx: RequestContext, lists: list[np.ndarray], anchor: int) -> np.ndarray | None:
@@ -178,26 +187,45 @@ def separated_takeoff_points(ctx: RequestContext, allowed: np.ndarray) -> np.nda
     ``ctx.min_separation_m`` between every pair throughout, and the arrival configuration
     must keep r_k >= r_CC. UAV-K (which leads the tentative path) takes one of its
     :data:`ANCHORS` nearest clear points, the others the nearest compatible with it; the
-    quickest joint flight that passes wins. Raises :class:`NoValidTrajectoryError` on
-    ``min_separation_m`` if none does.
+    quickest joint flight that passes wins. If none does (near ones too close to each
+    other, typically), the lists and anchors are widened by :data:`WIDEN_FACTOR`, up to
+    :data:`WIDENINGS` times (``diagnostics["takeoff_widenings"]`` counts them). Raises
+    :class:`NoValidTrajectoryError` on ``min_separation_m`` if none does then.
     """
     k = ctx.relays
     cand = np.nonzero(allowed)[0]
-    lists = [_clear_nearest(ctx, cand, ctx.starts[j]) for j in range(k)]
-    combos = [c for g in lists[k - 1][:ANCHORS] if (c := _assign(ctx, lists, int(g))) is not None]
-    if combos:
-        nodes = np.unique(np.stack(combos), axis=0)
-        nodes = nodes[ctx.is_feasible(nodes)]
-        ends = ctx.grid.points[nodes]
-        a = np.broadcast_to(ctx.starts, ends.shape)
-        flight = np.linalg.norm(ends - a, axis=2).max(axis=1)
-        order = np.argsort(flight, kind="stable")
-        nodes, ends, a = nodes[order], ends[order], np.ascontiguousarray(a[order])
-        ok = ctx.edges_feasible(a, ends)
-        if np.any(ok):
-            return nodes[int(np.argmax(ok))]
+    for widen in range(WIDENINGS + 1):
+        scale = WIDEN_FACTOR**widen
+        found = _first_passing(ctx, cand, CANDIDATES_PER_RELAY * scale, ANCHORS * scale)
+        if found is not None:
+            ctx.takeoff_widenings = widen
+            return found
+        if cand.size <= ANCHORS * scale:
+            break  # every candidate was tried, for every relay and as UAV-K's anchor
     raise NoValidTrajectoryError(
         "min_separation_m",
         f"no straight flights of the {k} relays from their starts to separate flight-grid "
-        f"points keep {ctx.min_separation_m:g} m between them and r_CC to every relay",
+        f"points keep {ctx.min_separation_m:g} m between them and r_CC to every relay "
+        f"(up to {min(cand.size, CANDIDATES_PER_RELAY * scale)} points nearest each relay tried)",
     )
+
+
+def _first_passing(
+    ctx: RequestContext, cand: np.ndarray, per_relay: int, anchors: int
+) -> np.ndarray | None:
+    """The quickest assignment from ``per_relay`` candidates each and ``anchors`` choices
+    of UAV-K's point whose joint flight passes the edge check, or None."""
+    k = ctx.relays
+    lists = [_clear_nearest(ctx, cand, ctx.starts[j], per_relay) for j in range(k)]
+    combos = [c for g in lists[k - 1][:anchors] if (c := _assign(ctx, lists, int(g))) is not None]
+    if not combos:
+        return None
+    nodes = np.unique(np.stack(combos), axis=0)
+    nodes = nodes[ctx.is_feasible(nodes)]
+    ends = ctx.grid.points[nodes]
+    a = np.broadcast_to(ctx.starts, ends.shape)
+    flight = np.linalg.norm(ends - a, axis=2).max(axis=1)
+    order = np.argsort(flight, kind="stable")
+    nodes, ends, a = nodes[order], ends[order], np.ascontiguousarray(a[order])
+    ok = ctx.edges_feasible(a, ends)
+    return nodes[int(np.argmax(ok))] if np.any(ok) else None
