@@ -154,6 +154,38 @@ def test_fans_give_the_chords_of_single_segments(monkeypatch):
     assert np.count_nonzero(alpha[sel]) > 20
 
 
+def test_star_fans_and_blocked_fans_answer_as_the_index_walk(monkeypatch):
+    """Fans from one point find their pieces by angle (``_star_candidates``) and
+    ``blocked`` stops at the first piece hit (``_fan_blocked``): same chords, same answers
+    as the grid-index walk and as single segments, for centres outside, inside a
+    footprint (courtyard), on a roof, on a wall, above everything and at a column."""
+    from prfi_ros.planning import convex_pieces
+
+    pieces = _scene(_prisms()).radio_solids.pieces
+    xs, ys, zs = np.arange(2, 100, 3.5), np.arange(3, 100, 4.5), np.arange(0, 60, 5.0)
+    cols = np.array(np.meshgrid(xs, ys, zs, indexing="ij")).reshape(3, -1).T
+    centres = [(72.5, 25, 2), (5, 5, 0), (50, 50, 55), (15, 15, 30), (10, 30, 5), (-30, -40, 0)]
+    centres += [(2, 3, 0), (40, 20, 12), (75, 75, 1)]
+    hits = 0
+    for c in centres:
+        for a, b in ((np.asarray(c, float), cols), (cols, np.asarray(c, float))):
+            got = pieces.chords(a, b)
+            got_blocked = pieces.blocked(a, b)
+            monkeypatch.setattr(convex_pieces, "STAR_MIN_FANS", 10**12)
+            want = pieces.chords(a, b)
+            monkeypatch.setattr(convex_pieces, "FAN_MIN_SEGMENTS", 10**12)
+            want_single = pieces.blocked(a, b)
+            monkeypatch.undo()
+            for x, y in zip(got, want, strict=True):
+                assert np.array_equal(x, y)
+            from_chords = np.zeros(cols.shape[0], dtype=bool)
+            from_chords[got[0]] = True
+            assert np.array_equal(got_blocked, from_chords)
+            assert np.array_equal(got_blocked, want_single)
+            hits += int(got_blocked.sum())
+    assert hits > 1000
+
+
 @pytest.mark.parametrize(
     ("p", "q", "want"),
     [

@@ -489,6 +489,41 @@ class ConvexPieces:
         hit = chord > 0
         return s[hit], j[hit], chord[hit]
 
+    def _fan_pairs(self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray):
+        """The (fan, piece) pairs of :meth:`_fan_chords` with their face windows and the
+        interval of end heights (zmin, zmax) that can be inside; None if there are none."""
+        ps, qs = p[order], q[order]
+        head = first[:-1]
+        size = np.diff(first)
+        zlo = np.minimum.reduceat(qs[:, 2], head)
+        zhi = np.maximum.reduceat(qs[:, 2], head)
+        fp = ps[head]
+        fq = np.column_stack([qs[head, :2], zlo])
+        if head.size >= STAR_MIN_FANS and np.all(fp == fp[0]):
+            g, j = self._star_candidates(fp[0], fq[:, :2], zlo, zhi)
+        else:
+            g, j = self.candidate_pairs(fp, fq, q_top_z=zhi)
+        if g.size == 0:
+            return None
+        lower, upper, empty = self._face_windows(fp[g], fq[g] - fp[g], j)
+        live = ~empty & (np.minimum(upper, 1.0) > np.maximum(lower, 0.0))
+        g, j, lower, upper = g[live], j[live], lower[live], upper[live]
+        # the ends' heights whose ray is between the piece's bottom and roof somewhere in
+        # the face window (an interval of heights: the rays of a fan do not cross)
+        zmin, zmax = _fan_heights(fp[g, 2], lower, upper, self.z0[j], self.z1[j])
+        return ps, qs, head, size, g, j, lower, upper, zmin, zmax
+
+    @staticmethod
+    def _fan_segments(qs, head, size, g, zmin, zmax, pairs):
+        """(pair, segment) for the segments of the fans of ``pairs`` with end heights in
+        the pairs' intervals (segments index the fan-sorted ``qs``)."""
+        cnt = size[g[pairs]]
+        pair = np.repeat(pairs, cnt)
+        seg = np.arange(pair.size) - np.repeat(np.cumsum(cnt) - cnt, cnt) + head[g][pair]
+        qz = qs[seg, 2]
+        keep = (qz >= zmin[pair]) & (qz <= zmax[pair])
+        return pair[keep], seg[keep]
+
     def _fan_chords(
         self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray, swap: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -500,34 +535,141 @@ class ConvexPieces:
         """
         if swap:
             p, q = q, p
-        ps, qs = p[order], q[order]
-        head = first[:-1]
-        size = np.diff(first)
-        zlo = np.minimum.reduceat(qs[:, 2], head)
-        zhi = np.maximum.reduceat(qs[:, 2], head)
-        fp = ps[head]
-        fq = np.column_stack([qs[head, :2], zlo])
-        g, j = self.candidate_pairs(fp, fq, q_top_z=zhi)
-        if g.size == 0:
+        found = self._fan_pairs(p, q, order, first)
+        if found is None:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-        lower, upper, empty = self._face_windows(fp[g], fq[g] - fp[g], j)
-        live = ~empty & (np.minimum(upper, 1.0) > np.maximum(lower, 0.0))
-        g, j, lower, upper = g[live], j[live], lower[live], upper[live]
-        # the ends' heights whose ray is between the piece's bottom and roof somewhere in
-        # the face window (an interval of heights: the rays of a fan do not cross)
-        zmin, zmax = _fan_heights(fp[g, 2], lower, upper, self.z0[j], self.z1[j])
+        ps, qs, head, size, g, j, lower, upper, zmin, zmax = found
         # every segment of each fan in that interval, with its fan's face window
-        cnt = size[g]
-        pair = np.repeat(np.arange(g.size), cnt)
-        seg = np.arange(pair.size) - np.repeat(np.cumsum(cnt) - cnt, cnt) + head[g][pair]
-        qz = qs[seg, 2]
-        keep = (qz >= zmin[pair]) & (qz <= zmax[pair])
-        pair, seg = pair[keep], seg[keep]
+        pair, seg = self._fan_segments(qs, head, size, g, zmin, zmax, np.arange(g.size))
         chord = self._z_chords(ps[seg], qs[seg] - ps[seg], j[pair], lower[pair], upper[pair])
         hit = chord > 0
         seg, piece, chord = order[seg[hit]], j[pair[hit]], chord[hit]
         key = np.argsort(seg * np.int64(self.n_pieces) + piece)
         return seg[key], piece[key], chord[key]
+
+    def _fan_blocked(
+        self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray, swap: bool
+    ) -> np.ndarray:
+        """:meth:`blocked` by fans (as :meth:`_fan_chords`, the same chords per pair).
+
+        First each fan's pair reaching the highest end height (usually the piece that
+        hides the most of the fan); then the other pairs, only for the fans' segments not
+        yet blocked and only where a pair reaches above the fan's lowest such segment
+        (every segment below it is blocked already).
+        """
+        if swap:
+            p, q = q, p
+        n = p.shape[0]
+        out = np.zeros(n, dtype=bool)
+        found = self._fan_pairs(p, q, order, first)
+        if found is None:
+            return out
+        ps, qs, head, size, g, j, lower, upper, zmin, zmax = found
+        hit_sorted = np.zeros(n, dtype=bool)
+        by_fan = np.lexsort((-zmax, g))
+        lead = np.ones(by_fan.size, dtype=bool)
+        lead[1:] = g[by_fan[1:]] != g[by_fan[:-1]]
+
+        def run(pairs: np.ndarray) -> None:
+            pair, seg = self._fan_segments(qs, head, size, g, zmin, zmax, pairs)
+            todo = ~hit_sorted[seg]
+            pair, seg = pair[todo], seg[todo]
+            chord = self._z_chords(ps[seg], qs[seg] - ps[seg], j[pair], lower[pair], upper[pair])
+            hit_sorted[seg[chord > 0]] = True
+
+        run(by_fan[lead])
+        rest = by_fan[~lead]
+        if rest.size:
+            # per fan, the lowest end height not blocked yet
+            free_z = np.where(hit_sorted, np.inf, qs[:, 2])
+            lowest = np.minimum.reduceat(free_z, head)
+            run(rest[zmax[rest] >= lowest[g[rest]]])
+        out[order] = hit_sorted
+        return out
+
+    def _star_candidates(
+        self, p: np.ndarray, cols: np.ndarray, zlo: np.ndarray, zhi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(fan, piece) pairs for fans from one point ``p`` (3,) to the columns ``cols``
+        (G, 2) between heights ``zlo`` and ``zhi`` (G,): a superset of the pairs where a ray
+        of the fan can enter the piece, found by angle instead of walking the index.
+
+        A ray from p meets a convex footprint only inside the footprint's angular interval
+        seen from p, at a horizontal distance between the footprint's nearest and farthest
+        point (``rmin``, ``rmax``); there the fan's rays lie between the lowest and the
+        highest ray's heights. Pieces within :data:`_STAR_NEAR_M` of p (or seen under
+        nearly π) are taken for every column; margins only add pairs.
+        """
+        px, py, pz = float(p[0]), float(p[1]), float(p[2])
+        g_n = cols.shape[0]
+        # pieces that can matter: their box meets the box of p and the columns, and the
+        # fans' height range
+        lo = np.minimum(cols.min(axis=0), (px, py)) - 1e-6
+        hi = np.maximum(cols.max(axis=0), (px, py)) + 1e-6
+        zl = min(pz, float(zlo.min())) - 1e-6
+        zh = max(pz, float(zhi.max())) + 1e-6
+        near_box = np.all((self.bb_lo[:, :2] <= hi) & (self.bb_hi[:, :2] >= lo), axis=1)
+        near_box &= (self.bb_lo[:, 2] <= zh) & (self.bb_hi[:, 2] >= zl)
+        cand = np.nonzero(near_box)[0]
+        if cand.size == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        rel = self.vx[cand] - (px, py)  # (C, M, 2), padding repeats a vertex
+        ang = np.arctan2(rel[..., 1], rel[..., 0])
+        delta = np.mod(ang - ang[:, :1] + np.pi, 2 * np.pi) - np.pi
+        a_lo = ang[:, 0] + delta.min(axis=1)
+        a_hi = ang[:, 0] + delta.max(axis=1)
+        rmax = np.hypot(rel[..., 0], rel[..., 1]).max(axis=1)
+        # distance from p to each closed footprint (0 inside): nearest point of its edges
+        nxt = np.roll(rel, -1, axis=1)
+        seg = nxt - rel
+        ll = np.einsum("cmd,cmd->cm", seg, seg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(np.einsum("cmd,cmd->cm", -rel, seg) / ll, 0.0, 1.0)
+        t = np.where(ll > 0, t, 0.0)
+        foot = rel + t[..., None] * seg
+        rmin = np.hypot(foot[..., 0], foot[..., 1]).min(axis=1)
+        inside = np.all(
+            np.einsum("cmd,d->cm", self.nrm[cand], (px, py)) - self.off[cand] <= 0, axis=1
+        )
+        rmin = np.where(inside, 0.0, rmin)
+        full = (rmin <= _STAR_NEAR_M) | (a_hi - a_lo >= np.pi - 1e-3)
+        margin = 1e-9 + 1e-6 / np.maximum(rmin, _STAR_NEAR_M)
+        a_lo, a_hi = a_lo - margin, a_hi + margin
+        # columns by angle; a column at p itself goes with every piece near p only
+        dx, dy = cols[:, 0] - px, cols[:, 1] - py
+        theta = np.arctan2(dy, dx)
+        r_col = np.hypot(dx, dy)
+        order = np.argsort(theta, kind="stable")
+        th = theta[order]
+        starts, stops, owner = [], [], []
+        for shift in (0.0, -2 * np.pi, 2 * np.pi):  # an interval past ±π wraps around
+            s0 = np.searchsorted(th, a_lo + shift, side="left")
+            s1 = np.searchsorted(th, a_hi + shift, side="right")
+            s0 = np.where(full, 0 if shift == 0.0 else g_n, s0)
+            s1 = np.where(full, g_n, s1)
+            starts.append(s0)
+            stops.append(np.maximum(s1, s0))
+            owner.append(np.arange(cand.size))
+        s0, s1, own = np.concatenate(starts), np.concatenate(stops), np.concatenate(owner)
+        cnt = s1 - s0
+        pc = np.repeat(own, cnt)
+        k = np.arange(pc.size) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(s0, cnt)
+        fan = order[k]
+        r = r_col[fan]
+        keep = (r >= rmin[pc] - 1e-6) | (r <= _STAR_NEAR_M)
+        fan, pc, r = fan[keep], pc[keep], r[keep]
+        # heights of the fan's rays where they can be over the footprint
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = np.where(r > 0, np.clip(rmin[pc] / r, 0.0, 1.0), 0.0)
+            t1 = np.where(r > 0, np.clip(rmax[pc] / r, 0.0, 1.0), 1.0)
+        lo_a, lo_b = pz + t0 * (zlo[fan] - pz), pz + t1 * (zlo[fan] - pz)
+        hi_a, hi_b = pz + t0 * (zhi[fan] - pz), pz + t1 * (zhi[fan] - pz)
+        j = cand[pc]
+        keep = (np.minimum(lo_a, lo_b) <= self.z1[j] + 1e-6) & (
+            np.maximum(hi_a, hi_b) >= self.z0[j] - 1e-6
+        )
+        # no pair twice: the shifted intervals of a piece are disjoint (narrower than π)
+        return fan[keep], j[keep]
 
     def _chords_of_pairs(self, p: np.ndarray, d: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Chord (m) of segment p[k] + t·d[k], t ∈ [0, 1], inside open piece j[k]."""
@@ -600,6 +742,9 @@ class ConvexPieces:
     def blocked(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Whether each segment p[i]–q[i] crosses the interior of any piece."""
         p, q = _as_pairs(p, q)
+        fans = _vertical_fans(p, q)
+        if fans is not None:
+            return self._fan_blocked(p, q, *fans)
         s, _, _ = self.chords(p, q)
         out = np.zeros(p.shape[0], dtype=bool)
         out[s] = True
@@ -694,6 +839,12 @@ class ConvexPieces:
 
 #: Fewest segments for which :meth:`ConvexPieces.chords` looks for vertical fans.
 FAN_MIN_SEGMENTS = 64
+
+#: Fewest fans from one point for which candidates are found by angle (``_star_candidates``).
+STAR_MIN_FANS = 256
+
+#: Pieces nearer than this (m) to a star's centre are candidates of every fan.
+_STAR_NEAR_M = 1e-3
 
 #: Fans are used when there are at most this share of fans per segment.
 FAN_MAX_SHARE = 0.5

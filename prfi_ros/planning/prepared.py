@@ -61,6 +61,9 @@ class PreparedScene:
             edge_check_spacing_m = 0.5 * min(min(grid.spacing), scene.smallest_feature_m)
         #: largest displacement (m) of any UAV between two checked intermediate CPs
         self.edge_check_spacing_m = float(edge_check_spacing_m)
+        if grid.n_points > ON_DEMAND_SET_MIN_POINTS:
+            # the on-demand searches' adjacency, built here rather than by the first plan
+            _ = grid.neighbour_csr, grid.adjacency_csr
         self.preparation_time_s = time.perf_counter() - t0
 
     def radius_m(self, rate_bps: float) -> float:
