@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from prfi_ros.mission import read_qgc_waypoints
@@ -139,16 +140,22 @@ def test_demo_with_unreachable_rate_fails_clearly(tmp_path, domain):
     assert _node_processes_on_domain(domain) == []
 
 
-def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
-    """--autopilot: the bridge uploads to two MAVSDK MissionRawServer autopilots on loopback."""
+def _mission_peers(n: int) -> tuple[list[int], list]:
+    """``n`` MAVSDK MissionRawServer autopilots (system ids 1..n) on free loopback ports."""
     from prfi_ros.mission.testing import MavsdkMissionPeer
 
     ports = []
-    for _ in range(2):
+    for _ in range(n):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             sock.bind(("127.0.0.1", 0))
             ports.append(sock.getsockname()[1])
     peers = [MavsdkMissionPeer(("127.0.0.1", port), system_id=k) for k, port in enumerate(ports, 1)]
+    return ports, peers
+
+
+def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
+    """--autopilot: the bridge uploads to two MAVSDK MissionRawServer autopilots on loopback."""
+    ports, peers = _mission_peers(2)
     try:
         result = _run_demo(
             tmp_path,
@@ -163,6 +170,48 @@ def test_demo_uploads_both_missions_to_real_autopilot_peers(tmp_path, domain):
         for peer, mission in zip(peers, summary["missions"], strict=True):
             received = peer.wait_received(timeout_s=5.0)
             assert received is not None and len(received) == mission["items"]
+    finally:
+        for peer in peers:
+            peer.close()
+    assert _node_processes_on_domain(domain) == []
+
+
+def test_demo_with_three_relays_plans_uploads_and_draws_all_three(tmp_path, domain):
+    """--relays 3: the planner node plans three relays from the 6 m ring with 5 m between
+    them, the bridge uploads three missions to three MAVSDK MissionRawServer autopilots
+    on loopback, and the pictures and files cover UAV-1 … UAV-3."""
+    from prfi_ros.planning import Trajectory, closest_approach
+    from prfi_ros.planning.separation import config_min_distance
+
+    ports, peers = _mission_peers(3)
+    try:
+        specs = [f"{k}=udpin:127.0.0.1:{port}" for k, port in enumerate(ports, 1)]
+        result = _run_demo(tmp_path, "--relays", "3", "--autopilot", *specs, domain=domain)
+        assert result.returncode == 0, result.stdout + result.stderr
+        assert "uploaded and verified: UAV 1, 2, 3" in result.stdout
+        assert "UAV-3" in result.stdout
+        out = tmp_path / "out"
+        plan = json.loads((out / "plan.json").read_text())
+        assert plan["status"] == "success" and len(plan["trajectories"]) == 3
+        trajs = [
+            Trajectory(
+                np.array([w["t"] for w in tr]), np.array([[w["x"], w["y"], w["z"]] for w in tr])
+            )
+            for tr in plan["trajectories"]
+        ]
+        assert closest_approach(trajs).keeps(5.0)  # the node's default ring and separation
+        starts = np.array([tr.positions[0] for tr in trajs])
+        assert np.all(config_min_distance(starts[None]) >= 6.0 - 1e-6)  # three take-off points
+        summary = json.loads((out / "missions.json").read_text())
+        assert len(summary["missions"]) == 3
+        for k, (peer, mission) in enumerate(zip(peers, summary["missions"], strict=True), 1):
+            _, items = read_qgc_waypoints(out / f"uav{k}.waypoints")
+            assert len(items) == mission["items"] > 3
+            received = peer.wait_received(timeout_s=5.0)
+            assert received is not None and len(received) == mission["items"]
+        for name in ("trajectories_3d.png", "top_view.png", "rates.png"):
+            data = (out / name).read_bytes()
+            assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000, name
     finally:
         for peer in peers:
             peer.close()
