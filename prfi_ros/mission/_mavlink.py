@@ -5,9 +5,10 @@ pymavlink chooses the wire protocol when :mod:`pymavlink.mavutil` is first impor
 module imports ``mavutil`` and ``mavlink`` from here. If something imported pymavlink earlier
 in MAVLink 1 mode, the dialect is reloaded as MAVLink 2.
 
-Outgoing signatures are made by :func:`prfi_ros.mission.signing.sign_packet` (the same bytes
-as pymavlink's ``sign_packet``, from a cached keyed SHA-256 state instead of hashing the key
-for every message).
+Outgoing frames are packed by :func:`prfi_ros.mission._wire.pack_frame` and signed by
+:func:`prfi_ros.mission.signing.sign_packet` (the same bytes as pymavlink's ``_pack`` and
+``sign_packet``, with fewer Python steps and a cached keyed SHA-256 state instead of hashing
+the key for every message); our links also decode with :mod:`prfi_ros.mission._wire`.
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier without M
 
 from pymavlink import mavwp
 
+from prfi_ros.mission._wire import install_pack
 from prfi_ros.mission.signing import sign_packet
 
 mavlink = mavutil.mavlink
 mavlink.MAVLink_message.sign_packet = sign_packet
+install_pack(mavlink)
 
 __all__ = ["mavlink", "mavutil", "mavwp"]

@@ -48,11 +48,11 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from prfi_ros.mission._wire import install_decoder
 from prfi_ros.mission.errors import LinkError, MissionConfigError, MissionError
 from prfi_ros.mission.signing import (
-    Check,
     SigningConfig,
-    check_signature,
+    signature_checker,
     signing_timestamp,
 )
 
@@ -212,6 +212,7 @@ class MavLink:
             self.conn = connection
             self.name = getattr(connection, "address", repr(connection))
         self.mav = self.conn.mav
+        install_decoder(self.mav)
         #: Held for a whole transfer or start: one exchange at a time on a shared link.
         self.lock = ExchangeLock(self._drop_inbox)
         #: With a reader (:meth:`start_reader`): messages waiting for :meth:`recv`.
@@ -303,7 +304,7 @@ class MavLink:
             initial_timestamp=signing_timestamp(),
             link_id=config.link_id,
         )
-        self.mav.check_signature = self._check_signature
+        self.mav.check_signature = signature_checker(self.mav.signing, self._count_stale)
         self._badsig_seen = self.mav.signing.badsig_count
 
     def _accept_unsigned(self, mav: Any, msg_id: int) -> bool:
@@ -319,13 +320,9 @@ class MavLink:
             return False
         return True
 
-    def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
-        """:func:`~prfi_ros.mission.signing.check_signature` (signature first), counting
-        correctly signed messages of a new stream that is more than a minute old."""
-        result = check_signature(self.mav.signing, msgbuf, src_system, src_component)
-        if result is Check.STALE_STREAM:
-            self.stale_streams += 1
-        return result is Check.GOOD
+    def _count_stale(self) -> None:
+        """A correctly signed message of a new stream more than a minute old was dropped."""
+        self.stale_streams += 1
 
     def _sync_signing_clock(self) -> None:
         """Our next timestamp is the later of the wall clock and the last one used + 1.

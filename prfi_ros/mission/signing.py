@@ -25,6 +25,7 @@ import hashlib
 import hmac
 import struct
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -141,63 +142,90 @@ NEW_STREAM_WINDOW = 60 * 100_000
 _LINK_AND_STAMP = struct.Struct("<BQ")
 
 
-def keyed_hash(signing: Any) -> Any:
-    """SHA-256 state after ``signing.secret_key`` (pymavlink's ``MAVLinkSigning``), cached on
-    it: every signature is SHA-256(key + message), so each one starts from a copy of this
-    state instead of hashing the key again (about half the cost of a signature)."""
+def sign_packet(message: Any, mav: Any) -> None:
+    """Append the MAVLink 2 signature to ``message._msgbuf`` (:func:`sign_frame`). The same
+    bytes as pymavlink's ``MAVLink_message.sign_packet``, which
+    :mod:`prfi_ros.mission._mavlink` replaces with this."""
+    sign_frame(message._msgbuf, mav.signing)
+
+
+def sign_frame(buf: bytearray, signing: Any) -> None:
+    """Append the signature to the packed frame ``buf`` (link id, 48-bit timestamp, the
+    first 6 bytes of SHA-256(key + frame)) and advance ``signing.timestamp``."""
     key = signing.secret_key
     cached = getattr(signing, "_prfi_keyed", None)
     if cached is None or cached[0] is not key:
         cached = (key, hashlib.sha256(key))
         signing._prfi_keyed = cached
-    return cached[1].copy()
-
-
-def sign_packet(message: Any, mav: Any) -> None:
-    """Append the MAVLink 2 signature to ``message._msgbuf`` (link id, 48-bit timestamp,
-    the first 6 bytes of SHA-256(key + packet)) and advance the timestamp. The same bytes
-    as pymavlink's ``MAVLink_message.sign_packet``, which :mod:`prfi_ros.mission._mavlink`
-    replaces with this."""
-    signing = mav.signing
-    buf = message._msgbuf
     buf += _LINK_AND_STAMP.pack(signing.link_id, signing.timestamp)[:7]
-    digest = keyed_hash(signing)
+    digest = cached[1].copy()
     digest.update(buf)
     buf += digest.digest()[:6]
     signing.timestamp += 1
 
 
 class Check(Enum):
-    """What :func:`check_signature` found."""
+    """What :func:`check_signature` found (only ``GOOD`` is true, as pymavlink's
+    ``check_signature`` answers)."""
 
     GOOD = "good"
     BAD_SIGNATURE = "bad signature"
     REPLAYED = "replayed or reordered"
     STALE_STREAM = "new stream more than a minute behind"
 
+    def __bool__(self) -> bool:
+        return self is Check.GOOD
+
+
+def signature_checker(
+    signing: Any, on_stale: Callable[[], None] | None = None
+) -> Callable[[bytearray, int, int], Check]:
+    """The MAVLink 2 signature check of a signed packet for ``signing`` (pymavlink's
+    ``MAVLinkSigning``), as one function ``check(msgbuf, src_system, src_component)`` to
+    install as a ``MAVLink`` object's ``check_signature``: the keyed SHA-256 state is made
+    once (again if the key changes), so a message costs one hash of its bytes.
+
+    Signature first, as the MAVLink C library does: a forged message never moves a
+    stream's timestamp (pymavlink's own check records the timestamp before it checks the
+    signature, so one forged message with a huge timestamp would silence the vehicle). A
+    good one updates the stream's timestamp and ``signing.timestamp``; a correctly signed
+    new stream more than a minute behind calls ``on_stale``."""
+    key = signing.secret_key
+    keyed = hashlib.sha256(key)
+    compare = hmac.compare_digest
+    good, bad, replayed, stale = Check.GOOD, Check.BAD_SIGNATURE, Check.REPLAYED, Check.STALE_STREAM
+
+    def check(msgbuf: bytearray, src_system: int, src_component: int) -> Check:
+        nonlocal key, keyed
+        if signing.secret_key is not key:
+            key = signing.secret_key
+            keyed = hashlib.sha256(key)
+        digest = keyed.copy()
+        digest.update(msgbuf[:-6])
+        if not compare(digest.digest()[:6], msgbuf[-6:]):
+            return bad
+        stamp = int.from_bytes(msgbuf[-12:-6], "little")
+        stream = (msgbuf[-13], src_system, src_component)
+        streams = signing.stream_timestamps
+        last = streams.get(stream)
+        if last is not None:
+            if stamp <= last:
+                return replayed
+        elif stamp + NEW_STREAM_WINDOW < signing.timestamp:
+            if on_stale is not None:
+                on_stale()
+            return stale
+        streams[stream] = stamp
+        if stamp > signing.timestamp:
+            signing.timestamp = stamp
+        return good
+
+    return check
+
 
 def check_signature(signing: Any, msgbuf: bytearray, src_system: int, src_component: int) -> Check:
-    """The MAVLink 2 signature check of a signed packet, signature first: a forged message
-    never moves a stream's timestamp (pymavlink's own check records the timestamp before it
-    checks the signature, so one forged message with a huge timestamp would silence the
-    vehicle). A good one updates the stream's timestamp and ``signing.timestamp``."""
-    with memoryview(msgbuf) as view:
-        digest = keyed_hash(signing)
-        digest.update(view[:-6])
-        if not hmac.compare_digest(digest.digest()[:6], view[-6:]):
-            return Check.BAD_SIGNATURE
-        stamp = int.from_bytes(view[-12:-6], "little")
-    stream = (msgbuf[-13], src_system, src_component)
-    last = signing.stream_timestamps.get(stream)
-    if last is not None:
-        if stamp <= last:
-            return Check.REPLAYED
-    elif stamp + NEW_STREAM_WINDOW < signing.timestamp:
-        return Check.STALE_STREAM
-    signing.stream_timestamps[stream] = stamp
-    if stamp > signing.timestamp:
-        signing.timestamp = stamp
-    return Check.GOOD
+    """:func:`signature_checker`'s check of one packet (for a link, install the checker)."""
+    return signature_checker(signing)(msgbuf, src_system, src_component)
 
 
 def signing_timestamp(unix_s: float | None = None) -> int:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from prfi_ros.mission.builder import MissionOptions, build_missions
-from prfi_ros.mission.errors import MissionError
+from prfi_ros.mission.errors import MissionError, MissionRejectedError
 from prfi_ros.mission.geodesy import Origin, enu_to_global
 from prfi_ros.mission.items import Mission
 from prfi_ros.mission.link import MavLink
@@ -124,6 +124,21 @@ def open_link(vehicle: SitlVehicle, timeout_s: float = 60.0) -> MavLink:
         except MissionError:
             if link is not None:
                 link.close()
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
+def upload_when_ready(up: MissionUploader, mission: Mission, timeout_s: float = 60.0) -> None:
+    """Upload ``mission``, retried every 0.5 s while the vehicle refuses it: just booted,
+    ArduCopter answers MISSION_COUNT with MAV_MISSION_NO_SPACE for a few seconds (its
+    mission storage is not set up yet)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            up.upload(mission)
+            return
+        except MissionRejectedError:
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.5)

@@ -327,12 +327,10 @@ class ScriptedPeer:
         """Check signatures as the MAVLink C library (and so an autopilot) does: signature
         first, then the stream's timestamp (pymavlink's own check records the timestamp of
         a forged message)."""
-        from prfi_ros.mission.signing import Check, check_signature
+        from prfi_ros.mission.signing import signature_checker
 
         mav = self.conn.mav
-        mav.check_signature = lambda buf, system, component: (
-            check_signature(mav.signing, buf, system, component) is Check.GOOD
-        )
+        mav.check_signature = signature_checker(mav.signing)
 
     # -- loop -------------------------------------------------------------------------
 
