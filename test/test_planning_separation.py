@@ -292,8 +292,10 @@ def test_benchmark_points_too_close_are_moved_apart_by_the_least_amount():
         assert np.array_equal(a.times, b.times) and np.array_equal(a.positions, b.positions)
 
 
-@pytest.mark.parametrize("name", ["benchmark2", "benchmark3"])
-def test_benchmarks_with_a_near_ue_keep_the_separation_or_fly_nothing(ring_city, name):
+@pytest.mark.parametrize(
+    ("name", "relays"), [("benchmark2", 2), ("benchmark2", 3), ("benchmark3", 2)]
+)
+def test_benchmarks_with_a_near_ue_keep_the_separation_or_fly_nothing(ring_city, name, relays):
     """UEs 2–14 m from the BS (the benchmarks' points then fall within 5 m of each other):
     every trajectory a benchmark answers with, success or not, keeps 5 m at every time."""
     rng = np.random.default_rng(7)
@@ -306,7 +308,9 @@ def test_benchmarks_with_a_near_ue_keep_the_separation_or_fly_nothing(ring_city,
         ue = np.clip(bs + dist * np.array([np.cos(angle), np.sin(angle), 0.0]), 0, 100)
         if not free_takeoff(ue, CITY)[0]:
             continue
-        res = ring_city.plan(PlanRequest(bs=tuple(bs), ue=tuple(ue), rate_bps=60e6, planner=name))
+        res = ring_city.plan(
+            PlanRequest(bs=tuple(bs), ue=tuple(ue), rate_bps=60e6, planner=name, relays=relays)
+        )
         if res.error_code == ErrorCode.SEPARATION_VIOLATION:
             assert res.trajectories == []
             continue

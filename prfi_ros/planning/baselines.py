@@ -26,9 +26,11 @@ timed so that every pair keeps ``d`` at every time (:func:`separate_benchmark`):
 * benchmark 3's UAV-2 goes at least ``d`` beyond UAV-1 on the line from UAV-1 to above
   the UE (UAV-1 does not move);
 * the UAVs fly at once, as in the paper, if that keeps ``d`` throughout (exact closest
-  approach, :func:`~prfi_ros.planning.separation.closest_approach`); otherwise the
-  horizontal legs are flown one after another, the UAV with the farthest point first, the
-  others hovering at h. If that too breaks ``d``, the benchmark has no trajectory:
+  approach, :func:`~prfi_ros.planning.separation.closest_approach`); otherwise benchmark
+  2's points are offset as the take-off ring is (its formation, or the spread points
+  moved across the BS–UE line as the ring's points are), and then the horizontal legs
+  are flown one after another, the others hovering at h. If all of that breaks ``d``,
+  the benchmark has no trajectory:
   :class:`~prfi_ros.planning.errors.SeparationViolationError`, never a flown row.
 """
 
@@ -153,16 +155,19 @@ def separate_benchmark(
     Tries, in turn, until one keeps the separation at every time (exact closest approach):
     the fixed ``targets`` (K, 3) moved apart (benchmark 2: spread along ``u``; benchmark
     3: UAV-2 beyond UAV-1) flown at once; benchmark 2 in its take-off formation (each
-    target offset as its top is from ``launch_top``, above the launch point) flown at
-    once; then both with the horizontal legs one after another (:func:`_orders`). Raises
-    :class:`SeparationViolationError` on ``min_separation_m`` when none does.
+    target offset as its top is from ``launch_top``, above the launch point), then its
+    spread points offset across the BS–UE line as the tops are (1, 1.5 and 2 times),
+    flown at once; then all of these with the horizontal legs one after another
+    (:func:`_orders`). Raises :class:`SeparationViolationError` on ``min_separation_m``
+    when none does.
     """
     d = min_separation_m
     if name == "benchmark2":
         spread = _spread_along(targets, u, d, scene)
-        formation = targets + (tops - launch_top)
-        formation[:, 2] = targets[:, 2]
-        sets = [spread, formation]
+        offset = tops - launch_top
+        offset[:, 2] = 0.0
+        side = offset - np.outer(offset @ u, u)  # the offsets across the BS–UE line
+        sets = [spread, targets + offset] + [spread + f * side for f in (1.0, 1.5, 2.0)]
     else:
         sets = [_spread_along(targets, u, d, scene, fixed=0)]
     first = None
