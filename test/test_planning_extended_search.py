@@ -144,6 +144,7 @@ def test_tentative_path_on_demand_is_a_shortest_path_through_the_members(city, r
 @pytest.mark.parametrize("req", REQUESTS[:2])
 def test_n2_on_demand_plans_with_the_same_tentative_cost(city, req, monkeypatch):
     from prfi_ros.planning import prepared
+    from prfi_ros.planning.relay_chain import chain_sets
     from prfi_ros.planning.sampling import sample_around_path
 
     full_init = feasible_initialization(city.context(city.validate(req)), Deadline(None))
@@ -154,6 +155,9 @@ def test_n2_on_demand_plans_with_the_same_tentative_cost(city, req, monkeypatch)
     n2 = city.context(city.validate(req)).n2
     a1 = ctx.r_bs(2 * ctx.r_cc_bps)
     assert (a1.tobytes(), float(ctx.thr_feasible[1]), None) not in ctx._sets  # N2 not built
+    assert not any(key[2] is not None for key in ctx._sets)  # nor D2: tested nearest first
+    full_sets = chain_sets(city.context(city.validate(req)))
+    assert full_sets.final[init.tentative_path[-1]]
     assert np.all(n2[init.tentative_path])
     grid = ctx.grid
     assert _path_length(grid, init.tentative_path) == pytest.approx(
@@ -166,3 +170,23 @@ def test_n2_on_demand_plans_with_the_same_tentative_cost(city, req, monkeypatch)
     assert np.all(n2[samples[:, 1]])  # the chain test keeps only points of N2
     result = city.plan(req)
     assert result.status == "success"
+
+
+@pytest.mark.parametrize("rate", [150e6, 170e6, 190e6, 400e6])
+def test_d2_on_demand_answers_as_the_whole_set(city, rate, monkeypatch):
+    """D2 tested nearest first (large grids): the same outcome, error code and message
+    as with D2 built, also where it is empty or out of reach."""
+    from prfi_ros.planning import prepared, relay_chain
+
+    def outcome():
+        out = []
+        for seed, (bs, ue) in enumerate([((5, 5, 0), (95, 95, 0)), ((91, 83, 0), (6, 1, 0))]):
+            res = city.plan(PlanRequest(bs=bs, ue=ue, rate_bps=rate, seed=seed))
+            out.append((res.error_code, res.message, res.connection_time_s))
+        return out
+
+    monkeypatch.setattr(prepared, "ON_DEMAND_SET_MIN_POINTS", 0)  # N2 on demand in both
+    monkeypatch.setattr(relay_chain, "FINAL_ON_DEMAND", False)
+    want = outcome()
+    monkeypatch.setattr(relay_chain, "FINAL_ON_DEMAND", True)
+    assert outcome() == want

@@ -34,6 +34,9 @@ REACH_BATCH_PAIRS = 50_000
 #: Nearest sources tried for each target before trying every source.
 REACH_NEAREST = 8
 
+#: KD-trees over source sets kept for :meth:`GridCapacities.reach` (the last ones asked).
+SOURCE_TREES_KEPT = 4
+
 #: Default bound of the row cache (MB).
 DEFAULT_CACHE_MB = 256.0
 
@@ -60,6 +63,7 @@ class GridCapacities:
         self.max_rows = int(max(0, self.cache_bytes // (8 * max(self.n, 1))))
         self._rows: OrderedDict[int, np.ndarray] = OrderedDict()
         self._lock = threading.Lock()
+        self._trees: OrderedDict[bytes, cKDTree] = OrderedDict()
         self.pairs_computed = 0
         #: (N, N) matrix when the grid is small enough to compute in full, else None
         self.dense: np.ndarray | None = None
@@ -165,6 +169,21 @@ class GridCapacities:
             mask[h] = True
         return np.nonzero(mask)[0]
 
+    def tree_of(self, src: np.ndarray) -> cKDTree:
+        """KD-tree over the grid points ``src`` (indices; the last few trees are kept)."""
+        key = np.asarray(src, dtype=np.int64).tobytes()
+        with self._lock:
+            tree = self._trees.get(key)
+            if tree is not None:
+                self._trees.move_to_end(key)
+                return tree
+        tree = cKDTree(self.points[src])
+        with self._lock:
+            self._trees[key] = tree
+            while len(self._trees) > SOURCE_TREES_KEPT:
+                self._trees.popitem(last=False)
+        return tree
+
     def reach(
         self,
         sources: np.ndarray,
@@ -193,16 +212,14 @@ class GridCapacities:
         r_pad = radius_m * (1 + 1e-9) + 1e-9 if limited else np.inf
         if limited and np.any(todo):
             cols = np.nonzero(todo)[0]
-            dist, _ = cKDTree(self.points[src]).query(self.points[cols], distance_upper_bound=r_pad)
+            dist, _ = self.tree_of(src).query(self.points[cols], distance_upper_bound=r_pad)
             todo[cols[~np.isfinite(dist)]] = False
         if not np.any(todo):
             return out
         # First each target's nearest sources (most likely in sight, and short links)...
         cols = np.nonzero(todo)[0]
         k_near = min(src.size, REACH_NEAREST)
-        dist, nn = cKDTree(self.points[src]).query(
-            self.points[cols], k=k_near, distance_upper_bound=r_pad
-        )
+        dist, nn = self.tree_of(src).query(self.points[cols], k=k_near, distance_upper_bound=r_pad)
         dist, nn = dist.reshape(cols.size, k_near), nn.reshape(cols.size, k_near)
         for r in range(k_near):
             live = todo[cols] & np.isfinite(dist[:, r])

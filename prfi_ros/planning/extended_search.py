@@ -21,6 +21,7 @@ import itertools
 from collections.abc import Callable
 
 import numpy as np
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from prfi_ros.planning.errors import NoValidTrajectoryError
@@ -109,6 +110,7 @@ def tentative_path_on_demand(
     targets: np.ndarray,
     deadline: Deadline,
     max_iterations: int,
+    target_member: Callable[[RequestContext, np.ndarray], np.ndarray] | None = None,
 ) -> list[int] | None:
     """UAV-K's shortest grid path from ``s`` to the nearest ``targets`` point through the
     points where ``member(ctx, idx)`` holds (A_K), testing only the points of paths found.
@@ -117,6 +119,9 @@ def tentative_path_on_demand(
     members are removed (edges into them made infinite) and the search repeated. The
     result is a shortest path through the members (among equal ones, possibly another
     than the search over the members alone). ``s`` and the targets must be members.
+    With ``target_member``, ``targets`` are candidates and only those nearest by path
+    length are tested (in order of distance, then index: the goal the whole target set
+    would give).
     """
     grid = ctx.grid
     full = grid.adjacency_csr
@@ -124,7 +129,10 @@ def tentative_path_on_demand(
     matrix = full
     for _ in range(max_iterations):
         deadline.check("tentative path")
-        path, _ = shortest_path(matrix, s, targets & ~out)
+        if target_member is None:
+            path, _ = shortest_path(matrix, s, targets & ~out)
+        else:
+            path = _path_to_nearest_member(ctx, matrix, s, targets & ~out, target_member)
         if path is None:
             return None
         idx = np.asarray(path, dtype=np.int64)
@@ -135,6 +143,37 @@ def tentative_path_on_demand(
         matrix = full.copy()
         matrix.data[out[full.indices]] = np.inf
     raise NoValidTrajectoryError(None, "UAV tentative path search: did not settle")
+
+
+#: Candidate targets tested per batch by :func:`_path_to_nearest_member` (doubling).
+FIRST_TARGET_BATCH = 16
+
+
+def _path_to_nearest_member(
+    ctx: RequestContext,
+    matrix,
+    s: int,
+    candidates: np.ndarray,
+    target_member: Callable[[RequestContext, np.ndarray], np.ndarray],
+) -> list[int] | None:
+    """:func:`~prfi_ros.planning.lazy_search.shortest_path` to the nearest candidate that
+    is a member (ties to the lowest index, as there), testing candidates nearest first."""
+    dist, pred = dijkstra(matrix, directed=True, indices=s, return_predecessors=True)
+    cand = np.nonzero(candidates & np.isfinite(dist))[0]
+    cand = cand[np.lexsort((cand, dist[cand]))]
+    start, batch = 0, FIRST_TARGET_BATCH
+    while start < cand.size:
+        chunk = cand[start : start + batch]
+        ok = target_member(ctx, chunk)
+        if np.any(ok):
+            goal = int(chunk[np.argmax(ok)])
+            path = [goal]
+            while path[-1] != s:
+                path.append(int(pred[path[-1]]))
+            return path[::-1]
+        start += batch
+        batch *= 2
+    return None
 
 
 def _destinations(ctx: RequestContext, q2_last: int, a_dest: np.ndarray, need: float) -> np.ndarray:

@@ -130,10 +130,20 @@ def _tentative_path(
             raise NoValidTrajectoryError(None, "the UAV cannot reach a destination grid point")
         return np.asarray(path, dtype=np.int64)
     if n_set is None:  # a large grid: A_K tested along the paths found
-        path = tentative_path_on_demand(ctx, sets.in_last, s, sets.final, deadline, max_iterations)
+        path = tentative_path_on_demand(
+            ctx,
+            sets.in_last,
+            s,
+            sets.final,
+            deadline,
+            max_iterations,
+            sets.in_final if sets.final_on_demand else None,
+        )
     else:
         path, _ = shortest_path(grid.adjacency_matrix(n_set), s, sets.final)
     if path is None:
+        if sets.final_on_demand and not np.any(sets.exact_final(ctx)):
+            _no_destination(ctx)
         raise NoValidTrajectoryError(
             None,
             f"UAV-{k} cannot reach any destination grid point through N{k} "
@@ -287,6 +297,14 @@ def _chain_below(
     return nodes, 0
 
 
+def _no_destination(ctx: RequestContext) -> None:
+    """Raise the error of a request whose D_K is empty (which hop limits the rate)."""
+    reachable, message = limiting_hop_message(ctx)
+    if not reachable:
+        raise UnreachableRateError("rate_bps", message)
+    raise NoValidTrajectoryError(None, "no destination configuration on the flight grid")
+
+
 def feasible_initialization(
     ctx: RequestContext,
     deadline: Deadline,
@@ -297,11 +315,8 @@ def feasible_initialization(
     k = ctx.relays
     grid = ctx.grid
     sets = chain_sets(ctx)
-    if not np.any(sets.final):
-        reachable, message = limiting_hop_message(ctx)
-        if not reachable:
-            raise UnreachableRateError("rate_bps", message)
-        raise NoValidTrajectoryError(None, "no destination configuration on the flight grid")
+    if not np.any(sets.final):  # on demand: no candidate either
+        _no_destination(ctx)
     deadline.check("take-off point")
     takeoffs = takeoff_points(ctx, sets.allowed[0])
     deadline.check("tentative path")

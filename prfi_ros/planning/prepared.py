@@ -187,6 +187,23 @@ class RequestContext:
         """
         return self.relays >= 2 and self.grid.n_points > ON_DEMAND_SET_MIN_POINTS
 
+    def within_reach(self, sources: np.ndarray, rate_bps: float, targets: np.ndarray) -> np.ndarray:
+        """The points of the mask ``targets`` that are sources or within c⁻¹(``rate_bps``)
+        of one: a superset of ``reach_from(sources, rate_bps, targets)`` (distances only)."""
+        out = sources & targets
+        cols = np.nonzero(targets & ~sources)[0]
+        src = np.nonzero(sources)[0]
+        radius = self.prepared.radius_m(rate_bps)
+        if cols.size == 0 or src.size == 0 or not np.isfinite(radius):
+            out[cols] = src.size > 0
+            return out
+        pts = self.grid.points
+        dist, _ = self.capacities.tree_of(src).query(
+            pts[cols], distance_upper_bound=radius * (1 + 1e-9) + 1e-9
+        )
+        out[cols[np.isfinite(dist)]] = True
+        return out
+
     def reach_member(self, sources: np.ndarray, rate_bps: float, idx: np.ndarray) -> np.ndarray:
         """Whether grid points ``idx`` are in ``reach_from(sources, rate_bps)``, computed
         for those points only (and remembered for the request)."""

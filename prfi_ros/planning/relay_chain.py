@@ -22,6 +22,9 @@ import numpy as np
 
 from prfi_ros.planning.prepared import RequestContext
 
+#: Test D_K on demand where A_K is (:attr:`RequestContext.last_set_on_demand`).
+FINAL_ON_DEMAND = True
+
 
 @dataclass(frozen=True)
 class ChainSets:
@@ -34,6 +37,27 @@ class ChainSets:
     allowed: list[np.ndarray | None]
     dest: list[np.ndarray]
     final: np.ndarray
+    #: on a large grid ``final`` holds candidates only (a superset of D_K: near the UE and
+    #: within reach of B_{K−1}); :meth:`in_final` tells the members
+    final_on_demand: bool = False
+
+    def in_final(self, ctx: RequestContext, idx: np.ndarray) -> np.ndarray:
+        """Whether grid points ``idx`` are in D_K."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if not self.final_on_demand:
+            return self.final[idx]
+        k = ctx.relays
+        thr = float(ctx.thr_connect[k - 1])
+        return self.final[idx] & ctx.reach_member(self.dest[-1], thr, idx)
+
+    def exact_final(self, ctx: RequestContext) -> np.ndarray:
+        """D_K as a mask (built from the candidates when it is tested on demand)."""
+        if not self.final_on_demand:
+            return self.final
+        out = np.zeros_like(self.final)
+        cand = np.nonzero(self.final)[0]
+        out[cand] = self.in_final(ctx, cand)
+        return out
 
     def in_last(self, ctx: RequestContext, idx: np.ndarray) -> np.ndarray:
         """Whether grid points ``idx`` are in A_K."""
@@ -64,7 +88,10 @@ def chain_sets(ctx: RequestContext) -> ChainSets:
     for hop in range(1, k - 1):
         dest.append(ctx.reach_from(dest[-1], float(ctx.thr_connect[hop]), allowed[hop]))
     # D_K lies in A_K (B_{K−1} ⊆ A_{K−1}, thr_connect >= thr_feasible): no need to ask
-    final = ctx.reach_from(dest[-1], float(ctx.thr_connect[k - 1]), near_ue)
+    thr = float(ctx.thr_connect[k - 1])
+    if ctx.last_set_on_demand and FINAL_ON_DEMAND:  # tested nearest first by the search
+        return ChainSets(allowed, dest, ctx.within_reach(dest[-1], thr, near_ue), True)
+    final = ctx.reach_from(dest[-1], thr, near_ue)
     return ChainSets(allowed, dest, final)
 
 
