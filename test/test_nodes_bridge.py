@@ -39,9 +39,10 @@ def _free_udp_port() -> int:
         return sock.getsockname()[1]
 
 
-def _relay_plan(plan_id: int = 7) -> RelayPlan:
-    """The hand-made two-relay demo plan as planner_node would publish it."""
-    doc = parse_plan(demo_plan())
+def _relay_plan(plan_id: int = 7, plan: dict | None = None) -> RelayPlan:
+    """The hand-made two-relay demo plan (or ``plan``, a PLAN.json object) as planner_node
+    would publish it."""
+    doc = parse_plan(plan if plan is not None else demo_plan())
     epoch = Time(sec=1000, nanosec=0)
     msg = RelayPlan()
     msg.header.frame_id = "map"

@@ -75,6 +75,26 @@ class Watcher:
         return self.client.call(Trigger, service, Trigger.Request(), timeout_s=timeout_s)
 
 
+def start_bridge(fleet, ros_env, tmp_path, **parameters) -> NodeProcess:
+    """A bridge process connected to ``fleet`` (ArduPilot missions, 10 Hz telemetry, relay
+    state at 4 Hz unless ``parameters`` say otherwise)."""
+    values = {
+        "origin": ORIGIN,
+        "autopilot": "ardupilot",
+        "connections": str(fleet.connections),
+        "system_ids": str(fleet.system_ids),
+        "telemetry_rate_hz": 10.0,
+        "state_rate_hz": 4.0,
+        **parameters,
+    }
+    return NodeProcess(
+        "waypoint_bridge_node",
+        node_command("prfi_ros.nodes.waypoint_bridge_node", values),
+        env=ros_env,
+        log_path=tmp_path / "bridge.log",
+    ).start()
+
+
 @pytest.fixture
 def flying(ros_env, tmp_path):
     """Two simulated relays at the demo plan's take-off points, a bridge connected to them
@@ -82,23 +102,7 @@ def flying(ros_env, tmp_path):
     plan = parse_plan(demo_plan())
     origin = parse_origin(ORIGIN)
     with start_fleet(2, homes=home_of(plan, origin), config=SimConfig(speedup=4.0)) as fleet:
-        bridge = NodeProcess(
-            "waypoint_bridge_node",
-            node_command(
-                "prfi_ros.nodes.waypoint_bridge_node",
-                {
-                    "origin": ORIGIN,
-                    "autopilot": "ardupilot",
-                    "connections": str(fleet.connections),
-                    "system_ids": str(fleet.system_ids),
-                    "link_timeout_s": LINK_TIMEOUT_S,
-                    "telemetry_rate_hz": 10.0,
-                    "state_rate_hz": 4.0,
-                },
-            ),
-            env=ros_env,
-            log_path=tmp_path / "bridge.log",
-        ).start()
+        bridge = start_bridge(fleet, ros_env, tmp_path, link_timeout_s=LINK_TIMEOUT_S)
         watcher = Watcher()
         try:
             yield fleet, bridge, watcher, origin

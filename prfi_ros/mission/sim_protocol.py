@@ -15,6 +15,12 @@ docs/MISSION.md):
   for again every ``rerequest_s``, and a client silent for ``cancel_s`` ends the transfer
   (``OPERATION_CANCELLED``); a refused upload keeps the previous mission.
 
+A test fault (:class:`UploadFault`, :attr:`MissionServer.fault`) makes uploads fail
+mid-transfer on purpose: after item ``after_item`` arrives the vehicle answers with an error
+``MISSION_ACK`` (``"nack"``) or stops asking for items (``"silent"``), and keeps its
+previous mission. (Like PX4, the simulated vehicle stores a mission only once all of it
+has come.)
+
 Replies go out on the channel the request came from (``send``: a pymavlink ``MAVLink``).
 """
 
@@ -23,11 +29,14 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
+from prfi_ros.mission.errors import MissionConfigError
 from prfi_ros.mission.items import GLOBAL_FRAMES, MissionItem, item_from_message
 
 MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_ERROR = 1
 MAV_MISSION_UNSUPPORTED_FRAME = 2
 MAV_MISSION_UNSUPPORTED = 3
 MAV_MISSION_INVALID_SEQUENCE = 13
@@ -40,6 +49,33 @@ DO_COMMANDS = frozenset({177, 178, 224})
 SUPPORTED_COMMANDS = NAV_COMMANDS | DO_COMMANDS
 #: Navigation frames PX4 takes.
 PX4_NAV_FRAMES = frozenset({0, 3, 5, 6})
+
+
+@dataclass(frozen=True)
+class UploadFault:
+    """A test fault: uploads fail once item ``after_item`` has arrived.
+
+    ``mode`` ``"nack"``: the vehicle answers that item with ``MISSION_ACK`` ``result``
+    (default ``MAV_MISSION_ERROR``); ``"silent"``: it stops asking for items (as a vehicle
+    whose radio fades mid-transfer, though it still sends telemetry). Either way the
+    previous mission stays. ``transfers``: how many transfers (each MISSION_COUNT starts
+    one) it strikes before it clears itself; ``None``: until it is cleared.
+    """
+
+    after_item: int
+    mode: str = "nack"
+    result: int = MAV_MISSION_ERROR
+    transfers: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("nack", "silent"):
+            raise MissionConfigError("fault.mode", f"{self.mode!r} is not 'nack' or 'silent'")
+        if not (isinstance(self.after_item, int) and self.after_item >= 0):
+            raise MissionConfigError("fault.after_item", f"{self.after_item!r} must be >= 0")
+        if self.transfers is not None and not (
+            isinstance(self.transfers, int) and self.transfers >= 1
+        ):
+            raise MissionConfigError("fault.transfers", f"{self.transfers!r} must be >= 1")
 
 
 def as_ardupilot_stores(item: MissionItem) -> MissionItem:
@@ -93,6 +129,10 @@ class MissionServer:
         self._last_heard = 0.0
         #: Accepted uploads so far.
         self.uploads = 0
+        #: A test fault that fails uploads mid-transfer (None: none).
+        self.fault: UploadFault | None = None
+        #: Transfers the fault has failed so far.
+        self.faulted = 0
 
     # -- dispatch ---------------------------------------------------------------------
 
@@ -188,6 +228,9 @@ class MissionServer:
             self._expect = None
             self._ack(refusal)
             return
+        if self.fault is not None and item.seq == self.fault.after_item:
+            self._strike(self.fault)
+            return
         self._incoming[item.seq] = item
         if item.seq + 1 < len(self._incoming):
             self._expect = item.seq + 1
@@ -199,6 +242,15 @@ class MissionServer:
             stored = [self.home(), *(as_ardupilot_stores(it) for it in stored[1:])]
         self._store(tuple(stored))
         self._ack(MAV_MISSION_ACCEPTED)
+
+    def _strike(self, fault: UploadFault) -> None:
+        """The test fault ends this transfer; the stored mission stays."""
+        self._expect = None
+        self.faulted += 1
+        if fault.mode == "nack":
+            self._ack(fault.result)
+        if fault.transfers is not None and self.faulted >= fault.transfers:
+            self.fault = None
 
     def _store(self, items: tuple[MissionItem, ...]) -> None:
         self.items = items

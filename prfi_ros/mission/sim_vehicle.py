@@ -23,7 +23,9 @@ docs/MISSION.md (:class:`SimConfig`). Where tests or the demo use it they say so
 The ground side connects with :attr:`SimVehicle.connection` (``udpout:127.0.0.1:PORT``,
 or ``tcp:`` with ``tcp=True``); ``extra_ports`` more listeners take further clients (as
 ArduPilot's second serial port). :meth:`SimVehicle.link_down` silences the vehicle (a
-radio out of range) while it keeps flying.
+radio out of range) while it keeps flying. :meth:`SimVehicle.fail_uploads` is a test fault:
+uploads fail mid-transfer (an error ACK or silence after a given item) and the vehicle
+flies on with its previous mission.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from prfi_ros.mission.sim_flight import (
     MAV_SEVERITY_WARNING,
     Flight,
 )
-from prfi_ros.mission.sim_protocol import MissionServer
+from prfi_ros.mission.sim_protocol import MissionServer, UploadFault
 
 LOOPBACK = "127.0.0.1"
 MAV_RESULT_UNSUPPORTED = 3
@@ -217,6 +219,13 @@ class SimVehicle:
     def mission(self) -> tuple[MissionItem, ...]:
         """The mission it holds."""
         return self.server.items
+
+    def fail_uploads(self, fault: UploadFault | None) -> None:
+        """A test fault: make uploads fail mid-transfer (see :class:`UploadFault`), or
+        ``None`` to take uploads again; the mission flown meanwhile stays."""
+        with self._lock:
+            self.server.fault = fault
+            self.server.faulted = 0
 
     def link_down(self, down: bool = True) -> None:
         """Silence the vehicle (nothing sent, everything heard dropped) or bring it back;

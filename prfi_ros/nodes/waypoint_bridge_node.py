@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import MultiThreadedExecutor
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -185,6 +186,16 @@ class UavLink:
     progress_at: float = -math.inf
     progress_state: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+
+def _log_outcome(logger: RcutilsLogger, ok: bool, text: str) -> None:
+    """Log ``text`` as info (ok) or a warning, each from its own line: rclpy refuses a
+    second severity from one call site ("Logger severity cannot be changed between
+    calls"), which made the first failure after a success an unexpected error."""
+    if ok:
+        logger.info(text)
+    else:
+        logger.warning(text)
 
 
 class WaypointBridgeNode(Node):
@@ -498,8 +509,7 @@ class WaypointBridgeNode(Node):
         if ok_uavs:
             parts.insert(0, f"uploaded and verified: UAV {', '.join(map(str, ok_uavs))}")
         message = "; ".join(parts)
-        log = self.get_logger().warning if failed else self.get_logger().info
-        log(f"upload_missions: {message}")
+        _log_outcome(self.get_logger(), not failed, f"upload_missions: {message}")
         return not failed, message
 
     def _on_upload(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -733,7 +743,7 @@ class WaypointBridgeNode(Node):
             ok = ok and why is None
             parts.append(f"UAV {link.uav}: {why or what + ' accepted'}")
         text = "; ".join(parts)
-        (self.get_logger().info if ok else self.get_logger().warning)(f"{what}_missions: {text}")
+        _log_outcome(self.get_logger(), ok, f"{what}_missions: {text}")
         return ok, text
 
     # ------------------------------------------------------------------ export
