@@ -6,13 +6,15 @@ Both planners plan the same draws (``prfi_ros.experiments`` Fig. 4: seeds, draw 
 evaluation on the tomographic channel exactly as ``prfi experiment fig4``) with the same
 planner seed. Per rate: mean T_c of each over PRFI's successes, their ratio (target
 ≤ 0.8), realizations where PRFI+ is later (expected 0), failures, median and max planning
-time; with ``--bound`` also the mean reachability lower bound (``lower_bound_s``).
+time (CPU, ``time.process_time``; wall medians and the load average at the end); with
+``--bound`` also the mean reachability lower bound (``lower_bound_s``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -43,14 +45,16 @@ def main() -> int:
     )
     print(
         "| r_UE^min (Mbit/s) | PRFI E[T_c] (s) | PRFI+ E[T_c] (s) | ratio | PRFI+ later | "
-        "failures PRFI / PRFI+ | median (max) plan PRFI / PRFI+ (ms) |"
+        "failures PRFI / PRFI+ | median (max) plan CPU PRFI / PRFI+ (ms) |"
         + (" E[T_lb] (s) |" if args.bound else "")
     )
     print("|---|---|---|---|---|---|---|" + ("---|" if args.bound else ""))
     all_plan = {m: [] for m in METHODS}
+    all_wall = {m: [] for m in METHODS}
     for rate in args.rates:
         tc = {m: [] for m in METHODS}
         plan = {m: [] for m in METHODS}
+        wall = {m: [] for m in METHODS}
         fails = {m: 0 for m in METHODS}
         later = 0
         bounds = []
@@ -58,7 +62,7 @@ def main() -> int:
             seed, d = worker.draw(rate, i)
             got = {}
             for m in METHODS:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = worker.planner.plan(
                     PlanRequest(
                         bs=tuple(d.bs.tolist()),
@@ -69,7 +73,8 @@ def main() -> int:
                         seed=planner_seed(seed),
                     )
                 )
-                plan[m].append(time.perf_counter() - t0)
+                plan[m].append(time.process_time() - c0)
+                wall[m].append(time.perf_counter() - t0)
                 ok = res.status == "success"
                 fails[m] += not ok
                 got[m] = res.connection_time_s if ok else math.inf
@@ -93,9 +98,15 @@ def main() -> int:
         )
         for m in METHODS:
             all_plan[m] += plan[m]
+            all_wall[m] += wall[m]
     print(
-        "median planning time over all plans: "
-        + ", ".join(f"{m} {1e3 * statistics.median(all_plan[m]):.0f} ms" for m in METHODS)
+        "median planning time over all plans, CPU (wall): "
+        + ", ".join(
+            f"{m} {1e3 * statistics.median(all_plan[m]):.0f} "
+            f"({1e3 * statistics.median(all_wall[m]):.0f}) ms"
+            for m in METHODS
+        )
+        + f"; load average {os.getloadavg()[0]:.1f}"
     )
     return 0
 

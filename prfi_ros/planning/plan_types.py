@@ -65,6 +65,7 @@ class PlannerSettings:
     refine_batch: int = 32  # prfi_plus: random candidate shortcuts per round
     refine_starts: int = 4  # prfi_plus: waypoints a direct step towards the UE may start from
     refine_channel: str = "evaluation"  # prfi_plus judges r_UE on: "evaluation" | "planning"
+    refine_lattice_m: float = 2.5  # prfi_plus: spacing (m) of its destination lattice (0: off)
     # take-off ring: neighbours this far apart (0: all at the launch point, as in the paper)
     takeoff_spacing_m: float = 0.0
     min_separation_m: float = 0.0  # every pair of relays at least this far apart at all times
@@ -81,6 +82,7 @@ class PlannerSettings:
         _check_int(self.refine_batch, "refine_batch", minimum=1)
         _check_int(self.refine_starts, "refine_starts", minimum=0)
         _check_number(self.eval_dt_s, "eval_dt_s", positive=True)
+        _check_number(self.refine_lattice_m, "refine_lattice_m", minimum=0.0)
         _check_number(self.capacity_cache_mb, "capacity_cache_mb", minimum=0.0)
         _check_int(self.dense_capacity_max_points, "dense_capacity_max_points", minimum=0)
         _check_number(self.takeoff_spacing_m, "takeoff_spacing_m", minimum=0.0)

@@ -29,6 +29,7 @@ from prfi_ros.planning.errors import (
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
+from prfi_ros.planning.lattice_search import lattice_candidates
 from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
 from prfi_ros.planning.prepared import (
@@ -40,10 +41,13 @@ from prfi_ros.planning.prepared import (
 )
 from prfi_ros.planning.radio import RadioProfile
 from prfi_ros.planning.refine import (
+    Settled,
     ball_targets,
     direct_flights,
     grid_targets,
     path_times,
+    paths_feasible,
+    sampled_keys,
     settle,
     shortcut,
 )
@@ -357,7 +361,35 @@ class Planner:
                 new = settle(ctx, np.concatenate([path[:n], direct], axis=0), dt, judge)
                 if new.key() < best.key():
                     best = new
+        if s.refine_lattice_m > 0 and best.t_end > 0:
+            best = self._lattice_refine(ctx, best, rng, deadline)
         return best.configs
+
+    def _lattice_refine(
+        self, ctx: RequestContext, best: Settled, rng: np.random.Generator, deadline: Deadline
+    ) -> Settled:
+        """PRFI+: the relays' own shortest lattice paths to the destinations they reach
+        soonest (:mod:`.lattice_search`), if one passes every check and connects sooner."""
+        s = self.settings
+        judge = self.evaluation_channel if s.refine_channel == "evaluation" else None
+        dt = s.eval_dt_s
+        cands = lattice_candidates(ctx, s.refine_lattice_m, best.t_end, judge)
+        if not cands:
+            return best
+        keys = sampled_keys(ctx, cands, dt, judge)
+        order = sorted(
+            (key, i) for i, key in enumerate(keys) if key < best.key() and math.isfinite(key[0])
+        )
+        if not order:
+            return best
+        picked = [cands[i] for _, i in order]
+        ok = np.nonzero(paths_feasible(ctx, picked))[0]
+        rounds, batch = s.refine_rounds, s.refine_batch
+        for i in ok[:2]:  # the two best that pass, each shortcut
+            new = shortcut(ctx, picked[i], rng, deadline, rounds, batch, dt, judge)
+            if new.key() < best.key():
+                best = new
+        return best
 
     def _plan_benchmark(self, valid: ValidRequest, result: PlanResult) -> None:
         trajs = benchmark_trajectories(

@@ -126,9 +126,10 @@ def settle(
     Samples at every multiple of ``dt_s`` (s) and at every waypoint time, exactly the
     times :func:`~prfi_ros.planning.evaluation.evaluate` samples, so ``t_c`` is the T_c
     the evaluation finds when ``channel`` is its channel. The path is then cut at the
-    earliest (bisected, verified) time at or after T_c where the rate is met with every
-    UAV in F̄: the UAVs hover there serving the UE (a UAV may meet the rate while still
-    climbing below the minimum fly height, but not hover there). A path that never
+    earliest time at or after T_c (scanned to 2^-bisections of a sample step, verified)
+    where the rate is met with every UAV in F̄: the UAVs hover there serving the UE (a
+    UAV may meet the rate while still climbing below the minimum fly height, but not
+    hover there). A path that never
     meets the rate is returned whole with ``t_c`` = inf.
     """
     q = np.asarray(configs, dtype=float)
@@ -148,17 +149,17 @@ def settle(
     if g == 0:
         return Settled(0.0, 0.0, q[:1])
     lo, hi = float(ts[g - 1]), float(ts[g])
-
-    def ok(t: float) -> bool:
-        p = configs_at(q, times, np.array([t]))
-        return bool(connected_configs(ctx, p, channel)[0] and _in_fbar(ctx, p)[0])
-
-    for _ in range(bisections):
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            hi = mid
-        else:
-            lo = mid
+    # the earliest verified time: ``bisections`` halvings' resolution in two batched scans
+    # of (lo, hi] (the first served sample of each; ``hi`` is served)
+    per = max(2, math.ceil(2.0 ** (bisections / 2.0)))
+    for _ in range(2):
+        t = lo + (hi - lo) * np.arange(1, per + 1) / per
+        p = configs_at(q, times, t)
+        good = connected_configs(ctx, p, channel)
+        good[good] &= _in_fbar(ctx, p[good])
+        good[-1] = True
+        i = int(np.argmax(good))
+        lo, hi = (lo if i == 0 else float(t[i - 1])), float(t[i])
     end = configs_at(q, times, np.array([hi]))
     cut = np.concatenate([q[times < hi], end], axis=0)
     return Settled(min(float(ts[first]), hi), hi, cut)
@@ -350,15 +351,41 @@ def ball_targets(
 
 
 def _entry_ok(ctx: RequestContext, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(E,) whether each UAV that starts outside F̄ either stays put or ends in F̄."""
+    """(E,) whether each UAV that starts outside F̄ stays put, ends in F̄, or ends in free
+    space still below the minimum fly height (a take-off leg in parts; the segment then
+    stays below F̄, the fly-height slab and the region being convex)."""
     scene = ctx.prepared.scene
     e, k = a.shape[0], a.shape[1]
     ok = np.ones(e, dtype=bool)
+    z_min = float(scene.min_fly_height) - 1e-9
     for j in range(k):
         start_in = scene.in_flight_region(a[:, j, :])
         end_in = scene.in_flight_region(b[:, j, :])
         still = np.all(a[:, j, :] == b[:, j, :], axis=1)
-        ok &= start_in & end_in | ~start_in & (end_in | still)
+        below = (a[:, j, 2] < z_min) & (b[:, j, 2] < z_min)
+        below[below] &= scene.in_free_space(b[below, j, :])
+        ok &= start_in & end_in | ~start_in & (end_in | still | below)
+    return ok
+
+
+def paths_feasible(ctx: RequestContext, paths: list[np.ndarray]) -> np.ndarray:
+    """Whether each (N, K, 3) path keeps every constraint: each waypoint feasible
+    (r_k >= r_CC, separation), each step entering F̄ properly and passing the library's
+    edge check (:meth:`RequestContext.edges_feasible`). One batch for all paths."""
+    if not paths:
+        return np.zeros(0, dtype=bool)
+    owner = np.concatenate([np.full(p.shape[0] - 1, i) for i, p in enumerate(paths)])
+    a = np.concatenate([p[:-1] for p in paths], axis=0)
+    b = np.concatenate([p[1:] for p in paths], axis=0)
+    ok = np.ones(len(paths), dtype=bool)
+    if owner.size == 0:
+        return ok
+    good = _entry_ok(ctx, a, b) & feasible_configs(ctx, b)
+    ok[np.unique(owner[~good])] = False
+    live = ok[owner]
+    if np.any(live):
+        passed = ctx.edges_feasible(a[live], b[live])
+        ok[np.unique(owner[live][~passed])] = False
     return ok
 
 

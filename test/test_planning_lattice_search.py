@@ -1,0 +1,129 @@
+"""PRFI+'s destination search on a fine lattice (``planning/lattice_search.py``).
+
+The lattice and its edges against the scene's own exact checks; the timing of the relays'
+own paths against eq. (5); the candidate paths of a high-rate Fig. 4 draw (where PRFI's
+grid is coarse) through the library's edge check; and ``prfi_plus`` with the search against
+itself without it (the search only ever replaces a path by one that connects sooner).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from prfi_ros.experiments import ExperimentConfig
+from prfi_ros.experiments.config import planner_seed
+from prfi_ros.experiments.runner import Worker
+from prfi_ros.planning import ConfigError, Planner, PlanRequest, evaluate, paper_settings
+from prfi_ros.planning.lattice_search import _timed, lattice_candidates, lattice_of
+from prfi_ros.planning.refine import path_times, paths_feasible, sampled_keys
+
+RATE_MBPS = 190.0
+
+
+@pytest.fixture(scope="module")
+def worker() -> Worker:
+    return Worker(ExperimentConfig(figure="fig4", points=(RATE_MBPS,), mc=4, seed=0))
+
+
+def _request(worker: Worker, i: int, planner: str) -> tuple[PlanRequest, object]:
+    seed, d = worker.draw(RATE_MBPS, i)
+    req = PlanRequest(
+        bs=tuple(d.bs.tolist()),
+        ue=tuple(d.ue.tolist()),
+        rate_bps=RATE_MBPS * 1e6,
+        relays=2,
+        planner=planner,
+        seed=planner_seed(seed),
+    )
+    return req, d
+
+
+def test_lattice_points_are_in_fbar_and_edges_clear(worker: Worker) -> None:
+    planner = worker.planner
+    scene = planner.scene
+    lat = lattice_of(planner.prepared, 5.0)
+    assert lat.points.shape[0] > 100
+    assert np.all(scene.in_flight_region(lat.points))
+    g = lat.graph.tocoo()
+    assert g.nnz > 0
+    a, b = lat.points[g.row], lat.points[g.col]
+    assert not np.any(scene.segments_blocked_flight(a, b))
+    np.testing.assert_allclose(g.data, np.linalg.norm(b - a, axis=1))
+    assert np.all(np.linalg.norm(b - a, axis=1) <= 5.0 * math.sqrt(3) + 1e-9)
+    # below F̄: in free space, under the minimum fly height
+    assert lat.low.shape[0] > 0
+    assert np.all(scene.in_free_space(lat.low))
+    assert np.all(lat.low[:, 2] < scene.min_fly_height)
+
+
+def test_own_paths_are_timed_exactly_by_eq5() -> None:
+    v = 2.5
+    p1 = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 10.0]])
+    p2 = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 10.0], [20.0, 0.0, 10.0], [20.0, 15.0, 10.0]])
+    free = _timed([p1, p2], v, lockstep=False)
+    t = path_times(free, v)
+    # UAV-1 arrives after 10 m, UAV-2 after 45 m, each at v_max; nobody faster than v_max
+    assert t[-1] == pytest.approx(45.0 / v)
+    i1 = int(np.argmax(np.all(np.isclose(free[:, 0], p1[-1]), axis=1)))
+    assert t[i1] == pytest.approx(10.0 / v)
+    step = np.linalg.norm(np.diff(free, axis=0), axis=2) / np.diff(t)[:, None]
+    assert np.all(step <= v * (1 + 1e-9))
+    locked = _timed([p1, p2], v, lockstep=True)
+    tl = path_times(locked, v)
+    assert tl[-1] == pytest.approx(45.0 / v)
+    np.testing.assert_allclose(locked[-1], [p1[-1], p2[-1]])
+    # in lockstep UAV-1 arrives only at the end
+    assert not np.allclose(locked[-2, 0], p1[-1])
+
+
+def test_candidates_of_a_high_rate_draw_pass_the_edge_check(worker: Worker) -> None:
+    planner = worker.planner
+    req, _ = _request(worker, 1, "prfi")
+    prfi = planner.plan(req)
+    assert prfi.status == "success"
+    ctx = planner.context(planner.validate(req))
+    judge = planner.evaluation_channel
+    cands = lattice_candidates(ctx, 2.5, prfi.connection_time_s, judge)
+    assert cands
+    for c in cands:
+        np.testing.assert_allclose(c[0], ctx.starts)
+    ok = paths_feasible(ctx, cands)
+    assert np.any(ok)
+    keys = sampled_keys(ctx, [cands[i] for i in np.nonzero(ok)[0]], 0.1, judge)
+    # some checked candidate connects sooner than PRFI's plan
+    assert min(k[0] for k in keys) < prfi.connection_time_s
+
+
+def test_search_makes_prfi_plus_sooner_and_stays_valid(worker: Worker) -> None:
+    base = worker.planner
+    off = Planner(base.scene, base.radio, paper_settings(refine_lattice_m=0.0))
+    off.prepare()
+    scene = base.scene
+    gained = 0
+    for i in range(4):
+        req, d = _request(worker, i, "prfi_plus")
+        with_search = base.plan(req)
+        without = off.plan(req)
+        assert with_search.status == without.status
+        if with_search.status != "success":
+            continue
+        prfi = base.plan(PlanRequest(**{**req.__dict__, "planner": "prfi"}))
+        assert with_search.connection_time_s <= prfi.connection_time_s + 1e-9
+        gained += with_search.connection_time_s < without.connection_time_s - 1e-6
+        for channel in (base.planning_channel, base.evaluation_channel):
+            ev = evaluate(
+                with_search.trajectories, channel, d.bs, d.ue, req.rate_bps, 1e3, 2.5, 0.02, scene
+            )
+            assert ev.feasible_rates and ev.speed_ok and ev.positions_ok, ev.problems
+        ends = np.array([tr.positions[-1] for tr in with_search.trajectories])
+        assert np.all(scene.in_flight_region(ends))
+    assert gained >= 1
+
+
+def test_bad_lattice_spacing_names_the_field() -> None:
+    with pytest.raises(ConfigError) as err:
+        paper_settings(refine_lattice_m=-1.0)
+    assert err.value.field == "refine_lattice_m"
