@@ -440,3 +440,43 @@ def test_separated_take_off_widens_its_candidates_before_failing():
     _assert_separated(res, 12.0)
     for tr, s in zip(res.trajectories, res.starts, strict=True):
         assert np.array_equal(tr.positions[0], s)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(2, 6),
+    st.floats(5.0, 12.0),
+    st.floats(-np.pi, np.pi),
+    st.floats(-np.pi, np.pi),
+    st.floats(0.0, 60.0),
+)
+def test_benchmark_lanes_keep_the_separation_for_any_ring(k, spacing, heading, line, length):
+    """Benchmark 2's last resort: from any ring of tops ``spacing`` apart, across the
+    BS–UE line to lanes 5 m apart, then along it: never closer than 5 m."""
+    from prfi_ros.planning.baselines import _in_lanes, _spread_along
+
+    top = np.array([50.0, 50.0, 41.0])
+    tops = top + np.column_stack([ring_offsets(k, spacing, heading), np.zeros(k)])
+    own = tops.copy()
+    own[:, 2] = 0.0
+    u = np.array([np.cos(line), np.sin(line), 0.0])
+    fractions = np.arange(1, k + 1) / (k + 1)
+    targets = _spread_along(top + np.outer(fractions * length, u), u, 5.0, CITY)
+    trajs = _in_lanes(own, tops, targets, u, 5.0, 2.5)
+    assert closest_approach(trajs).keeps(5.0)
+    ends = np.array([tr.positions[-1] for tr in trajs])
+    assert np.allclose((ends - targets) @ u, 0.0, atol=1e-9)  # at the targets' places on the line
+
+
+def test_benchmark_2_with_four_relays_from_a_turned_ring_flies_in_lanes(ring_city):
+    """A BS 2.8 m from the west edge turns the square ring; UAV-1 and UAV-2 then swap
+    their order along the line with 1 m between them across it, so no straight or
+    one-after-another flight keeps 5 m (it was refused in a kfig run); lanes do."""
+    res = ring_city.plan(
+        PlanRequest(
+            bs=(2.76, 75.06, 0), ue=(81.8, 63.38, 0), rate_bps=60e6, relays=4, planner="benchmark2"
+        )
+    )
+    assert res.error_code != ErrorCode.SEPARATION_VIOLATION, res.message
+    assert len(res.trajectories) == 4
+    assert closest_approach(res.trajectories).keeps(5.0)

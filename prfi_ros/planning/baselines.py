@@ -28,9 +28,11 @@ timed so that every pair keeps ``d`` at every time (:func:`separate_benchmark`):
 * the UAVs fly at once, as in the paper, if that keeps ``d`` throughout (exact closest
   approach, :func:`~prfi_ros.planning.separation.closest_approach`); otherwise benchmark
   2's points are offset as the take-off ring is (its formation, or the spread points
-  moved across the BS–UE line as the ring's points are), and then the horizontal legs
-  are flown one after another, the others hovering at h. If all of that breaks ``d``,
-  the benchmark has no trajectory:
+  moved across the BS–UE line as the ring's points are), then the horizontal legs are
+  flown one after another, the others hovering at h, and last benchmark 2 flies in lanes
+  (all across the line to lanes ``d`` apart, then all along it: :func:`_in_lanes`,
+  which keeps ``d`` from any ring at one height). If all of that breaks ``d``, the
+  benchmark has no trajectory:
   :class:`~prfi_ros.planning.errors.SeparationViolationError`, never a flown row.
 """
 
@@ -70,6 +72,17 @@ def _straight(points: list[np.ndarray], v_max: float) -> Trajectory:
     return Trajectory(np.concatenate([[0.0], np.cumsum(dt)]), pts)
 
 
+def _spread_1d(x: np.ndarray, d: float, fixed: int | None = None) -> np.ndarray:
+    """Increasing ``x`` (m) unchanged if ``d`` apart, else spread ``d`` apart about their
+    mean (or from ``x[fixed]``, which stays)."""
+    k = x.size
+    if k < 2 or np.all(np.diff(x) >= d):
+        return x
+    if fixed is None:
+        return (np.arange(k) - 0.5 * (k - 1)) * d + x.mean()
+    return x[fixed] + (np.arange(k) - fixed) * d
+
+
 def _spread_along(
     points: np.ndarray, u: np.ndarray, d: float, scene: Scene, fixed: int | None = None
 ) -> np.ndarray:
@@ -84,10 +97,7 @@ def _spread_along(
     along = (points - points[0]) @ u
     if k < 2 or np.all(np.diff(along) >= d):
         return points
-    if fixed is None:
-        pos = (np.arange(k) - 0.5 * (k - 1)) * d + along.mean()
-    else:
-        pos = along[fixed] + (np.arange(k) - fixed) * d
+    pos = _spread_1d(along, d, fixed)
     out = points + np.outer(pos - along, u)
     moved = np.ones(k, dtype=bool) if fixed is None else np.arange(k) != fixed
     lo, hi = np.asarray(scene.region_lo[:2]), np.asarray(scene.region_hi[:2])
@@ -129,6 +139,36 @@ def _one_after_another(
     return out
 
 
+def _in_lanes(
+    own: np.ndarray, tops: np.ndarray, targets: np.ndarray, u: np.ndarray, d: float, v_max: float
+) -> list[Trajectory]:
+    """Benchmark 2 in lanes: after the climb, all move across the BS–UE line (direction
+    ``u``) to lanes ``d`` (m) apart, in their order across it; when all are there, along
+    it to their targets' places on the line. Every phase starts when all finished the
+    previous one, so no pair comes closer than ``d`` if the tops are ``d`` apart at one
+    height (the order across the line is kept, then the lanes hold them apart)."""
+    w = np.array([-u[1], u[0], 0.0])
+    across = (tops - tops[0]) @ w
+    order = np.argsort(across, kind="stable")
+    lane = np.empty_like(across)
+    lane[order] = _spread_1d(across[order], d)
+    side = tops + np.outer(lane - across, w)
+    ends = side + np.outer((targets - side) @ u, u)
+    legs = [
+        np.linalg.norm(b - a, axis=1) / v_max for a, b in ((own, tops), (tops, side), (side, ends))
+    ]
+    begin = np.concatenate([[0.0], np.cumsum([float(t.max()) for t in legs])])
+    out = []
+    for j in range(own.shape[0]):
+        times = np.array(
+            [0.0, legs[0][j], begin[1], begin[1] + legs[1][j], begin[2], begin[2] + legs[2][j]]
+        )
+        pts = np.stack([own[j], tops[j], tops[j], side[j], side[j], ends[j]])
+        keep = np.concatenate([[True], np.diff(times) > 0])
+        out.append(Trajectory(times[keep], pts[keep]))
+    return out
+
+
 def _orders(movers: list[int], targets: np.ndarray, u: np.ndarray) -> list[list[int]]:
     """Orders of the horizontal legs tried: farthest target first, nearest first, then
     (up to 4 movers) every other permutation."""
@@ -158,8 +198,8 @@ def separate_benchmark(
     target offset as its top is from ``launch_top``, above the launch point), then its
     spread points offset across the BS–UE line as the tops are (1, 1.5 and 2 times),
     flown at once; then all of these with the horizontal legs one after another
-    (:func:`_orders`). Raises :class:`SeparationViolationError` on ``min_separation_m``
-    when none does.
+    (:func:`_orders`); last benchmark 2 in lanes (:func:`_in_lanes`). Raises
+    :class:`SeparationViolationError` on ``min_separation_m`` when none does.
     """
     d = min_separation_m
     if name == "benchmark2":
@@ -183,6 +223,10 @@ def separate_benchmark(
             trajs = _one_after_another(own, tops, goal, v_max_mps, order)
             if closest_approach(trajs).keeps(d):
                 return trajs
+    if name == "benchmark2":
+        trajs = _in_lanes(own, tops, sets[0], u, d, v_max_mps)
+        if closest_approach(trajs).keeps(d):
+            return trajs
     assert first is not None
     raise SeparationViolationError(
         "min_separation_m",
