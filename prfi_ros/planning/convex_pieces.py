@@ -489,9 +489,14 @@ class ConvexPieces:
         hit = chord > 0
         return s[hit], j[hit], chord[hit]
 
-    def _fan_pairs(self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray):
-        """The (fan, piece) pairs of :meth:`_fan_chords` with their face windows and the
-        interval of end heights (zmin, zmax) that can be inside; None if there are none."""
+    def _fan_candidates(self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray):
+        """Fans of :meth:`_fan_chords` and their candidate (fan, piece) pairs.
+
+        Returns ``(ps, qs, head, size, fp, fq, g, j, reach)``: segments sorted by fan, the
+        fans' first segments and sizes, each fan's start and lowest end, the pairs, and for
+        fans from one point an upper bound (m) of the end heights each pair's piece can
+        hide (``reach``; None for other fans).
+        """
         ps, qs = p[order], q[order]
         head = first[:-1]
         size = np.diff(first)
@@ -499,19 +504,32 @@ class ConvexPieces:
         zhi = np.maximum.reduceat(qs[:, 2], head)
         fp = ps[head]
         fq = np.column_stack([qs[head, :2], zlo])
+        reach = None
         if head.size >= STAR_MIN_FANS and np.all(fp == fp[0]):
-            g, j = self._star_candidates(fp[0], fq[:, :2], zlo, zhi)
+            g, j, reach = self._star_candidates(fp[0], fq[:, :2], zlo, zhi)
         else:
             g, j = self.candidate_pairs(fp, fq, q_top_z=zhi)
-        if g.size == 0:
-            return None
+        return ps, qs, head, size, fp, fq, g, j, reach
+
+    def _fan_windows(self, fp: np.ndarray, fq: np.ndarray, g: np.ndarray, j: np.ndarray):
+        """For pairs (fan g, piece j): which meet the piece's faces (x–y), their face
+        windows and the interval of end heights (zmin, zmax) whose ray can be inside."""
         lower, upper, empty = self._face_windows(fp[g], fq[g] - fp[g], j)
         live = ~empty & (np.minimum(upper, 1.0) > np.maximum(lower, 0.0))
-        g, j, lower, upper = g[live], j[live], lower[live], upper[live]
+        lower, upper = lower[live], upper[live]
         # the ends' heights whose ray is between the piece's bottom and roof somewhere in
         # the face window (an interval of heights: the rays of a fan do not cross)
-        zmin, zmax = _fan_heights(fp[g, 2], lower, upper, self.z0[j], self.z1[j])
-        return ps, qs, head, size, g, j, lower, upper, zmin, zmax
+        zmin, zmax = _fan_heights(fp[g[live], 2], lower, upper, self.z0[j[live]], self.z1[j[live]])
+        return live, lower, upper, zmin, zmax
+
+    def _fan_pairs(self, p: np.ndarray, q: np.ndarray, order: np.ndarray, first: np.ndarray):
+        """The (fan, piece) pairs of :meth:`_fan_chords` with their face windows and the
+        interval of end heights (zmin, zmax) that can be inside; None if there are none."""
+        ps, qs, head, size, fp, fq, g, j, _ = self._fan_candidates(p, q, order, first)
+        if g.size == 0:
+            return None
+        live, lower, upper, zmin, zmax = self._fan_windows(fp, fq, g, j)
+        return ps, qs, head, size, g[live], j[live], lower, upper, zmin, zmax
 
     @staticmethod
     def _fan_segments(qs, head, size, g, zmin, zmax, pairs):
@@ -555,41 +573,59 @@ class ConvexPieces:
         First each fan's pair reaching the highest end height (usually the piece that
         hides the most of the fan); then the other pairs, only for the fans' segments not
         yet blocked and only where a pair reaches above the fan's lowest such segment
-        (every segment below it is blocked already).
+        (every segment below it is blocked already). For fans from one point the first
+        pair is chosen, and the others dropped, by an upper bound of that height known
+        before their face windows are computed (``reach`` of :meth:`_star_candidates`).
         """
         if swap:
             p, q = q, p
         n = p.shape[0]
         out = np.zeros(n, dtype=bool)
-        found = self._fan_pairs(p, q, order, first)
-        if found is None:
+        ps, qs, head, size, fp, fq, g, j, reach = self._fan_candidates(p, q, order, first)
+        if g.size == 0:
             return out
-        ps, qs, head, size, g, j, lower, upper, zmin, zmax = found
-        hit_sorted = np.zeros(n, dtype=bool)
-        by_fan = np.lexsort((-zmax, g))
-        lead = np.ones(by_fan.size, dtype=bool)
-        lead[1:] = g[by_fan[1:]] != g[by_fan[:-1]]
+        hit = np.zeros(n, dtype=bool)  # by fan-sorted segment
 
-        def run(pairs: np.ndarray) -> None:
-            pair, seg = self._fan_segments(qs, head, size, g, zmin, zmax, pairs)
-            todo = ~hit_sorted[seg]
+        def run(pairs: np.ndarray, windows=None) -> None:
+            live, lower, upper, zmin, zmax = windows or self._fan_windows(
+                fp, fq, g[pairs], j[pairs]
+            )
+            gp, jp = g[pairs][live], j[pairs][live]
+            pair, seg = self._fan_segments(qs, head, size, gp, zmin, zmax, np.arange(gp.size))
+            todo = ~hit[seg]
             pair, seg = pair[todo], seg[todo]
-            chord = self._z_chords(ps[seg], qs[seg] - ps[seg], j[pair], lower[pair], upper[pair])
-            hit_sorted[seg[chord > 0]] = True
+            chord = self._z_chords(ps[seg], qs[seg] - ps[seg], jp[pair], lower[pair], upper[pair])
+            hit[seg[chord > 0]] = True
 
-        run(by_fan[lead])
-        rest = by_fan[~lead]
-        if rest.size:
-            # per fan, the lowest end height not blocked yet
-            free_z = np.where(hit_sorted, np.inf, qs[:, 2])
-            lowest = np.minimum.reduceat(free_z, head)
-            run(rest[zmax[rest] >= lowest[g[rest]]])
-        out[order] = hit_sorted
+        def lowest_free() -> np.ndarray:
+            """Per fan, the lowest end height not blocked yet (inf if none)."""
+            return np.minimum.reduceat(np.where(hit, np.inf, qs[:, 2]), head)
+
+        if reach is None:  # windows of every pair first, then by their exact heights
+            live, lower, upper, zmin, zmax = self._fan_windows(fp, fq, g, j)
+            g, j = g[live], j[live]
+            every = np.ones(g.size, dtype=bool)
+
+            def windows(sel: np.ndarray):
+                return every[sel], lower[sel], upper[sel], zmin[sel], zmax[sel]
+
+            lead = _lead_of(g, zmax, head.size)
+            run(np.nonzero(lead)[0], windows(lead))
+            rest = ~lead & (zmax >= lowest_free()[g])
+            if np.any(rest):
+                run(np.nonzero(rest)[0], windows(rest))
+        else:
+            lead = _lead_of(g, reach, head.size)
+            run(np.nonzero(lead)[0])
+            rest = np.nonzero(~lead & (reach >= lowest_free()[g]))[0]
+            if rest.size:
+                run(rest)
+        out[order] = hit
         return out
 
     def _star_candidates(
         self, p: np.ndarray, cols: np.ndarray, zlo: np.ndarray, zhi: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(fan, piece) pairs for fans from one point ``p`` (3,) to the columns ``cols``
         (G, 2) between heights ``zlo`` and ``zhi`` (G,): a superset of the pairs where a ray
         of the fan can enter the piece, found by angle instead of walking the index.
@@ -598,7 +634,8 @@ class ConvexPieces:
         seen from p, at a horizontal distance between the footprint's nearest and farthest
         point (``rmin``, ``rmax``); there the fan's rays lie between the lowest and the
         highest ray's heights. Pieces within :data:`_STAR_NEAR_M` of p (or seen under
-        nearly π) are taken for every column; margins only add pairs.
+        nearly π) are taken for every column; margins only add pairs. Also returns, per
+        pair, an upper bound (m) of the end heights the piece can hide (inf if unknown).
         """
         px, py, pz = float(p[0]), float(p[1]), float(p[2])
         g_n = cols.shape[0]
@@ -612,7 +649,7 @@ class ConvexPieces:
         near_box &= (self.bb_lo[:, 2] <= zh) & (self.bb_hi[:, 2] >= zl)
         cand = np.nonzero(near_box)[0]
         if cand.size == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         rel = self.vx[cand] - (px, py)  # (C, M, 2), padding repeats a vertex
         ang = np.arctan2(rel[..., 1], rel[..., 0])
         delta = np.mod(ang - ang[:, :1] + np.pi, 2 * np.pi) - np.pi
@@ -668,8 +705,15 @@ class ConvexPieces:
         keep = (np.minimum(lo_a, lo_b) <= self.z1[j] + 1e-6) & (
             np.maximum(hi_a, hi_b) >= self.z0[j] - 1e-6
         )
+        fan, pc, j, r = fan[keep], pc[keep], j[keep], r[keep]
+        # no ray rising from p to a height >= `reach` is below the roof where it is over
+        # the footprint (at distance >= rmin): pz + (qz − pz)·rmin/r >= z1 (with margin)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            reach = pz + np.maximum(self.z1[j] - pz, 0.0) * r / rmin[pc]
+        reach = reach + 1e-9 * np.abs(reach) + 1e-6
+        reach[(rmin[pc] <= _STAR_NEAR_M) | (zlo[fan] < pz) | ~np.isfinite(reach)] = np.inf
         # no pair twice: the shifted intervals of a piece are disjoint (narrower than π)
-        return fan[keep], j[keep]
+        return fan, j, reach
 
     def _chords_of_pairs(self, p: np.ndarray, d: np.ndarray, j: np.ndarray) -> np.ndarray:
         """Chord (m) of segment p[k] + t·d[k], t ∈ [0, 1], inside open piece j[k]."""
@@ -876,6 +920,13 @@ def _vertical_fans(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
     if first.size > FAN_MAX_SHARE * n:
         return None
     return order, np.append(first, n), swap
+
+
+def _lead_of(g: np.ndarray, key: np.ndarray, n_groups: int) -> np.ndarray:
+    """Mask of the entries whose ``key`` is the largest of their group ``g`` (ties: all)."""
+    best = np.full(n_groups, -np.inf)
+    np.maximum.at(best, g, key)
+    return key >= best[g]
 
 
 def _fan_heights(
