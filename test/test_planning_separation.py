@@ -241,8 +241,9 @@ def test_take_off_points_that_cannot_see_each_other_are_refused_naming_them(ring
 
 
 def test_a_trajectory_breaking_the_separation_is_never_a_success_nor_flown():
-    """Benchmark 3 with UAV-1 taking off right under UAV-2's straight way to above the UE:
-    no timing keeps 5 m, so it is SEPARATION_VIOLATION, with no trajectory to fly."""
+    """Benchmark 3 from two relays in the air, UAV-1 20 m above UAV-2: UAV-1 climbs
+    straight up to h and stays there, UAV-2 climbs through the same point, so no timing
+    keeps 5 m: SEPARATION_VIOLATION, with no trajectory to fly."""
     planner = Planner(CITY, load_radio_profile("paper"), PlannerSettings(min_separation_m=5.0))
     res = planner.plan(
         PlanRequest(
@@ -250,13 +251,31 @@ def test_a_trajectory_breaking_the_separation_is_never_a_success_nor_flown():
             ue=(5, 95, 0),
             rate_bps=1e6,
             planner="benchmark3",
-            takeoff_points=[[5, 60, 0], [5, 30, 0]],
+            start_config=[[5, 60, 30], [5, 60, 10]],
         )
     )
     assert res.status == "failure"
     assert res.error_code == ErrorCode.SEPARATION_VIOLATION
     assert res.field == "min_separation_m" and "apart" in res.message
     assert res.trajectories == []
+
+
+def test_benchmark_3_side_steps_uav_1_on_its_way():
+    """UAV-1 takes off right under UAV-2's straight way to above the UE: UAV-2 steps
+    5 m across the line, passes, and ends above the UE; 5 m kept at every time."""
+    from prfi_ros.planning.baselines import benchmark_trajectories
+
+    starts = np.array([[5.0, 60.0, 0.0], [5.0, 30.0, 0.0]])
+    bs, ue = np.array([5.0, 5.0, 0.0]), np.array([5.0, 95.0, 0.0])
+    plain = benchmark_trajectories("benchmark3", CITY, bs, ue, 2, 2.5, starts=starts)
+    assert closest_approach(plain).distance_m < 1e-9  # straight through UAV-1
+    trajs = benchmark_trajectories(
+        "benchmark3", CITY, bs, ue, 2, 2.5, starts=starts, min_separation_m=5.0
+    )
+    assert closest_approach(trajs).distance_m == pytest.approx(5.0)
+    uav2 = trajs[1]
+    assert np.allclose(uav2.positions[-1], plain[1].positions[-1])  # above the UE
+    assert np.ptp(uav2.positions[:, 0]) == pytest.approx(5.0)  # the side step
 
 
 def test_benchmark_points_too_close_are_moved_apart_by_the_least_amount():

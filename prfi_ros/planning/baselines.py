@@ -31,8 +31,9 @@ timed so that every pair keeps ``d`` at every time (:func:`separate_benchmark`):
   moved across the BS–UE line as the ring's points are), then the horizontal legs are
   flown one after another, the others hovering at h, and last benchmark 2 flies in lanes
   (all across the line to lanes ``d`` apart, then all along it: :func:`_in_lanes`,
-  which keeps ``d`` from any ring at one height). If all of that breaks ``d``, the
-  benchmark has no trajectory:
+  which keeps ``d`` from any ring at one height), benchmark 3's UAV-2 side-steps around
+  UAV-1 (:func:`_side_step`). If all of that breaks ``d``, the benchmark has no
+  trajectory:
   :class:`~prfi_ros.planning.errors.SeparationViolationError`, never a flown row.
 """
 
@@ -90,8 +91,9 @@ def _spread_along(
 
     When two consecutive points are closer than ``d`` all are spread about their centre
     (or away from point ``fixed``, which stays): the least total squared shift keeping
-    their order for the equally spaced points of the benchmarks. Then the moved ones are
-    shifted along ``u`` as little as possible to lie in the region (x, y).
+    their order for the equally spaced points of the benchmarks. Then, without a fixed
+    point, they are shifted together along ``u`` as little as possible to lie in the
+    region (x, y); with one they stay (their evaluation says if they left F̄).
     """
     k = points.shape[0]
     along = (points - points[0]) @ u
@@ -99,7 +101,9 @@ def _spread_along(
         return points
     pos = _spread_1d(along, d, fixed)
     out = points + np.outer(pos - along, u)
-    moved = np.ones(k, dtype=bool) if fixed is None else np.arange(k) != fixed
+    if fixed is not None:
+        return out  # shifting back into the region would bring them closer to ``fixed``
+    moved = np.ones(k, dtype=bool)
     lo, hi = np.asarray(scene.region_lo[:2]), np.asarray(scene.region_hi[:2])
     t_lo, t_hi = -np.inf, np.inf
     for c in range(2):  # the shifts t along u that keep every moved point inside on axis c
@@ -169,6 +173,24 @@ def _in_lanes(
     return out
 
 
+def _side_step(
+    own: np.ndarray, tops: np.ndarray, targets: np.ndarray, u: np.ndarray, d: float, v_max: float
+) -> list[Trajectory]:
+    """Benchmark 3 around UAV-1: UAV-2 steps across the line (direction ``u``) to ``d``
+    (m) from UAV-1 on its side, flies along it to the target's place, then across onto the
+    target (at least ``d`` beyond UAV-1 along ``u``); UAV-1 hovers at its top. Every leg
+    moves away from UAV-1 or passes it ``d`` apart, so it keeps ``d``."""
+    w = np.array([-u[1], u[0], 0.0])
+    lat = float((tops[1] - tops[0]) @ w)
+    lane = (1.0 if lat >= 0 else -1.0) * max(abs(lat), d)
+    side = tops[1] + (lane - lat) * w
+    along = side + float((targets[1] - side) @ u) * u
+    return [
+        _straight([own[0], tops[0]], v_max),
+        _straight([own[1], tops[1], side, along, targets[1]], v_max),
+    ]
+
+
 def _orders(movers: list[int], targets: np.ndarray, u: np.ndarray) -> list[list[int]]:
     """Orders of the horizontal legs tried: farthest target first, nearest first, then
     (up to 4 movers) every other permutation."""
@@ -198,7 +220,8 @@ def separate_benchmark(
     target offset as its top is from ``launch_top``, above the launch point), then its
     spread points offset across the BS–UE line as the tops are (1, 1.5 and 2 times),
     flown at once; then all of these with the horizontal legs one after another
-    (:func:`_orders`); last benchmark 2 in lanes (:func:`_in_lanes`). Raises
+    (:func:`_orders`); last benchmark 2 in lanes (:func:`_in_lanes`), benchmark 3 with
+    UAV-2 side-stepping UAV-1 (:func:`_side_step`). Raises
     :class:`SeparationViolationError` on ``min_separation_m`` when none does.
     """
     d = min_separation_m
@@ -223,10 +246,10 @@ def separate_benchmark(
             trajs = _one_after_another(own, tops, goal, v_max_mps, order)
             if closest_approach(trajs).keeps(d):
                 return trajs
-    if name == "benchmark2":
-        trajs = _in_lanes(own, tops, sets[0], u, d, v_max_mps)
-        if closest_approach(trajs).keeps(d):
-            return trajs
+    last = _in_lanes if name == "benchmark2" else _side_step
+    trajs = last(own, tops, sets[0], u, d, v_max_mps)
+    if closest_approach(trajs).keeps(d):
+        return trajs
     assert first is not None
     raise SeparationViolationError(
         "min_separation_m",
