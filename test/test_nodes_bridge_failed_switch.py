@@ -4,17 +4,18 @@ The bridge runs as its own process; the relays are simulated vehicles
 (prfi_ros.mission.sim_vehicle, the stand-in for ArduCopter SITL, at 2x speed) on loopback
 UDP, flying the demo plan's missions uploaded and started through the bridge's services.
 A new plan comes in flight, and UAV 2's replacement upload is made to fail on purpose
-(the vehicle's test fault: an error MISSION_ACK after item 5). ``switch_missions`` must
-answer the failure with its MAV_MISSION_RESULT, report UAV 2 FAILED with plan 3 still its
-last good mission, switch UAV 1 alone, and UAV 2 must fly on with plan 3's mission
-(MISSION_CURRENT moving on through its items, the same items held). Once the fault is
-gone, the retry switches both.
+(the vehicle's test fault: an error MISSION_ACK after item 5, the items that came written
+over the old mission as ArduCopter does). ``switch_missions`` must answer the failure with
+its MAV_MISSION_RESULT, report UAV 2 FAILED with plan 3 still its last good mission (put
+back on the vehicle by the uploader), switch UAV 1 alone, and UAV 2 must fly on with plan
+3's mission (MISSION_CURRENT moving on through its items, the same items held). Once the
+fault is gone, the retry switches both.
 """
 
 from __future__ import annotations
 
 import pytest
-from test_mission_inflight_failed_upload import shifted_plan
+from test_mission_inflight_failed_upload import _record_stores, shifted_plan
 from test_nodes_bridge import ORIGIN, _relay_plan
 from test_nodes_bridge_telemetry import Watcher, start_bridge
 
@@ -67,13 +68,17 @@ def test_a_failed_upload_in_flight_keeps_the_relay_on_its_old_mission(airborne):
     c.wait_for(
         lambda: all(watcher.status[k].plan_id == 4 for k in (1, 2)), 20.0, "plan 4's missions built"
     )
-    vehicle.fail_uploads(UploadFault(after_item=5, mode="nack"))
+    stored = _record_stores(vehicle)
+    # As ArduCopter: the items that came are written over the old mission; once.
+    vehicle.fail_uploads(UploadFault(after_item=5, mode="nack", partial=True, transfers=1))
     at_failure = watcher.state[2].mission_current
 
     switched = watcher.trigger("switch_missions")
     assert not switched.success
     assert "UAV 2" in switched.message and "MAV_MISSION_ERROR" in switched.message
     assert "keeps plan 3's mission" in switched.message
+    assert "uploaded again and verified" in switched.message  # the old mission put back
+    assert stored[0] != held and stored[-1] == held
     assert "switched UAV 1 within" in switched.message  # the other relay is on plan 4
     c.wait_for(lambda: watcher.status[2].state == MissionStatus.STATE_FAILED, 5.0, "UAV 2 failed")
     failed = watcher.status[2]

@@ -18,8 +18,8 @@ docs/MISSION.md):
 A test fault (:class:`UploadFault`, :attr:`MissionServer.fault`) makes uploads fail
 mid-transfer on purpose: after item ``after_item`` arrives the vehicle answers with an error
 ``MISSION_ACK`` (``"nack"``) or stops asking for items (``"silent"``), and keeps its
-previous mission. (Like PX4, the simulated vehicle stores a mission only once all of it
-has come.)
+previous mission (like PX4, the simulated vehicle stores a mission only once all of it
+has come), or with ``partial`` a mix of the two, as ArduCopter does.
 
 Replies go out on the channel the request came from (``send``: a pymavlink ``MAVLink``).
 """
@@ -59,13 +59,17 @@ class UploadFault:
     (default ``MAV_MISSION_ERROR``); ``"silent"``: it stops asking for items (as a vehicle
     whose radio fades mid-transfer, though it still sends telemetry). Either way the
     previous mission stays. ``transfers``: how many transfers (each MISSION_COUNT starts
-    one) it strikes before it clears itself; ``None``: until it is cleared.
+    one) it strikes before it clears itself; ``None``: until it is cleared. ``partial``:
+    the items that came (0 to ``after_item``) overwrite the stored mission, the old items
+    after them stay, cut to the new count: ArduCopter writes each item as it arrives, and
+    after such a failure it held exactly that (measured on SITL, docs/MISSION.md).
     """
 
     after_item: int
     mode: str = "nack"
     result: int = MAV_MISSION_ERROR
     transfers: int | None = None
+    partial: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in ("nack", "silent"):
@@ -229,7 +233,7 @@ class MissionServer:
             self._ack(refusal)
             return
         if self.fault is not None and item.seq == self.fault.after_item:
-            self._strike(self.fault)
+            self._strike(self.fault, item)
             return
         self._incoming[item.seq] = item
         if item.seq + 1 < len(self._incoming):
@@ -243,10 +247,20 @@ class MissionServer:
         self._store(tuple(stored))
         self._ack(MAV_MISSION_ACCEPTED)
 
-    def _strike(self, fault: UploadFault) -> None:
-        """The test fault ends this transfer; the stored mission stays."""
+    def _strike(self, fault: UploadFault, item: MissionItem) -> None:
+        """The test fault ends this transfer; the stored mission stays (or, ``partial``,
+        the items that came overwrite it)."""
         self._expect = None
         self.faulted += 1
+        if fault.partial:
+            self._incoming[item.seq] = item
+            came = self._incoming[: item.seq + 1]
+            mix = [*came, *self.items[item.seq + 1 : len(self._incoming)]]
+            if all(it is not None for it in mix):
+                if self.ardupilot:
+                    mix = [self.home(), *(as_ardupilot_stores(it) for it in mix[1:])]
+                self.items = tuple(mix)
+                self.on_stored(self.items)
         if fault.mode == "nack":
             self._ack(fault.result)
         if fault.transfers is not None and self.faulted >= fault.transfers:

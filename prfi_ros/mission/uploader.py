@@ -23,7 +23,10 @@ but the download matches, the upload counts as done (the report says so).
 
 A failed upload never touches :attr:`MissionUploader.last_good`, the last mission this
 uploader verified on the autopilot: the error message says the autopilot may now hold a
-partial mission and that the upload can be retried.
+partial mission and that the upload can be retried. ArduPilot writes each item as it
+arrives, so a transfer that fails after its first item leaves it a mix of the old and the
+new mission: on ArduPilot the last good mission is then uploaded again (verified), and the
+error says whether that worked (``restore_last_good``).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from prfi_ros.mission.compare import Mismatch, compare_items
@@ -55,6 +58,7 @@ from prfi_ros.mission.results import (
 
 MAV_MISSION_TYPE_MISSION = 0
 MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 
 
 class _Stalled(Exception):
@@ -75,6 +79,8 @@ class ProtocolSettings:
       ``transfer_attempts`` times in all.
     - ``max_requests_per_item``: more requests than this for one item is a protocol error.
     - ``heartbeat_timeout_s``: wait for the autopilot's heartbeat.
+    - ``restore_last_good``: after a failed transfer on ArduPilot (which writes each item
+      as it arrives), upload the last verified mission again.
     """
 
     count_timeout_s: float = 1.5
@@ -84,6 +90,7 @@ class ProtocolSettings:
     transfer_attempts: int = 3
     max_requests_per_item: int = 12
     heartbeat_timeout_s: float = 5.0
+    restore_last_good: bool = True
 
     def __post_init__(self) -> None:
         for name in (
@@ -263,7 +270,9 @@ class MissionUploader:
                         "is in place"
                     )
         except MissionError as exc:
-            self.last_error = self._with_recovery_hint(self._with_signing_hint(exc))
+            exc = self._with_signing_hint(exc)
+            restored = self._restore_last_good()
+            self.last_error = self._with_recovery_hint(exc, restored)
             self._emit("failed", str(self.last_error))
             raise self.last_error from None
         self.last_good = mission
@@ -280,7 +289,37 @@ class MissionUploader:
             exc._signing_hint = True  # type: ignore[attr-defined]
         return exc
 
-    def _with_recovery_hint(self, exc: MissionError) -> MissionError:
+    def _restore_last_good(self) -> str | None:
+        """After a failed transfer on ArduPilot, which writes each item as it arrives (so it
+        now holds a mix of the two missions), upload :attr:`last_good` again, verified.
+        ``None``: nothing to restore (no item went, no last good mission, or an autopilot
+        that keeps its mission until a transfer completes); ``''``: restored; else why
+        the restore failed. One transfer attempt with at most two resends of the count."""
+        good = self.last_good
+        kind = self.autopilot.autopilot if self.autopilot is not None else None
+        if not (self._transfer_started and good is not None and self.settings.restore_last_good):
+            return None
+        if kind != MAV_AUTOPILOT_ARDUPILOTMEGA:
+            return None
+        settings = self.settings
+        self.settings = replace(settings, max_retries=min(settings.max_retries, 2),
+                                transfer_attempts=1)  # fmt: skip
+        self._emit("uploading", f"restoring the last verified mission {good.fingerprint}")
+        try:
+            self._upload(good)
+            mismatches = self.verify(good)
+        except MissionError as err:
+            return err.message
+        finally:
+            self.settings = settings
+            self._transfer_started = True  # the failed transfer's state, for the hint
+        return f"it holds another mission ({mismatches[0]})" if mismatches else ""
+
+    def _with_recovery_hint(self, exc: MissionError, restored: str | None = None) -> MissionError:
+        """Say what the autopilot holds now and that the upload can be retried;
+        ``restored`` is :meth:`_restore_last_good`'s answer (also left on the error as
+        ``exc.restored``: True, False, or None when no restore was tried)."""
+        exc.restored = None if restored is None else not restored  # type: ignore[attr-defined]
         if getattr(exc, "_hinted", False) or not self._count_sent:
             return exc
         good = (
@@ -288,7 +327,18 @@ class MissionUploader:
             if self.last_good is not None
             else "no mission has been verified on it yet"
         )
-        if self._transfer_started:
+        if restored == "":
+            state = (
+                "ArduPilot writes items as they arrive, so the last verified mission was "
+                "uploaded again and verified: the autopilot holds it"
+            )
+        elif restored is not None:
+            state = (
+                "The autopilot may now hold a mix of the old and the new mission (ArduPilot "
+                f"writes items as they arrive) and uploading the old one again failed "
+                f"({restored}): do not start it; in flight, hold or take control"
+            )
+        elif self._transfer_started:
             state = "The autopilot may now hold a partial or old mission: do not start it"
         else:
             state = "No item was transferred"

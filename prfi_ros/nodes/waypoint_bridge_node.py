@@ -463,9 +463,9 @@ class WaypointBridgeNode(Node):
                     err = f"upload failed unexpectedly: {err!r}"  # type: ignore[assignment]
                 kept = (
                     f"; the vehicle keeps plan {link.last_good_plan_id}'s mission"
-                    if link.last_good_plan_id
+                    if link.last_good_plan_id and getattr(err, "restored", None) is not False
                     else ""
-                )
+                )  # restored False: an ArduPilot left with a mix, the error says so
                 text = f"{err}{kept}; {RETRY_ADVICE}"
                 self._set(link, MissionStatus.STATE_FAILED, text)
                 results[link.uav] = text
