@@ -57,6 +57,9 @@ _FOLLOWERS = 4
 _LOW_VIAS = 6
 _LOW_HOVERS = 3
 
+#: Relays' waypoint times closer than this (s) make one breakpoint.
+_KNOT_MERGE_S = 1e-6
+
 #: How much longer a 26-neighbour lattice path may be than the straight flight.
 _LATTICE_DETOUR = 1.1
 
@@ -180,6 +183,9 @@ def _timed(paths: list[np.ndarray], v: float, lockstep: bool) -> np.ndarray:
         span = max(t[-1] for t in times)
         times = [t * (span / t[-1]) if t[-1] > 0 else t for t in times]
     knots = np.unique(np.concatenate(times))
+    # knots closer than a microsecond would be steps of rounding noise (speeds off by %)
+    knots = knots[np.concatenate([[True], np.diff(knots) > _KNOT_MERGE_S])]
+    knots[-1] = max(t[-1] for t in times)
     cols = [
         np.stack([np.interp(knots, t, p[:, d]) for d in range(3)], axis=1)
         if t[-1] > 0
@@ -187,6 +193,22 @@ def _timed(paths: list[np.ndarray], v: float, lockstep: bool) -> np.ndarray:
         for p, t in zip(paths, times, strict=True)
     ]
     return np.stack(cols, axis=1)
+
+
+def retimed(configs: np.ndarray, v: float) -> np.ndarray:
+    """The (N, K, 3) path with each relay flying its own polyline at v_max (no waits).
+
+    Eq. (5) lockstep makes every relay arrive at each waypoint together, so a relay waits
+    out the others' longer steps; flown on its own, each relay's arrival is its own path
+    length / v_max. Same polylines, new configurations in between (to be checked again).
+    """
+    paths = []
+    for k in range(configs.shape[1]):
+        p = configs[:, k, :]
+        keep = np.ones(p.shape[0], dtype=bool)
+        keep[1:] = np.any(np.abs(np.diff(p, axis=0)) > 1e-12, axis=1)
+        paths.append(p[keep])
+    return _timed(paths, v, lockstep=False)
 
 
 def _linked_pairs(

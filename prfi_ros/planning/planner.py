@@ -29,7 +29,7 @@ from prfi_ros.planning.errors import (
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
-from prfi_ros.planning.lattice_search import lattice_candidates
+from prfi_ros.planning.lattice_search import lattice_candidates, retimed
 from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
 from prfi_ros.planning.prepared import (
@@ -363,6 +363,13 @@ class Planner:
                     best = new
         if s.refine_lattice_m > 0 and best.t_end > 0:
             best = self._lattice_refine(ctx, best, rng, deadline)
+        if best.t_end > 0 and best.configs.shape[0] > 2:
+            # each relay on its own at v_max instead of eq. (5) lockstep, if that holds
+            own = retimed(best.configs, ctx.v_max_mps)
+            if paths_feasible(ctx, [own])[0]:
+                new = settle(ctx, own, dt, judge)
+                if new.key() < best.key():
+                    best = new
         return best.configs
 
     def _lattice_refine(
