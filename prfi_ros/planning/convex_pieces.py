@@ -894,6 +894,10 @@ _STAR_NEAR_M = 1e-3
 FAN_MAX_SHARE = 0.5
 
 
+#: Weights of the keys' projection that screens segments for fans (any distinct numbers).
+_FAN_PROJECTION = (1.0, 0.7548776662466927, 0.5698402909980532, 0.4301597090019468, 0.3247)
+
+
 def _vertical_fans(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """Segments grouped into fans sharing one end and the x, y of the other, if worthwhile.
 
@@ -910,6 +914,11 @@ def _vertical_fans(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray
         keys, swap = (p[:, 1], p[:, 0]), True
     else:
         keys = (q[:, 1], q[:, 0], p[:, 2], p[:, 1], p[:, 0])
+        # one sort of a projection first: equal keys project equally, so its distinct
+        # values are at most the fans (e.g. the grid's adjacency has no fans worth it)
+        proj = np.sort(sum(k * w for k, w in zip(keys, _FAN_PROJECTION, strict=True)))
+        if 1 + np.count_nonzero(proj[1:] != proj[:-1]) > FAN_MAX_SHARE * n:
+            return None
     order = np.lexsort(keys)
     new = np.zeros(n, dtype=bool)
     new[0] = True

@@ -215,14 +215,13 @@ def follower_path_on_demand(
     tree = cKDTree(grid.points[d1])
     d2 = leaders.steps(ctx)
     rest = np.concatenate([np.cumsum(d2[::-1])[::-1], [0.0]]) if weights == "time" else None
-    h_cache: dict[int, float] = {}
+    h_d1 = np.full(grid.n_points, np.nan)  # distance (m) to D_j, filled as asked
 
-    def h(n: int, q: int) -> float:
-        v = h_cache.get(q)
-        if v is None:
-            v = float(tree.query(grid.points[q])[0])
-            h_cache[q] = v
-        return max(v, float(rest[n])) if rest is not None else v
+    def h(n: int, q: np.ndarray) -> np.ndarray:
+        miss = q[np.isnan(h_d1[q])]
+        if miss.size:
+            h_d1[miss] = tree.query(grid.points[miss])[0]
+        return np.maximum(h_d1[q], rest[n]) if rest is not None else h_d1[q]
 
     invalid: set[tuple[int, int]] = set()
     valid: set[tuple[int, int]] = set()
@@ -271,7 +270,7 @@ def _astar(
     dist: dict[int, float] = {start: 0.0}
     pred: dict[int, int] = {start: -1}
     done: set[int] = set()
-    heap = [(h(0, s), 0.0, start)]
+    heap = [(float(h(0, np.asarray([s]))[0]), 0.0, start)]
     pops = 0
     while heap:
         _f, g, node = heapq.heappop(heap)
@@ -295,26 +294,29 @@ def _astar(
             )
         lo, hi = indptr[q], indptr[q + 1]
         nb, ln = nbr[lo:hi], nlen[lo:hi]
-        moves: list[tuple[int, float]] = []
+        # within layer n (the leaders wait), then to layer n + 1 (they advance; or stay)
         keep = member.mask(n, nb)
-        for j, w in zip(nb[keep].tolist(), ln[keep].tolist(), strict=True):
-            moves.append((n * npnt + j, max(w, ZERO_WEIGHT)))
+        j0 = nb[keep]
+        w0 = np.maximum(ln[keep], ZERO_WEIGHT)
+        vs, ws, hs = [n * npnt + j0], [w0], [h(n, j0)]
         if n < last:
-            cand = np.concatenate([nb, [q]])
+            cand = np.append(nb, q)
             keep = member.mask(n + 1, cand)
-            step = float(d2[n])
-            for j, w in zip(
-                cand[keep].tolist(), np.concatenate([ln, [0.0]])[keep].tolist(), strict=True
-            ):
-                cost = max(w, step) if time_w else w
-                moves.append(((n + 1) * npnt + j, max(cost, ZERO_WEIGHT)))
-        for v, w in moves:
-            if v in done or (node, v) in invalid:
+            j1 = cand[keep]
+            w1 = np.append(ln, 0.0)[keep]
+            if time_w:
+                w1 = np.maximum(w1, d2[n])
+            vs.append((n + 1) * npnt + j1)
+            ws.append(np.maximum(w1, ZERO_WEIGHT))
+            hs.append(h(n + 1, j1))
+        gv_all = g + np.concatenate(ws)
+        for v, gv, hv in zip(
+            np.concatenate(vs).tolist(), gv_all.tolist(), np.concatenate(hs).tolist(), strict=True
+        ):
+            if v in done or (invalid and (node, v) in invalid):
                 continue
-            gv = g + w
             if gv < dist.get(v, np.inf):
                 dist[v] = gv
                 pred[v] = node
-                vn, vq = divmod(v, npnt)
-                heapq.heappush(heap, (gv + h(vn, vq), gv, v))
+                heapq.heappush(heap, (gv + hv, gv, v))
     return None
