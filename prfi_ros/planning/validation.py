@@ -230,6 +230,21 @@ def _where(p: np.ndarray) -> str:
     return f"({p[0]:g}, {p[1]:g}, {p[2]:g}) m"
 
 
+#: Start points at most this far (m) outside the region are moved onto its boundary: the
+#: round-off of positions converted back and forth (a relay hovering at a grid point on
+#: the region's edge reported at -1e-10 m), not a position outside.
+START_SNAP_M = 0.01
+
+
+def _snap_into_region(points: np.ndarray, scene: Scene) -> np.ndarray:
+    """(K, 3) ``points`` with coordinates within :data:`START_SNAP_M` outside the region
+    set onto its boundary; others unchanged (and refused by the checks)."""
+    lo, hi = np.asarray(scene.region_lo, dtype=float), np.asarray(scene.region_hi, dtype=float)
+    clipped = np.clip(points, lo, hi)
+    near = np.abs(clipped - points) <= START_SNAP_M
+    return np.where(near, clipped, points)
+
+
 def _check_start_points(points: np.ndarray, name: str, scene: Scene) -> None:
     """Each point in the region, above the ground, outside buildings and no-fly zones."""
     for i, p in enumerate(points):
@@ -303,7 +318,7 @@ def resolve_starts(
     for name in ("start_config", "takeoff_points"):
         value = getattr(request, name)
         if value is not None:
-            points = _point_list(value, name, relays)
+            points = _snap_into_region(_point_list(value, name, relays), scene)
             _check_start_points(points, name, scene)
             _check_separated(points, name, min_separation_m)
             return points, name
