@@ -29,7 +29,18 @@ def _live(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
 
 
 def test_the_live_demo_flies_serves_replans_and_draws(tmp_path):
-    done = _live(tmp_path, "--ue", "95,60,0", "--walk", "95,60,0;95,50,0")
+    # Replanning every 5 m (as the paper's plan is for the UE's point alone).
+    done = _live(
+        tmp_path,
+        "--ue",
+        "95,60,0",
+        "--walk",
+        "95,60,0;95,50,0",
+        "--replan-on",
+        "distance",
+        "--serve-radius",
+        "0",
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     out = tmp_path / "out"
     flown = json.loads((out / "flown.json").read_text())
@@ -49,4 +60,7 @@ def test_a_bad_walk_is_refused_before_anything_starts(tmp_path):
     done = _live(tmp_path, "--walk", "95,60;1,2,3")
     assert done.returncode == 2
     assert "--walk" in done.stderr
+    done = _live(tmp_path, "--lookahead", "-1")
+    assert done.returncode == 2
+    assert "--lookahead" in done.stderr
     assert not (tmp_path / "out" / "logs").exists()

@@ -203,6 +203,9 @@ def test_a_new_goal_preempts_the_running_one(node_set, client, peers):
         ({"planner": "rrt"}, Result.UNKNOWN_PLANNER, "planner"),
         ({"bs__x": math.nan}, Result.NON_FINITE_INPUT, "bs"),
         ({"max_speed_mps": 3}, Result.INVALID_ARGUMENT, "max_speed_mps"),  # an int: subnormal
+        ({"replan_on": "sideways"}, Result.INVALID_ARGUMENT, "replan_on"),
+        ({"lookahead_s": -1.0}, Result.INVALID_ARGUMENT, "lookahead_s"),
+        ({"serve_radius_m": math.inf}, Result.INVALID_ARGUMENT, "serve_radius_m"),
     ],
 )
 def test_bad_goals_are_answered_with_the_planner_codes_and_the_nodes_live(
@@ -223,7 +226,14 @@ def test_a_started_goal_flies_serves_and_holds_when_cancelled(node_set, client, 
     call = client.send_goal(
         RelayMission,
         "relay_mission",
-        goal(start=True, keep_serving=True, max_speed_mps=10.0, ue__x=95.0, ue__y=60.0),
+        goal(
+            start=True,
+            keep_serving=True,
+            max_speed_mps=10.0,
+            ue__x=95.0,
+            ue__y=60.0,
+            replan_on="distance",
+        ),
     )
     serving = call.wait_feedback(lambda f: f.phase == Feedback.PHASE_SERVING, 90.0, "serving")
     assert serving.ue_rate_bps >= 100e6

@@ -79,3 +79,98 @@ def test_the_mission_flies_the_fleet_and_goes_on_without_a_lost_relay(ros_env, t
             assert vehicles.vehicles[0].mode == "LOITER"  # the relay left holds
     finally:
         client.close()
+
+
+def _walk(
+    client: RosClient,
+    pub,
+    start: tuple[float, float],
+    velocity: tuple[float, float],
+    seconds: float,
+) -> tuple[float, float]:
+    """Publish the UE walking from ``start`` at ``velocity`` (m/s) for ``seconds``, every 0.2 s."""
+    import time
+
+    from geometry_msgs.msg import PointStamped
+
+    t0 = time.monotonic()
+    x, y = start
+    while (t := time.monotonic() - t0) <= seconds:
+        x, y = start[0] + velocity[0] * t, start[1] + velocity[1] * t
+        msg = PointStamped()
+        msg.header.frame_id = "map"
+        msg.point.x, msg.point.y = x, y
+        pub.publish(msg)
+        client.executor.spin_once(timeout_sec=0.2)
+    return x, y
+
+
+def test_a_walking_ue_keeps_the_relays_while_served_then_gets_a_plan_for_its_walk(
+    ros_env, tmp_path, fleet
+):
+    """replan_on rate: no replan while the destination serves the UE's predicted walk; a
+    replan, for the walk ahead (ue_stretch), once it will not."""
+    from geometry_msgs.msg import PointStamped
+
+    from prfi_ros.live import RatePredictor
+    from prfi_ros.planning import load_radio_profile, load_scene
+
+    _, vehicles = fleet
+    bridge = {
+        "origin": ORIGIN,
+        "autopilot": "ardupilot",
+        "connections": "[" + ", ".join(f"'{c}'" for c in vehicles.connections) + "]",
+        "system_ids": "[1, 2]",
+    }
+    predictor = RatePredictor(load_scene("paper_city"), load_radio_profile("paper"))
+    client = RosClient("relay_mission_walk_test")
+    try:
+        with NodeSet(relay_mission_nodes(bridge_parameters=bridge), env=ros_env, log_dir=tmp_path):
+            pub = client.node.create_publisher(PointStamped, "ue/position", 10)
+            goal = RelayMission.Goal()
+            goal.bs.x, goal.bs.y = 5.0, 5.0
+            goal.ue.x, goal.ue.y = 95.0, 60.0
+            goal.min_ue_rate_bps = 100e6
+            goal.start, goal.keep_serving = True, True
+            goal.replan_on, goal.lookahead_s, goal.plan_ahead_s = "rate", 4.0, 20.0
+            call = client.send_goal(RelayMission, "relay_mission", goal, timeout_s=30.0)
+            serving = call.wait_feedback(
+                lambda f: f.phase == Feedback.PHASE_SERVING, 120.0, "serving"
+            )
+            first = call.feedback[-1].plan_id
+            # The first plan's destination serves the east street north of the UE for a
+            # few metres (y < ~72 m): walking 3 m north it is predicted to serve on.
+            x, y = _walk(client, pub, (95.0, 60.0), (0.0, 1.5), 2.0)
+            assert call.feedback[-1].replans == 0, [f.message for f in call.feedback[-3:]]
+            assert call.feedback[-1].plan_id == first
+            # Walking on, the walk ahead leaves what it serves: a replan for the walk.
+            x, y = _walk(client, pub, (x, y), (0.0, 1.5), 8.0)
+            replanned = call.wait_feedback(
+                lambda f: f.replans >= 1 and f.phase != Feedback.PHASE_REPLANNING,
+                30.0,
+                "a replan for the walk",
+            )
+            reasons = [f.message for f in call.feedback if f.phase == Feedback.PHASE_REPLANNING]
+            assert reasons and "destination gives the UE" in reasons[0], reasons
+            assert replanned.plan_id > first
+            call.cancel()
+            status, result = call.result(timeout_s=30.0)
+            assert status == GoalStatus.STATUS_CANCELED, result.error_msg
+            # The new destination serves the UE where it was replanned for and 6 m on.
+            dest = np.array(
+                [
+                    [
+                        p.poses[-1].pose.position.x,
+                        p.poses[-1].pose.position.y,
+                        p.poses[-1].pose.position.z,
+                    ]
+                    for p in result.plan.paths
+                ]
+            )
+            ue_y = result.plan.ue.y
+            for ahead in (0.0, 6.0):
+                rate = predictor.ue_rate((5.0, 5.0, 0.0), dest, (95.0, ue_y + ahead, 0.0), 1e3)
+                assert rate >= 100e6, (ahead, rate, dest)
+            assert serving.ue_rate_bps >= 100e6
+    finally:
+        client.close()

@@ -54,10 +54,36 @@ def add_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--walk-speed", type=float, default=1.5, help="with --live: UE speed, m/s (1.5)")
     p.add_argument(
+        "--replan-on",
+        choices=("rate", "distance"),
+        default="rate",
+        help="with --live: replan when the relays' destination is predicted not to serve the "
+        "walking UE (rate), or whenever it moved --replan-distance (distance) (rate)",
+    )
+    p.add_argument(
         "--replan-distance",
         type=float,
         default=5.0,
-        help="with --live: replan when the UE moved this far, m (5)",
+        help="with --live --replan-on distance: replan when the UE moved this far, m (5)",
+    )
+    p.add_argument(
+        "--lookahead",
+        type=float,
+        default=10.0,
+        help="with --live: the UE's walk is checked this far ahead, s (10)",
+    )
+    p.add_argument(
+        "--plan-ahead",
+        type=float,
+        default=30.0,
+        help="with --live: a replan serves the UE's predicted walk this long, s (30)",
+    )
+    p.add_argument(
+        "--serve-radius",
+        type=float,
+        default=20.0,
+        help="with --live: the first plan also serves a ring this far around the UE, m (20; "
+        "0: the UE's point only, as the paper)",
     )
 
 
@@ -73,6 +99,13 @@ def walk_points(args: argparse.Namespace, ue: list[float]) -> np.ndarray:
         _usage(f"prfi demo: --walk-speed must be > 0 m/s, got {args.walk_speed}")
     if not (math.isfinite(args.replan_distance) and args.replan_distance > 0):
         _usage(f"prfi demo: --replan-distance must be > 0 m, got {args.replan_distance}")
+    for flag, value in (
+        ("--lookahead", args.lookahead),
+        ("--plan-ahead", args.plan_ahead),
+        ("--serve-radius", args.serve_radius),
+    ):
+        if not (math.isfinite(value) and value >= 0):
+            _usage(f"prfi demo: {flag} must be >= 0, got {value}")
     if args.autopilot:
         _usage("prfi demo: --live flies a simulated fleet; leave out --autopilot")
     if np.linalg.norm(np.subtract(points[0], ue)) > 1e-9:
@@ -99,6 +132,10 @@ def _goal(args: argparse.Namespace, bs: list[float], ue: list[float]) -> Any:
     goal.start = True
     goal.keep_serving = True
     goal.replan_distance_m = float(args.replan_distance)
+    goal.replan_on = args.replan_on
+    goal.lookahead_s = float(args.lookahead)
+    goal.plan_ahead_s = float(args.plan_ahead)
+    goal.serve_radius_m = float(args.serve_radius)
     return goal
 
 

@@ -46,6 +46,16 @@ class RatePredictor:
         )
         return float(r_ue[0])
 
+    def free_points(self, points: np.ndarray) -> np.ndarray:
+        """Whether each of the (N, 3) points (m) may hold the UE: finite, not below the
+        ground, outside every building (the planner's checks of ``ue``)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        ok = np.all(np.isfinite(p), axis=1)
+        ok &= p[:, 2] >= self.scene.region_lo[2] - 1e-9
+        if np.any(ok):
+            ok[ok] = np.asarray(self.scene.obstacle_index(p[ok])) < 0
+        return ok
+
 
 def planned_positions(trajectories: Sequence[Trajectory], t_s: float) -> np.ndarray:
     """(K, 3) positions (m) of the plan's relays ``t_s`` seconds after the start."""

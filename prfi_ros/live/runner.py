@@ -17,6 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from prfi_ros.live.ahead import UeTrack, ring_points, stretch_points
 from prfi_ros.live.phases import Phase, PhaseMachine
 from prfi_ros.live.prediction import ConnectionClock, planned_positions
 from prfi_ros.live.triggers import ReplanTriggers
@@ -82,8 +83,14 @@ class MissionOutcome:
 class Ports(Protocol):
     """What a mission needs from the node set (implemented by relay_mission_node)."""
 
-    def plan(self, ue: np.ndarray | None, start_config: np.ndarray | None) -> PlanOutcome:
-        """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``)."""
+    def plan(
+        self,
+        ue: np.ndarray | None,
+        start_config: np.ndarray | None,
+        ue_stretch: np.ndarray | None = None,
+    ) -> PlanOutcome:
+        """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``; the
+        destination also serving the (N, 3) ``ue_stretch`` points if given)."""
 
     def upload(self, plan_id: int) -> StepOutcome:
         """Upload and verify plan ``plan_id``'s missions on every relay (not started)."""
@@ -118,6 +125,10 @@ class Ports(Protocol):
     def ue_rate(self, plan: PlanOutcome, positions: np.ndarray, ue: np.ndarray) -> float:
         """UE rate (bit/s) with the relays at ``positions`` and the UE at ``ue``."""
 
+    def free_points(self, points: np.ndarray) -> np.ndarray:
+        """For (N, 3) UE positions (m): whether each may hold the UE (above the ground,
+        outside every building), as the planner checks ``ue``."""
+
     def stop_reason(self) -> str | None:
         """``"cancel"``, ``"preempt"`` or ``"shutdown"`` once the goal must end, else None."""
 
@@ -125,13 +136,37 @@ class Ports(Protocol):
         """Send one feedback message."""
 
 
+#: How the mission decides to replan when the UE moves (RelayMission ``replan_on``).
+REPLAN_ON = ("rate", "distance")
+#: Spacing (m) of the predicted UE positions a destination is checked and planned at.
+STRETCH_STEP_M = 3.0
+#: Least time (s) between two replans the rate check asks for.
+RATE_REPLAN_GAP_S = 2.0
+#: How often (s) the rate check looks ahead.
+RATE_CHECK_S = 0.25
+
+
 @dataclass(frozen=True)
 class RunnerOptions:
-    """A goal's mission options and the node's timing (s, m)."""
+    """A goal's mission options and the node's timing (s, m).
+
+    ``replan_on``: ``"rate"`` replans when the configuration the relays fly to (the plan's
+    destination) is predicted not to serve the UE at its positions over the next
+    ``lookahead_s`` (velocity from ``ue/position``), and keeps it while it serves;
+    ``"distance"`` replans whenever the UE moved ``replan_distance_m`` from the position
+    planned for. A replan of a walking UE asks for a destination that also serves its
+    predicted positions over ``plan_ahead_s`` (PlanRelays ``ue_stretch``; shorter stretches,
+    then the UE alone, if none is found); for a UE standing still, with
+    ``serve_radius_m`` > 0, a ring of that radius around it (the first plan too).
+    """
 
     start: bool = False
     keep_serving: bool = False
     replan_distance_m: float = 5.0
+    replan_on: str = "rate"
+    lookahead_s: float = 10.0
+    plan_ahead_s: float = 30.0
+    serve_radius_m: float = 0.0
     #: (K, 3) m: the relays already fly and were last seen there (a preempting goal).
     airborne: np.ndarray | None = None
     tick_s: float = 0.05  # how often triggers and positions are checked
@@ -154,6 +189,9 @@ class MissionRunner:
         self._last_feedback = -math.inf
         #: The relays' positions in the latest feedback (m).
         self.last_positions: np.ndarray | None = None
+        self.track = UeTrack()
+        self._last_rate_check = -math.inf
+        self._last_rate_replan = -math.inf
 
     # ------------------------------------------------------------------ helpers
     def _enter(self, phase: Phase, message: str) -> None:
@@ -181,6 +219,80 @@ class MissionRunner:
         assert self.plan is not None
         ue = self.ports.ue_position()
         return self.plan.ue if ue is None else ue
+
+    # ------------------------------------------------------------------ looking ahead
+    def _free_prefix(self, points: np.ndarray) -> np.ndarray:
+        """The predicted points up to the first the UE cannot stand at (a building)."""
+        if points.shape[0] == 0:
+            return points
+        free = np.asarray(self.ports.free_points(points), dtype=bool)
+        blocked = np.nonzero(~free)[0]
+        return points[: blocked[0]] if blocked.size else points
+
+    def _stretches(self, ue: np.ndarray) -> list[np.ndarray | None]:
+        """The ``ue_stretch`` to try for a plan of the UE at ``ue``, best first: its
+        predicted walk over plan_ahead_s (then half, a quarter), or a ring of
+        serve_radius_m (then half) when it stands still; finally none."""
+        opts = self.options
+        tries: list[np.ndarray | None] = []
+        if self.track.moving:
+            v = self.track.velocity()
+            for f in (1.0, 0.5, 0.25):
+                pts = self._free_prefix(
+                    stretch_points(ue, v, f * opts.plan_ahead_s, STRETCH_STEP_M)
+                )
+                if pts.shape[0] and not any(np.array_equal(pts, t) for t in tries if t is not None):
+                    tries.append(pts)
+        elif opts.serve_radius_m > 0:
+            for f in (1.0, 0.5):
+                pts = ring_points(ue, f * opts.serve_radius_m)
+                pts = pts[np.asarray(self.ports.free_points(pts), dtype=bool)]
+                if pts.shape[0]:
+                    tries.append(pts)
+        tries.append(None)
+        return tries
+
+    def _plan_ahead(self, ue: np.ndarray | None, start: np.ndarray | None) -> PlanOutcome:
+        """Plan for the UE at ``ue`` (None: the goal's) and where it may be next; the
+        first stretch the planner finds a plan for wins (the last answer if none)."""
+        if ue is None:  # the goal's UE (maybe geographic): the plan says where it is
+            alone = self.ports.plan(None, start, None)
+            if alone.code != 0:
+                return alone
+            for stretch in self._stretches(alone.ue)[:-1]:
+                plan = self.ports.plan(None, start, stretch)
+                if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
+                    return plan if plan.code == 0 else alone
+            return alone
+        plan = PlanOutcome(int(ErrorCode.UNKNOWN), "no plan asked")
+        for stretch in self._stretches(ue):
+            plan = self.ports.plan(ue, start, stretch)
+            if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
+                return plan
+        return plan
+
+    def _serves_ahead(self) -> tuple[bool, float, np.ndarray]:
+        """Whether the plan's destination serves the UE at its positions predicted over
+        lookahead_s; the least rate (bit/s) and where."""
+        assert self.plan is not None
+        ue = self._ue()
+        dest = planned_positions(self.plan.trajectories, math.inf)
+        pts = np.concatenate(
+            [
+                ue[None, :],
+                self._free_prefix(
+                    stretch_points(
+                        ue, self.track.velocity(), self.options.lookahead_s, STRETCH_STEP_M
+                    )
+                ),
+            ]
+        )
+        worst, where = math.inf, ue
+        for p in pts:
+            rate = self.ports.ue_rate(self.plan, dest, p)
+            if rate < worst:
+                worst, where = rate, p
+        return worst >= self.plan.rate_bps, worst, where
 
     def _feedback(self, force: bool = False) -> float:
         """Publish feedback (at most every feedback_period_s unless forced); the UE rate."""
@@ -259,7 +371,8 @@ class MissionRunner:
         self._feedback(force=True)
         if self.options.airborne is not None:
             return self._run_airborne(self.options.airborne)
-        plan = self.ports.plan(None, None)
+        self._observe_ue()
+        plan = self._plan_ahead(None, None)
         if plan.code != 0:
             return self._outcome(plan.code, plan.message)
         self.plan = plan
@@ -280,7 +393,8 @@ class MissionRunner:
         """A preempting goal while the relays fly: plan from where they are and switch."""
         self.t_start = time.monotonic()
         reported = self.ports.positions(len(last_seen))
-        plan = self.ports.plan(None, last_seen if reported is None else reported)
+        self._observe_ue()
+        plan = self._plan_ahead(None, last_seen if reported is None else reported)
         if plan.code != 0:
             return self._outcome(plan.code, plan.message)
         self.plan = plan
@@ -321,6 +435,7 @@ class MissionRunner:
             stopped = self._wait(self.options.tick_s)
             if stopped is not None:
                 return stopped
+            self._observe_ue()
             rate = self._feedback()
             newly = self.clock.observe(self._elapsed(), rate)
             phase = self.machine.phase
@@ -340,18 +455,40 @@ class MissionRunner:
                 if failed is not None:
                     return failed
 
+    def _observe_ue(self) -> None:
+        ue = self.ports.ue_position()
+        if ue is not None:
+            self.track.observe(time.monotonic(), ue)
+
     def _trigger(self, triggers: ReplanTriggers) -> str | None:
         """The first replanning trigger that fired, if any."""
         for uav in self.ports.lost_relays():
             reason = triggers.relay_lost(uav)
             if reason is not None:
                 return reason
+        reason = triggers.map_changed(self.ports.map_revision())
+        if reason is not None:
+            return reason
         ue = self.ports.ue_position()
-        if ue is not None:
-            reason = triggers.ue_moved(ue)
-            if reason is not None:
-                return reason
-        return triggers.map_changed(self.ports.map_revision())
+        if ue is None:
+            return None
+        if self.options.replan_on == "distance":
+            return triggers.ue_moved(ue)
+        now = time.monotonic()
+        if now - self._last_rate_check < RATE_CHECK_S:
+            return None
+        if now - self._last_rate_replan < RATE_REPLAN_GAP_S:
+            return None
+        self._last_rate_check = now
+        serves, worst, where = self._serves_ahead()
+        if serves:
+            return None
+        self._last_rate_replan = now
+        x, y, z = (float(v) for v in where)
+        return (
+            f"the relays' destination gives the UE {worst / 1e6:.1f} Mbit/s at "
+            f"({x:.1f}, {y:.1f}, {z:.1f}) m within lookahead_s {self.options.lookahead_s:g} s"
+        )
 
     def _replan(self, reason: str, triggers: ReplanTriggers) -> MissionOutcome | None:
         """Plan from the relays' positions, switch them to it; an outcome only on failure."""
@@ -373,7 +510,7 @@ class MissionRunner:
             positions = positions[:keep]
         ue = self._ue()
         t_replan = self._elapsed()
-        plan = self.ports.plan(ue, positions)
+        plan = self._plan_ahead(ue, positions)
         if plan.code != 0:
             # The relays keep their missions; the next trigger tries again.
             triggers.planned(ue, self.ports.map_revision())

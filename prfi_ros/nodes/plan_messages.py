@@ -37,8 +37,9 @@ REQUEST_FIELDS = {
     "min_separation_m": "min_separation_m",
 }
 
-#: Library fields that are lists of points, one per relay (same names in PlanRelays).
-POINT_LIST_FIELDS = ("takeoff_points", "start_config")
+#: Library fields that are lists of points (same names in PlanRelays): one per relay, or
+#: (ue_stretch) any number.
+POINT_LIST_FIELDS = ("takeoff_points", "start_config", "ue_stretch")
 
 
 def request_field(library_field: str | None) -> str:
@@ -175,6 +176,7 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         min_separation_m=or_default(request.min_separation_m, defaults.min_separation_m),
         takeoff_points=point_list(request.takeoff_points),
         start_config=point_list(request.start_config),
+        ue_stretch=point_list(getattr(request, "ue_stretch", [])),
     )
 
 

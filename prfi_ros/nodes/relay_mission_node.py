@@ -32,6 +32,7 @@ from prfi_interfaces.msg import ChannelMap, MissionStatus, RelayPlan, RelayState
 from prfi_interfaces.srv import PlanRelays
 from prfi_ros.live.prediction import RatePredictor
 from prfi_ros.live.runner import (
+    REPLAN_ON,
     LiveFeedback,
     MissionOutcome,
     MissionRunner,
@@ -50,11 +51,40 @@ from prfi_ros.planning.trajectory import Trajectory
 
 PARAMETERS = (
     ParamSpec(
+        "replan_on",
+        "rate",
+        "rate: replan when the relays' destination is predicted not to serve the UE within "
+        "lookahead_s (keep it while it serves); distance: whenever the UE moved "
+        "replan_distance_m (a goal's replan_on overrides it)",
+        choices=REPLAN_ON,
+    ),
+    ParamSpec(
         "replan_distance_m",
         5.0,
-        "replan when the UE moved this far from the position planned for, m (a goal's "
-        "replan_distance_m overrides it)",
+        "with replan_on distance: replan when the UE moved this far from the position "
+        "planned for, m (a goal's replan_distance_m overrides it)",
         value_range=(0.1, 100_000.0),
+    ),
+    ParamSpec(
+        "lookahead_s",
+        10.0,
+        "with replan_on rate: the UE's walk is checked this far ahead, s (velocity from "
+        "ue/position; a goal's lookahead_s overrides it)",
+        value_range=(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "plan_ahead_s",
+        30.0,
+        "a replan of a walking UE asks for a destination serving its predicted walk over "
+        "this long, s (PlanRelays ue_stretch; a goal's plan_ahead_s overrides it)",
+        value_range=(0.0, 3600.0),
+    ),
+    ParamSpec(
+        "serve_radius_m",
+        0.0,
+        "a UE standing still: the destination also serves a ring of this radius around it, "
+        "m (0: its point only; a goal's serve_radius_m overrides it)",
+        value_range=(0.0, 10_000.0),
     ),
     ParamSpec(
         "on_cancel",
@@ -107,6 +137,24 @@ def plan_request(goal: Any) -> PlanRelays.Request:
     for name in PLAN_FIELDS:
         setattr(request, name, getattr(goal, name))
     return request
+
+
+#: The goal's own options (not PlanRelays fields) and their bounds (0: node parameter).
+GOAL_OPTIONS = ("replan_distance_m", "lookahead_s", "plan_ahead_s", "serve_radius_m")
+
+
+def goal_option_problem(goal: Any) -> str | None:
+    """Why a goal's mission options are bad (``<field>: <reason>``), or None."""
+    if goal.replan_on and goal.replan_on not in REPLAN_ON:
+        return (
+            f"replan_on: must be {' or '.join(REPLAN_ON)} (or empty: the node's parameter), "
+            f"got {goal.replan_on!r}"
+        )
+    for name in GOAL_OPTIONS:
+        value = float(getattr(goal, name))
+        if not math.isfinite(value) or value < 0:
+            return f"{name}: must be a finite value >= 0 (0: the node's parameter), got {value}"
+    return None
 
 
 def planning_trajectories(plan: RelayPlan) -> list[Trajectory]:
@@ -298,15 +346,23 @@ class RelayMissionNode(Node):
 
     def _run(self, handle: Any) -> RelayMission.Result:
         goal = handle.request
-        distance = float(goal.replan_distance_m)
+        bad = goal_option_problem(goal)
+        if bad is not None:
+            outcome = MissionOutcome(int(ErrorCode.INVALID_ARGUMENT), bad, math.inf, None, 0)
+            return self._finish(handle, outcome)
+
+        def chosen(name: str) -> float:
+            value = float(getattr(goal, name))
+            return value if value > 0 else float(self._param(name))
+
         options = RunnerOptions(
             start=bool(goal.start),
             keep_serving=bool(goal.keep_serving),
-            replan_distance_m=(
-                distance
-                if math.isfinite(distance) and distance > 0
-                else float(self._param("replan_distance_m"))
-            ),
+            replan_distance_m=chosen("replan_distance_m"),
+            replan_on=str(goal.replan_on) or str(self._param("replan_on")),
+            lookahead_s=chosen("lookahead_s"),
+            plan_ahead_s=chosen("plan_ahead_s"),
+            serve_radius_m=chosen("serve_radius_m"),
             airborne=self._airborne,
             feedback_period_s=float(self._param("feedback_period_s")),
         )
@@ -376,9 +432,18 @@ class _NodePorts:
         self.plan_id = 0
 
     # -- planning
-    def plan(self, ue: np.ndarray | None, start_config: np.ndarray | None) -> PlanOutcome:
+    def plan(
+        self,
+        ue: np.ndarray | None,
+        start_config: np.ndarray | None,
+        ue_stretch: np.ndarray | None = None,
+    ) -> PlanOutcome:
         node = self.node
         request = plan_request(self.goal)
+        if ue_stretch is not None and len(ue_stretch):
+            request.ue_stretch = [
+                Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in ue_stretch
+            ]
         if ue is not None:
             request.geographic = False
             request.ue = Point(x=float(ue[0]), y=float(ue[1]), z=float(ue[2]))
@@ -540,6 +605,13 @@ class _NodePorts:
         if predictor is None or positions.shape[0] == 0:
             return 0.0
         return predictor.ue_rate(plan.bs, positions, ue, plan.r_cc_bps)
+
+    def free_points(self, points: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        predictor = self.node.predictor()
+        if predictor is None:
+            return np.zeros(pts.shape[0], dtype=bool)
+        return predictor.free_points(pts)
 
     def stop_reason(self) -> str | None:
         node = self.node

@@ -158,6 +158,11 @@ class PlanRequest:
     :mod:`prfi_ros.planning.takeoff`); ``start_config`` (K × 3) instead starts the plan from
     the relays' current positions in the air (replanning in flight). ``min_separation_m``
     is kept by every pair of relays at every time. ``None``: the planner's setting.
+
+    ``ue_stretch`` (N × 3, m): further UE positions the destination must serve as well as
+    ``ue`` (a walking UE's predicted positions): a destination CP then gives r_UE >= rate
+    at every one of them. ``None`` (the default): ``ue`` alone. The sets of ``prfi``,
+    ``prfi_plus`` and ``prm`` honour it; T_c is judged at ``ue``.
     """
 
     bs: Sequence[float] | None
@@ -175,6 +180,7 @@ class PlanRequest:
     start_config: Sequence[Sequence[float]] | None = None
     takeoff_spacing_m: float | None = None
     min_separation_m: float | None = None
+    ue_stretch: Sequence[Sequence[float]] | None = None
 
 
 def _finite_or_none(value: float | None) -> float | None:

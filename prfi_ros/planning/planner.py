@@ -154,6 +154,7 @@ class Planner:
             launch=valid.launch,
             starts=valid.starts,
             min_separation_m=valid.min_separation_m,
+            ue_stretch=valid.ue_stretch,
         )
 
     def evaluate(

@@ -87,7 +87,8 @@ class RequestContext:
     each relay's trajectory begins (its take-off point on the ring around ``launch``, or
     its position in the air; default: every relay at ``launch``); node index -1 in column
     k is UAV-(k+1) there. Every pair of relays keeps ``min_separation_m`` (m) on every
-    edge.
+    edge. ``ue_stretch`` (N, 3) are further UE positions (m) a destination must serve too:
+    the UE hop's capacity is then the least over ``ue`` and those points.
     """
 
     prepared: PreparedScene
@@ -100,6 +101,7 @@ class RequestContext:
     launch: np.ndarray | None = None
     starts: np.ndarray | None = None
     min_separation_m: float = 0.0
+    ue_stretch: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         pts = self.prepared.grid.points
@@ -118,9 +120,11 @@ class RequestContext:
         #: rate), 0 elsewhere: what the destination tests need (:attr:`c_ue` is the full row)
         self.c_ue_near = np.zeros(pts.shape[0])
         near = self.prepared.capacities.ball(self.ue, self.prepared.radius_m(self.rate_bps))
-        self.c_ue_near[near] = ch.capacity(pts[near], self.ue)
+        self.c_ue_near[near] = self.ue_capacity(ch, pts[near])
         self._c_ue = self.c_ue_near if near.size == pts.shape[0] else None
         self.c_bs_ue = float(ch.capacity(self.bs, self.ue)[0])
+        if self.ue_stretch is not None:
+            self.c_bs_ue = min(self.c_bs_ue, float(ch.capacity(self.bs, self.ue_stretch).min()))
         #: hop capacities needed for feasibility (r_k >= r_CC) and for connection
         self.thr_feasible = hop_thresholds(self.relays, self.r_cc_bps)
         self.thr_connect = hop_thresholds(self.relays, self.r_cc_bps, self.rate_bps)
@@ -135,11 +139,20 @@ class RequestContext:
         """The flight grid."""
         return self.prepared.grid
 
+    def ue_capacity(self, channel: Channel, points: np.ndarray) -> np.ndarray:
+        """c(q, q_UE) (bit/s) of each of the (M, 3) ``points`` on ``channel``: the least
+        over ``ue`` and the ``ue_stretch`` points when there are any."""
+        caps = channel.capacity(points, self.ue)
+        if self.ue_stretch is not None:
+            for p in np.asarray(self.ue_stretch, dtype=float).reshape(-1, 3):
+                caps = np.minimum(caps, channel.capacity(points, p))
+        return caps
+
     @property
     def c_ue(self) -> np.ndarray:
         """c(q, q_UE) (bit/s) for every grid point q (computed on first use)."""
         if self._c_ue is None:
-            self._c_ue = self.prepared.channel.capacity(self.grid.points, self.ue)
+            self._c_ue = self.ue_capacity(self.prepared.channel, self.grid.points)
         return self._c_ue
 
     @property
@@ -259,6 +272,8 @@ class RequestContext:
             if rows.size:
                 q = self.positions(idx[rows])
                 caps[rows] = hop_capacities(self.prepared.channel, self.bs, q, self.ue)
+                if self.ue_stretch is not None:
+                    caps[rows, -1] = self.ue_capacity(self.prepared.channel, q[:, -1, :])
         return caps
 
     def _grid_hop_capacities(self, idx: np.ndarray) -> np.ndarray:

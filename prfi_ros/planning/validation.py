@@ -64,6 +64,8 @@ class ValidRequest:
     min_separation_m: float = 0.0
     #: neighbours of the default take-off ring are this far apart (m)
     takeoff_spacing_m: float = 0.0
+    #: (N, 3) further UE positions a destination must serve too (m); None: ``ue`` alone
+    ue_stretch: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.starts is None:
@@ -331,6 +333,31 @@ def resolve_starts(
     return takeoff_ring(launch, ue, relays, spacing_m, scene), "takeoff_spacing_m"
 
 
+#: Planners whose destination sets honour ``ue_stretch`` (prfi_plus' refinement and the
+#: benchmarks judge ``ue`` alone).
+STRETCH_PLANNERS = ("prfi", "prm")
+
+
+def _ue_stretch(request: PlanRequest, scene: Scene, planner: str) -> np.ndarray | None:
+    """(N, 3) checked ``ue_stretch`` points (m), or None when the request gives none."""
+    value = request.ue_stretch
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray):
+        raise InvalidArgumentError(
+            "ue_stretch", f"ue_stretch must be a list of X,Y,Z points (m), got {value!r}"
+        )
+    if len(value) == 0:
+        return None
+    if planner not in STRETCH_PLANNERS:
+        raise InvalidArgumentError(
+            "ue_stretch",
+            f"planner {planner} judges its destination at ue alone; ue_stretch needs "
+            f"{' or '.join(STRETCH_PLANNERS)}",
+        )
+    return np.stack([_point(p, f"ue_stretch[{i}]", scene) for i, p in enumerate(value)])
+
+
 def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettings) -> ValidRequest:
     """Return the checked request, or raise the typed error of its first bad field."""
     planner = request.planner
@@ -351,6 +378,7 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
     _not_in_no_fly_zone(bs, scene)
     launch = launch_point(bs, scene)
     ue = _position(request, "ue", scene)
+    ue_stretch = _ue_stretch(request, scene, planner)
     rate = _number(request.rate_bps, "rate_bps")
     if rate <= 0:
         raise InvalidArgumentError("rate_bps", f"rate_bps must be > 0 bit/s, got {rate:g}")
@@ -395,4 +423,5 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         starts_field=starts_field,
         min_separation_m=separation,
         takeoff_spacing_m=spacing,
+        ue_stretch=ue_stretch,
     )
