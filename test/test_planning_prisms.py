@@ -534,3 +534,39 @@ def test_ground_draws_keep_their_padding_from_polygon_footprints():
     # from both walls of the notch; (45, 15): 5 m from the east wall (closed); (46, 15): 6 m
     xy = np.array([[30.0, 30.0], [30.0, 24.0], [26.0, 26.0], [45.0, 15.0], [46.0, 15.0]])
     assert outside_padded_footprints(scene, xy, 5.0).tolist() == [True, False, True, False, True]
+
+
+def test_large_box_scenes_use_the_pieces_index_and_answer_as_boxes(monkeypatch):
+    """More than ``BOX_INDEX_MIN_SOLIDS`` boxes go through the convex pieces (spatially
+    indexed; preparation linear in the area): the same answers as the box path."""
+    from benchmarks.prep_scaling import tile_scene
+    from prfi_ros.planning import scene as scene_mod
+
+    rng = np.random.default_rng(11)
+    n = 4000
+    p = rng.uniform([-5, -5, 0], [305, 305, 60], (n, 3))
+    q = rng.uniform([-5, -5, 0], [305, 305, 60], (n, 3))
+    p[:500] = (150.0, 150.0, 0.0)  # one BS to many points: the star fans
+    pts = rng.uniform([-5, -5, 0], [305, 305, 60], (n, 3))
+
+    def answers(scene):
+        return [
+            scene.line_of_sight(p, q),
+            scene.segments_blocked_flight(p, q),
+            scene.in_flight_region(pts),
+            scene.in_flight_region(pts, closed_obstacles=True),
+            scene.obstacle_index(pts),
+        ], scene.absorption_db(p, q)
+
+    indexed = tile_scene(3)  # 81 boxes
+    assert len(indexed.obstacles) > scene_mod.BOX_INDEX_MIN_SOLIDS
+    got, got_db = answers(indexed)
+    assert indexed.los_solids.pieces is not None and indexed.los_solids.lo.shape[0] == 0
+    monkeypatch.setattr(scene_mod, "BOX_INDEX_MIN_SOLIDS", 10**9)
+    boxes = tile_scene(3)
+    want, want_db = answers(boxes)
+    assert boxes.los_solids.pieces is None
+    for a, b in zip(got, want, strict=True):
+        assert np.array_equal(a, b)
+    assert 0.1 < got[0].mean() < 0.9 and np.any(got[4] >= 0)
+    assert np.allclose(got_db, want_db, atol=1e-9)

@@ -57,6 +57,10 @@ from prfi_ros.planning.voxels import VoxelField, label_values, merge_cells
 #: How far below the ground an obstacle standing on the ground is extended (m).
 _BELOW_GROUND_M = 1.0
 
+#: Scenes with more solids (boxes included) use the convex pieces' spatial index for all
+#: of them; the bundled box scenes (paper city 9, downtown) stay on the box path.
+BOX_INDEX_MIN_SOLIDS = 64
+
 
 @dataclass(frozen=True)
 class GridSpec:
@@ -251,11 +255,20 @@ class Scene:
         return VoxelField(tuple(o), tuple(size), absorption, obstacle, no_fly)
 
     # ----------------------------------------------------------------- derived geometry
+    def _as_pieces(self, solids: Sequence[Solid]) -> bool:
+        """Whether ``solids`` go through convex pieces (spatially indexed): when one is a
+        prism, or the scene has more than :data:`BOX_INDEX_MIN_SOLIDS` solids (boxes then
+        too; the slab routines of :mod:`.geometry` test every segment against every box)."""
+        if any(isinstance(s, Prism) for s in solids):
+            return True
+        total = len(self.obstacles) + len(self.absorbers) + len(self.no_fly_zones)
+        return bool(solids) and total > BOX_INDEX_MIN_SOLIDS
+
     @cached_property
     def _radio_pieces(self) -> ConvexPieces | None:
         """Obstacles and absorbers as disjoint convex pieces, if any of them is a prism."""
         solids = list(self.obstacles) + list(self.absorbers)
-        if not any(isinstance(s, Prism) for s in solids):
+        if not self._as_pieces(solids):
             return None
         flags = [True] * len(self.obstacles) + [False] * len(self.absorbers)
         return self._pieces(solids, flags, ground_extended=flags)
@@ -264,7 +277,7 @@ class Scene:
     def _flight_pieces(self) -> ConvexPieces | None:
         """Obstacles (ground-extended) and no-fly zones as convex pieces, if any is a prism."""
         solids = list(self.obstacles) + list(self.no_fly_zones)
-        if not any(isinstance(s, Prism) for s in solids):
+        if not self._as_pieces(solids):
             return None
         if not self.absorbers and not self.no_fly_zones:
             return self._radio_pieces  # the same solids, all obstacles, ground-extended
@@ -274,7 +287,7 @@ class Scene:
     @cached_property
     def _no_fly_pieces(self) -> ConvexPieces | None:
         """No-fly zones as convex pieces, if any of them is a prism (for voxels)."""
-        if not any(isinstance(s, Prism) for s in self.no_fly_zones):
+        if not self._as_pieces(self.no_fly_zones):
             return None
         flags = [True] * len(self.no_fly_zones)
         return self._pieces(list(self.no_fly_zones), flags, [False] * len(flags))
@@ -282,7 +295,7 @@ class Scene:
     @cached_property
     def _obstacle_tree(self) -> shapely.STRtree | None:
         """An STRtree over the obstacles' footprints, if any obstacle is a prism."""
-        if not any(isinstance(s, Prism) for s in self.obstacles):
+        if not self._as_pieces(self.obstacles):
             return None
         return shapely.STRtree([solid_polygon(s) for s in self.obstacles])
 
