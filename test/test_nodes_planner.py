@@ -172,6 +172,14 @@ BAD_REQUESTS = [
         "start_config",
     ),
     ("negative separation", {"min_separation_m": -1.0}, Code.INVALID_ARGUMENT, "min_separation_m"),
+    ("one vehicle for two relays", {"vehicles": [2, 2]}, Code.INVALID_ARGUMENT, "vehicles"),
+    ("a vehicle 0", {"vehicles": [0, 1]}, Code.INVALID_ARGUMENT, "vehicles"),
+    (
+        "a walking UE inside a building",
+        {"ue_stretch": [Point(x=95.0, y=90.0), Point(x=15.0, y=15.0)]},
+        Code.INSIDE_OBSTACLE,
+        "ue_stretch[1]",
+    ),
 ]
 
 

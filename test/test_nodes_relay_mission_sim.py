@@ -34,8 +34,14 @@ def fleet():
         yield origin, made
 
 
-def test_the_mission_flies_the_fleet_and_goes_on_without_a_lost_relay(ros_env, tmp_path, fleet):
+@pytest.mark.parametrize("lost", [2, 1])
+def test_the_mission_flies_the_fleet_and_goes_on_without_a_lost_relay(
+    ros_env, tmp_path, fleet, lost
+):
+    """UAV 2 (next to the UE) or UAV 1 (next to the BS) falls silent: the other one goes on
+    alone as the plan's UAV 1, from where it is."""
     origin, vehicles = fleet
+    left = 3 - lost
     bridge = {
         "origin": ORIGIN,
         "autopilot": "ardupilot",
@@ -62,21 +68,26 @@ def test_the_mission_flies_the_fleet_and_goes_on_without_a_lost_relay(ros_env, t
             assert np.all(np.linalg.norm(flown - reported, axis=1) < 3.0), (flown, reported)
             assert all(c > 0 for c in serving.mission_current)
 
-            # UAV 2 (next to the UE) falls silent: the mission replans with UAV 1 alone,
-            # from where it is.
-            vehicles.vehicles[1].link_down(True)
+            vehicles.vehicles[lost - 1].link_down(True)
+            before = vehicles.vehicles[left - 1].position_enu(origin)
             alone = call.wait_feedback(
                 lambda f: f.replans == 1 and f.phase != Feedback.PHASE_REPLANNING,
                 60.0,
-                "a replan without UAV 2",
+                f"a replan without UAV {lost}",
             )
-            assert any("UAV 2 lost" in f.message for f in call.feedback)
+            assert any(f"UAV {lost} lost" in f.message for f in call.feedback)
             assert len(alone.relay_positions) == 1
+            # The feedback follows the vehicle that is left (its telemetry).
+            here = np.array([(p.x, p.y, p.z) for p in alone.relay_positions])[0]
+            assert np.linalg.norm(here - before) < 10.0, (here, before)
             call.cancel()
             status, result = call.result(timeout_s=30.0)
             assert status == GoalStatus.STATUS_CANCELED, result.error_msg
-            assert len(result.plan.paths) == 1
-            assert vehicles.vehicles[0].mode == "LOITER"  # the relay left holds
+            assert len(result.plan.paths) == 1 and list(result.plan.vehicles) == [left]
+            # The relay left flew the new plan from where it was, and holds.
+            first = result.plan.paths[0].poses[0].pose.position
+            assert np.linalg.norm(np.array([first.x, first.y, first.z]) - before) < 10.0
+            assert vehicles.vehicles[left - 1].mode == "LOITER", vehicles.vehicles[left - 1].mode
     finally:
         client.close()
 

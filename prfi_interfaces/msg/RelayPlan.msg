@@ -14,5 +14,7 @@ float64 max_speed_mps           # maximum UAV speed, m/s
 float64 connection_time_s       # time at which the UE rate first reaches min_ue_rate_bps, s
 float64 ue_rate_bps             # UE rate at the final configuration, bit/s
 nav_msgs/Path[] paths           # one path per UAV, UAV-1 (next to the BS) first
+uint8[] vehicles                # the bridge's vehicle (uav<k>) flying each path, UAV-1 first
+                                # (PlanRelays.vehicles); empty: path k on vehicle k
 bool has_geo_origin             # the map has a geodetic origin (ChannelMap.has_geo_origin)
 GeoPoint geo_origin             # WGS-84 position of the map frame's origin (deg, deg, m AMSL)

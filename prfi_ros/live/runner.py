@@ -42,6 +42,8 @@ class PlanOutcome:
     map_revision: int = 0
     #: The plan as the ports know it (e.g. a RelayPlan message), handed back in the result.
     plan: Any = None
+    #: The vehicle (1-based) flying each of the plan's UAVs, UAV-1 first.
+    vehicles: list[int] = field(default_factory=list)
 
 
 @dataclass
@@ -88,9 +90,11 @@ class Ports(Protocol):
         ue: np.ndarray | None,
         start_config: np.ndarray | None,
         ue_stretch: np.ndarray | None = None,
+        vehicles: list[int] | None = None,
     ) -> PlanOutcome:
         """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``; the
-        destination also serving the (N, 3) ``ue_stretch`` points if given)."""
+        destination also serving the (N, 3) ``ue_stretch`` points if given; plan UAV j flown
+        by vehicle ``vehicles[j]``, default vehicle j)."""
 
     def upload(self, plan_id: int) -> StepOutcome:
         """Upload and verify plan ``plan_id``'s missions on every relay (not started)."""
@@ -107,11 +111,12 @@ class Ports(Protocol):
     def started(self) -> bool:
         """Whether every relay of the plan runs its mission (e.g. the operator started it)."""
 
-    def positions(self, k_relays: int) -> np.ndarray | None:
-        """(K, 3) reported relay positions, m, or ``None`` when not every relay reports."""
+    def positions(self, vehicles: list[int]) -> np.ndarray | None:
+        """(K, 3) reported positions (m) of these vehicles (NaN rows: none reported), or
+        ``None`` when none reports."""
 
-    def progress(self, k_relays: int) -> tuple[list[int], list[int]]:
-        """Each relay's current mission item and mission item count."""
+    def progress(self, vehicles: list[int]) -> tuple[list[int], list[int]]:
+        """Each vehicle's current mission item and mission item count."""
 
     def ue_position(self) -> np.ndarray | None:
         """The UE's latest reported position (m), or ``None``."""
@@ -119,8 +124,8 @@ class Ports(Protocol):
     def map_revision(self) -> int:
         """The latest channel map revision (0: none)."""
 
-    def lost_relays(self) -> list[int]:
-        """Relays (1-based) whose link is reported lost."""
+    def lost_relays(self, vehicles: list[int]) -> list[int]:
+        """Those of ``vehicles`` whose link is reported lost."""
 
     def ue_rate(self, plan: PlanOutcome, positions: np.ndarray, ue: np.ndarray) -> float:
         """UE rate (bit/s) with the relays at ``positions`` and the UE at ``ue``."""
@@ -167,8 +172,10 @@ class RunnerOptions:
     lookahead_s: float = 10.0
     plan_ahead_s: float = 30.0
     serve_radius_m: float = 0.0
-    #: (K, 3) m: the relays already fly and were last seen there (a preempting goal).
+    #: (K, 3) m: the relays already fly and were last seen there (a preempting goal) ...
     airborne: np.ndarray | None = None
+    #: ... flown by these vehicles (None: vehicle k is plan UAV k).
+    airborne_vehicles: tuple[int, ...] | None = None
     tick_s: float = 0.05  # how often triggers and positions are checked
     feedback_period_s: float = 0.5
 
@@ -205,8 +212,7 @@ class MissionRunner:
     def _where(self) -> tuple[np.ndarray, bool]:
         """The relays' positions now (reported, else the plan's) and whether reported."""
         assert self.plan is not None
-        k = len(self.plan.trajectories)
-        reported = self.ports.positions(k)
+        reported = self.ports.positions(self.plan.vehicles)
         t = self._elapsed() - self.t_plan if self.t_start is not None else 0.0
         planned = planned_positions(self.plan.trajectories, max(t, 0.0))
         if reported is None:
@@ -252,21 +258,23 @@ class MissionRunner:
         tries.append(None)
         return tries
 
-    def _plan_ahead(self, ue: np.ndarray | None, start: np.ndarray | None) -> PlanOutcome:
+    def _plan_ahead(
+        self, ue: np.ndarray | None, start: np.ndarray | None, vehicles: list[int] | None = None
+    ) -> PlanOutcome:
         """Plan for the UE at ``ue`` (None: the goal's) and where it may be next; the
         first stretch the planner finds a plan for wins (the last answer if none)."""
         if ue is None:  # the goal's UE (maybe geographic): the plan says where it is
-            alone = self.ports.plan(None, start, None)
+            alone = self.ports.plan(None, start, None, vehicles)
             if alone.code != 0:
                 return alone
             for stretch in self._stretches(alone.ue)[:-1]:
-                plan = self.ports.plan(None, start, stretch)
+                plan = self.ports.plan(None, start, stretch, vehicles)
                 if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
                     return plan if plan.code == 0 else alone
             return alone
         plan = PlanOutcome(int(ErrorCode.UNKNOWN), "no plan asked")
         for stretch in self._stretches(ue):
-            plan = self.ports.plan(ue, start, stretch)
+            plan = self.ports.plan(ue, start, stretch, vehicles)
             if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
                 return plan
         return plan
@@ -305,7 +313,7 @@ class MissionRunner:
             positions, reported = self._where()
             self.last_positions = positions
             rate = self.ports.ue_rate(self.plan, positions, self._ue())
-            current, count = self.ports.progress(len(self.plan.trajectories))
+            current, count = self.ports.progress(self.plan.vehicles)
             predicted = self.t_plan + self.plan.connection_time_s
             plan_id = self.plan.plan_id
         if force or now - self._last_feedback >= self.options.feedback_period_s:
@@ -370,7 +378,9 @@ class MissionRunner:
         """Plan, upload, start (or wait), fly and serve; the mission's outcome."""
         self._feedback(force=True)
         if self.options.airborne is not None:
-            return self._run_airborne(self.options.airborne)
+            seen = self.options.airborne_vehicles
+            vehicles = list(seen) if seen else list(range(1, len(self.options.airborne) + 1))
+            return self._run_airborne(self.options.airborne, vehicles)
         self._observe_ue()
         plan = self._plan_ahead(None, None)
         if plan.code != 0:
@@ -389,12 +399,14 @@ class MissionRunner:
             return ended
         return self._fly()
 
-    def _run_airborne(self, last_seen: np.ndarray) -> MissionOutcome:
+    def _run_airborne(self, last_seen: np.ndarray, vehicles: list[int]) -> MissionOutcome:
         """A preempting goal while the relays fly: plan from where they are and switch."""
         self.t_start = time.monotonic()
-        reported = self.ports.positions(len(last_seen))
+        reported = self.ports.positions(vehicles)
+        if reported is not None:
+            reported = np.where(np.isfinite(reported), reported, last_seen)
         self._observe_ue()
-        plan = self._plan_ahead(None, last_seen if reported is None else reported)
+        plan = self._plan_ahead(None, last_seen if reported is None else reported, vehicles)
         if plan.code != 0:
             return self._outcome(plan.code, plan.message)
         self.plan = plan
@@ -462,7 +474,8 @@ class MissionRunner:
 
     def _trigger(self, triggers: ReplanTriggers) -> str | None:
         """The first replanning trigger that fired, if any."""
-        for uav in self.ports.lost_relays():
+        assert self.plan is not None
+        for uav in self.ports.lost_relays(self.plan.vehicles):
             reason = triggers.relay_lost(uav)
             if reason is not None:
                 return reason
@@ -495,22 +508,27 @@ class MissionRunner:
         assert self.plan is not None
         self._enter(Phase.REPLANNING, f"replanning: {reason}")
         positions, _ = self._where()
-        lost = sorted(uav for uav in triggers.lost if uav <= len(positions))
+        vehicles = list(self.plan.vehicles)
+        lost = [uav for uav in vehicles if uav in triggers.lost]
         if lost:
-            # Relay k flies the plan's UAV k: the others can go on only when the lost ones
-            # are the last of the chain (a plan with fewer relays drops the last ones).
-            keep = len(positions) - len(lost)
-            if keep < 1 or lost != list(range(keep + 1, len(positions) + 1)):
+            # The others go on, in chain order: plan UAV j is the j-th vehicle left.
+            keep = [j for j, uav in enumerate(vehicles) if uav not in triggers.lost]
+            if not keep:
                 step = self.ports.stop_flight()
                 return self._outcome(
-                    ErrorCode.RELAY_LOST,
-                    f"{reason}: the other relays cannot take its place in the chain; "
-                    f"stopping them: {step.message}",
+                    ErrorCode.RELAY_LOST, f"{reason}: no relay left; {step.message}"
                 )
-            positions = positions[:keep]
+            positions, vehicles = positions[keep], [vehicles[j] for j in keep]
         ue = self._ue()
         t_replan = self._elapsed()
-        plan = self._plan_ahead(ue, positions)
+        plan = self._plan_ahead(ue, positions, vehicles)
+        if plan.code != 0 and lost:
+            step = self.ports.stop_flight()
+            return self._outcome(
+                ErrorCode.RELAY_LOST,
+                f"{reason}: relay(s) {', '.join(map(str, vehicles))} cannot serve the UE "
+                f"without it ({plan.message}); stopping them: {step.message}",
+            )
         if plan.code != 0:
             # The relays keep their missions; the next trigger tries again.
             triggers.planned(ue, self.ports.map_revision())

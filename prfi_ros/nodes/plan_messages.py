@@ -245,6 +245,27 @@ def fill_response(
     return response
 
 
+def vehicles_problem(vehicles: list[int], relays: int, most: int) -> str | None:
+    """Why a PlanRelays ``vehicles`` list cannot map the plan's ``relays`` UAVs onto the
+    bridge's vehicles 1..``most``, or None (an empty list: UAV k on vehicle k).
+
+    >>> vehicles_problem([2], 1, 8) is None, vehicles_problem([1, 1], 2, 8)
+    (True, 'give 2 distinct vehicle numbers 1..8 (one per relay, UAV-1 first), got [1, 1]')
+    """
+    if not vehicles:
+        return None
+    if (
+        len(vehicles) != relays
+        or len(set(vehicles)) != relays
+        or not all(1 <= v <= most for v in vehicles)
+    ):
+        return (
+            f"give {relays} distinct vehicle numbers 1..{most} (one per relay, UAV-1 first), "
+            f"got {list(vehicles)}"
+        )
+    return None
+
+
 def relay_plan_message(
     result: PlanResult,
     paths: list[Path],
@@ -252,9 +273,11 @@ def relay_plan_message(
     frame_id: str,
     plan_id: int,
     map_revision: int,
+    vehicles: list[int] | None = None,
 ) -> RelayPlan:
-    """The latched RelayPlan of a successful result."""
+    """The latched RelayPlan of a successful result (``vehicles``: PlanRelays.vehicles)."""
     msg = RelayPlan()
+    msg.vehicles = [int(v) for v in vehicles or []]
     msg.header.frame_id = frame_id
     msg.header.stamp = epoch
     msg.plan_id = int(plan_id)

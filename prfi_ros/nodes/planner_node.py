@@ -48,6 +48,7 @@ from prfi_ros.nodes.plan_messages import (
     relay_plan_message,
     result_paths,
     subnormal_field,
+    vehicles_problem,
 )
 from prfi_ros.nodes.plan_runner import PlanAbandoned, PlanRunner, RunnerClosed
 from prfi_ros.nodes.qos import LATCHED_QOS, SERVICE_QOS
@@ -386,6 +387,10 @@ class PlannerNode(Node):
                 "field? rclpy serialises ints there wrongly; send a float (e.g. 100e6)",
             )
         lib_request = plan_request(request, request_defaults(values))
+        vehicles = [int(v) for v in getattr(request, "vehicles", [])]
+        bad_vehicles = vehicles_problem(vehicles, int(lib_request.relays), MAX_RELAYS)
+        if bad_vehicles is not None:
+            return self._fail(response, ErrorCode.INVALID_ARGUMENT, "vehicles", bad_vehicles)
         planner = self._planner_for(entry, values)
         try:
             planner.prepare()
@@ -422,7 +427,7 @@ class PlannerNode(Node):
             fill_response(response, result, [])
             self.get_logger().warning(f"plan_relays: {response.error_msg}")
             return response
-        self._publish(result, entry, frame, response)
+        self._publish(result, entry, frame, response, vehicles)
         self.get_logger().info(
             f"plan {response.plan_id}: {result.planner}, {result.relays} relay(s), "
             f"T_c {result.connection_time_s:.2f} s, planned in {result.planning_time_s:.3f} s"
@@ -430,7 +435,12 @@ class PlannerNode(Node):
         return response
 
     def _publish(
-        self, result: PlanResult, entry: MapEntry, frame: str, response: PlanRelays.Response
+        self,
+        result: PlanResult,
+        entry: MapEntry,
+        frame: str,
+        response: PlanRelays.Response,
+        vehicles: list[int] | None = None,
     ) -> None:
         """Fill the response and publish paths and plan, latched (one plan at a time)."""
         with self._publish_lock:
@@ -449,7 +459,9 @@ class PlannerNode(Node):
                 self._path_pub(k).publish(empty)
             self._published_uavs = len(paths)
             self.plan_pub.publish(
-                relay_plan_message(result, paths, epoch, frame, self._plan_id, entry.revision)
+                relay_plan_message(
+                    result, paths, epoch, frame, self._plan_id, entry.revision, vehicles
+                )
             )
 
     def _path_pub(self, k: int) -> Any:

@@ -157,6 +157,12 @@ def goal_option_problem(goal: Any) -> str | None:
     return None
 
 
+def plan_vehicles(plan: RelayPlan) -> list[int]:
+    """The vehicle flying each of the plan's paths (RelayPlan.vehicles; empty: path k on
+    vehicle k)."""
+    return [int(v) for v in plan.vehicles] or list(range(1, len(plan.paths) + 1))
+
+
 def planning_trajectories(plan: RelayPlan) -> list[Trajectory]:
     """The plan's trajectories as the planning library's (times s, positions m)."""
     return [Trajectory(tr.t, tr.xyz) for tr in plan_trajectories(plan)]
@@ -200,6 +206,7 @@ class RelayMissionNode(Node):
         self._running.set()  # no run in progress
         #: Where the relays were last seen once a goal flew them (None: on the ground).
         self._airborne: np.ndarray | None = None
+        self._airborne_vehicles: tuple[int, ...] | None = None
 
         topics = MutuallyExclusiveCallbackGroup()
         self._calls = ReentrantCallbackGroup()
@@ -364,6 +371,7 @@ class RelayMissionNode(Node):
             plan_ahead_s=chosen("plan_ahead_s"),
             serve_radius_m=chosen("serve_radius_m"),
             airborne=self._airborne,
+            airborne_vehicles=self._airborne_vehicles,
             feedback_period_s=float(self._param("feedback_period_s")),
         )
         ports = _NodePorts(self, handle)
@@ -372,6 +380,9 @@ class RelayMissionNode(Node):
         with self._lock:
             if ports.flew:
                 self._airborne = runner.last_positions
+                self._airborne_vehicles = (
+                    tuple(runner.plan.vehicles) if runner.plan is not None else None
+                )
         return self._finish(handle, outcome)
 
     def _finish(self, handle: Any, outcome: MissionOutcome) -> RelayMission.Result:
@@ -437,9 +448,12 @@ class _NodePorts:
         ue: np.ndarray | None,
         start_config: np.ndarray | None,
         ue_stretch: np.ndarray | None = None,
+        vehicles: list[int] | None = None,
     ) -> PlanOutcome:
         node = self.node
         request = plan_request(self.goal)
+        if vehicles is not None:
+            request.vehicles = [int(v) for v in vehicles]
         if ue_stretch is not None and len(ue_stretch):
             request.ue_stretch = [
                 Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in ue_stretch
@@ -488,17 +502,19 @@ class _NodePorts:
             connection_time_s=float(msg.connection_time_s),
             map_revision=int(msg.map_revision),
             plan=msg,
+            vehicles=plan_vehicles(msg),
         )
 
     # -- the bridge
-    def _k(self) -> int:
+    def _vehicles(self) -> list[int]:
         with self.node._lock:
             msg = self.node._plans.get(self.plan_id)
-        return len(msg.paths) if msg is not None else 0
+        return plan_vehicles(msg) if msg is not None else []
 
-    def _statuses(self) -> list[MissionStatus | None]:
+    def _statuses(self, vehicles: list[int] | None = None) -> list[MissionStatus | None]:
+        vehicles = self._vehicles() if vehicles is None else vehicles
         with self.node._lock:
-            return [self.node._status.get(k) for k in range(1, self._k() + 1)]
+            return [self.node._status.get(k) for k in vehicles]
 
     def _trigger(self, name: str) -> StepOutcome:
         node = self.node
@@ -557,21 +573,21 @@ class _NodePorts:
         return ok
 
     # -- what the relays report
-    def positions(self, k_relays: int) -> np.ndarray | None:
-        if k_relays <= 0:
+    def positions(self, vehicles: list[int]) -> np.ndarray | None:
+        if not vehicles:
             return None
         fresh = time.monotonic() - float(self.node._param("pose_timeout_s"))
         with self.node._lock:
-            poses = [self.node._poses.get(k) for k in range(1, k_relays + 1)]
+            poses = [self.node._poses.get(k) for k in vehicles]
         if all(p is None or p[0] < fresh for p in poses):
             return None
         nan = np.full(3, np.nan)
         return np.stack([p[1] if p is not None and p[0] >= fresh else nan for p in poses])
 
-    def progress(self, k_relays: int) -> tuple[list[int], list[int]]:
-        statuses = self._statuses()[:k_relays]
+    def progress(self, vehicles: list[int]) -> tuple[list[int], list[int]]:
+        statuses = self._statuses(vehicles)
         with self.node._lock:
-            states = [self.node._states.get(k) for k in range(1, len(statuses) + 1)]
+            states = [self.node._states.get(k) for k in vehicles]
         current, counts = [], []
         for status, state in zip(statuses, states, strict=True):
             heard = state is not None and state.mission_current >= 0
@@ -590,13 +606,12 @@ class _NodePorts:
         with self.node._lock:
             return self.node._map_revision
 
-    def lost_relays(self) -> list[int]:
-        k = self._k()
+    def lost_relays(self, vehicles: list[int]) -> list[int]:
         with self.node._lock:
-            states = [self.node._states.get(uav) for uav in range(1, k + 1)]
+            states = [self.node._states.get(uav) for uav in vehicles]
         return [
             uav
-            for uav, state in enumerate(states, start=1)
+            for uav, state in zip(vehicles, states, strict=True)
             if state is not None and state.link_state == RelayState.LINK_LOST
         ]
 

@@ -30,7 +30,7 @@ import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidHandle
@@ -359,7 +359,7 @@ class WaypointBridgeNode(Node):
             self._received_plan_id, self._received_error = plan.plan_id, ""
             self._state_lock.notify_all()
             for mission in missions:
-                link = self._link(mission.uav)
+                link = self._link(mission.uav)  # the plan's vehicle (plan.vehicles)
                 link.mission = mission
                 link.plan_id = plan.plan_id
                 self._set(
@@ -367,9 +367,11 @@ class WaypointBridgeNode(Node):
                     MissionStatus.STATE_READY,
                     f"mission of {mission.count} items built from plan {plan.plan_id}",
                 )
-            # UAVs of an earlier, larger plan are not part of this one: drop their missions,
-            # or export and start would use the old plan's mission for them.
-            for link in self._links[len(missions) :]:
+            # UAVs of an earlier, larger plan (or a lost one the plan leaves out) are not
+            # part of this one: drop their missions, or export and start would use the old
+            # plan's mission for them.
+            flying = {mission.uav for mission in missions}
+            for link in [link for link in self._links if link.uav not in flying]:
                 link.mission = None
                 link.plan_id = plan.plan_id
                 self._set(
@@ -397,7 +399,17 @@ class WaypointBridgeNode(Node):
         for name, value in frames:
             if value and value != frame:
                 raise ConfigError(name, f"'{value}' is not the bridge's frame '{frame}'")
-        return build_missions(
+        vehicles = [int(v) for v in plan.vehicles]
+        if vehicles and (
+            len(vehicles) != len(plan.paths)
+            or len(set(vehicles)) != len(vehicles)
+            or min(vehicles) < 1
+        ):
+            raise ConfigError(
+                "relay_plan.vehicles",
+                f"{vehicles} does not give each of the {len(plan.paths)} paths its own vehicle",
+            )
+        missions = build_missions(
             plan_trajectories(plan),
             self._plan_origin(plan),
             str(self._param("autopilot")),
@@ -406,6 +418,11 @@ class WaypointBridgeNode(Node):
                 takeoff_alt_m=float(self._param("takeoff_alt_m")),
             ),
         )
+        # Path k flies on vehicle vehicles[k] (a replan without a lost relay moves the
+        # others up the chain); the mission carries the vehicle's number.
+        if not vehicles:
+            return missions
+        return [replace(m, uav=v) for m, v in zip(missions, vehicles, strict=True)]
 
     def _plan_origin(self, plan: RelayPlan) -> Origin:
         """Where the plan's map frame lies: the map's own origin, else the origin parameter."""
