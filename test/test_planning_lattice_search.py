@@ -17,7 +17,13 @@ from prfi_ros.experiments import ExperimentConfig
 from prfi_ros.experiments.config import planner_seed
 from prfi_ros.experiments.runner import Worker
 from prfi_ros.planning import ConfigError, Planner, PlanRequest, evaluate, paper_settings
-from prfi_ros.planning.lattice_search import _timed, lattice_candidates, lattice_of
+from prfi_ros.planning.lattice_search import (
+    MAX_LATTICE_SLOTS,
+    _timed,
+    lattice_candidates,
+    lattice_of,
+    lattice_slots,
+)
 from prfi_ros.planning.refine import path_times, paths_feasible, sampled_keys
 
 RATE_MBPS = 190.0
@@ -127,3 +133,13 @@ def test_bad_lattice_spacing_names_the_field() -> None:
     with pytest.raises(ConfigError) as err:
         paper_settings(refine_lattice_m=-1.0)
     assert err.value.field == "refine_lattice_m"
+
+
+def test_no_lattice_is_built_for_a_city_sized_grid(worker: Worker) -> None:
+    planner = worker.planner
+    req, _ = _request(worker, 1, "prfi")
+    ctx = planner.context(planner.validate(req))
+    fine = 0.25  # 400 × 400 × 280 slots over the paper city: above the cap
+    assert lattice_slots(planner.scene, fine) > MAX_LATTICE_SLOTS
+    assert lattice_of(planner.prepared, fine) is None
+    assert lattice_candidates(ctx, fine, 30.0, planner.evaluation_channel) == []

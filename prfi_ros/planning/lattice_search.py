@@ -57,6 +57,9 @@ _FOLLOWERS = 4
 _LOW_VIAS = 6
 _LOW_HOVERS = 3
 
+#: Largest lattice (slots over the region) built; the paper city at 2.5 m has 48,749.
+MAX_LATTICE_SLOTS = 400_000
+
 #: Relays' waypoint times closer than this (s) make one breakpoint.
 _KNOT_MERGE_S = 1e-6
 
@@ -97,11 +100,20 @@ class FlightLattice:
 _LATTICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def lattice_of(prepared: PreparedScene, spacing_m: float) -> FlightLattice:
-    """The scene's lattice of ``spacing_m`` (built on first use, kept with the scene)."""
+def lattice_slots(scene: Scene, spacing_m: float) -> int:
+    """How many lattice slots (points before the F̄ test) a lattice of ``spacing_m`` has."""
+    extent = np.asarray(scene.region_hi, dtype=float) - np.asarray(scene.region_lo, dtype=float)
+    return int(np.prod(np.floor(extent / spacing_m + 1e-9) + 1))
+
+
+def lattice_of(prepared: PreparedScene, spacing_m: float) -> FlightLattice | None:
+    """The scene's lattice of ``spacing_m`` (built on first use, kept with the scene), or
+    None when it would exceed :data:`MAX_LATTICE_SLOTS` (a city-sized scene: the search
+    is then skipped rather than building millions of points during a plan)."""
     per = _LATTICES.setdefault(prepared, {})
     if spacing_m not in per:
-        per[spacing_m] = FlightLattice(prepared.scene, spacing_m)
+        big = lattice_slots(prepared.scene, spacing_m) > MAX_LATTICE_SLOTS
+        per[spacing_m] = None if big else FlightLattice(prepared.scene, spacing_m)
     return per[spacing_m]
 
 
@@ -289,6 +301,8 @@ def lattice_candidates(
     prepared = ctx.prepared
     scene = prepared.scene
     lat = lattice_of(prepared, spacing_m)
+    if lat is None:
+        return []
     pts = lat.points
     judge = channel or prepared.channel
     plan_ch = prepared.channel
