@@ -143,3 +143,26 @@ def test_no_lattice_is_built_for_a_city_sized_grid(worker: Worker) -> None:
     assert lattice_slots(planner.scene, fine) > MAX_LATTICE_SLOTS
     assert lattice_of(planner.prepared, fine) is None
     assert lattice_candidates(ctx, fine, 30.0, planner.evaluation_channel) == []
+
+
+def test_one_relay_prfi_plus_is_sooner_and_valid() -> None:
+    w = Worker(ExperimentConfig(figure="fig4", points=(150.0,), mc=3, seed=3))
+    planner = w.planner
+    scene = planner.scene
+    for i in (1, 2):
+        seed, d = w.draw(150.0, i)
+        req = PlanRequest(
+            bs=tuple(d.bs.tolist()),
+            ue=tuple(d.ue.tolist()),
+            rate_bps=150e6,
+            relays=1,
+            planner="prfi",
+            seed=planner_seed(seed),
+        )
+        prfi = planner.plan(req)
+        plus = planner.plan(PlanRequest(**{**req.__dict__, "planner": "prfi_plus"}))
+        assert prfi.status == plus.status == "success"
+        assert plus.connection_time_s < prfi.connection_time_s
+        for channel in (planner.planning_channel, planner.evaluation_channel):
+            ev = evaluate(plus.trajectories, channel, d.bs, d.ue, 150e6, 1e3, 2.5, 0.02, scene)
+            assert ev.feasible_rates and ev.speed_ok and ev.positions_ok, ev.problems
