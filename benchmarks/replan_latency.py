@@ -2,12 +2,12 @@
 
 Starts the node set (paper city; map, planner, bridge, relay_mission_node) as processes and
 a simulated relay fleet in this process (``prfi_ros.mission.sim_fleet``: loopback MAVLink,
-the stand-in for SITL), sends one RelayMission goal (start, keep_serving) and, once the
-relays fly, moves the UE by ``--step`` m every ``--every`` s on ``ue/position``. Per move
-it measures the wall time from the publish to the feedback that says the relays flew the
-new plan (phase flying, ``replans`` one more): plan from the relays' positions in the air,
-upload and download-verify on every relay, MISSION_SET_CURRENT to all at one moment.
-Target (issue 12): at most 1 s.
+the stand-in for SITL), sends one RelayMission goal (start, keep_serving, replan_on
+distance) and, once the UE is first served, moves the UE by ``--step`` m every ``--every`` s
+on ``ue/position``. Per move it measures the wall time from the publish to the feedback that
+says the relays flew the new plan (phase flying, ``replans`` one more): plan from the
+relays' positions in the air, upload and download-verify on every relay, MISSION_SET_CURRENT
+to all at one moment. Target (issue 12): at most 1 s.
 
     .venv/bin/python benchmarks/replan_latency.py            # 6 moves
     .venv/bin/python benchmarks/replan_latency.py -n 10 --json
@@ -75,8 +75,12 @@ def main() -> int:
         goal.ue.x, goal.ue.y = 95.0, 95.0
         goal.min_ue_rate_bps = 100e6
         goal.start, goal.keep_serving, goal.replan_distance_m = True, True, 5.0
+        goal.replan_on = "distance"  # every move replans (rate would keep a serving plan)
         call = client.send_goal(RelayMission, "relay_mission", goal, timeout_s=60.0)
-        call.wait_feedback(lambda f: f.phase == RelayMission.Feedback.PHASE_FLYING, 120.0, "flying")
+        # From the first service on: in the take-off the relays fly closer than the
+        # planner's min_separation_m (5 m), and a plan from there is refused.
+        serving = RelayMission.Feedback.PHASE_SERVING
+        call.wait_feedback(lambda f: f.phase == serving, 180.0, "serving")
         ue_y = 95.0
         for move in range(args.n):
             pause = time.monotonic() + args.every
