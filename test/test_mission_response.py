@@ -20,7 +20,7 @@ from prfi_ros.mission.response import (
     VehicleResponse,
     fit_response,
     simulate_velocity,
-    sitl_feed_forward,
+    sitl_control,
     sitl_response,
 )
 from prfi_ros.mission.timed import TimedOptions
@@ -91,31 +91,34 @@ def _demo_like_path():
 
 
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
-def test_with_lead_and_feed_forward_the_controller_keeps_the_plan(autopilot):
-    """Against the fitted SITL response, commanding the plan's velocity ahead by the
-    vehicle's mean delay (and, on PX4, the drag as acceleration feed-forward) keeps the
-    relay much nearer the plan than the plain command, at about the plan's speed."""
+def test_with_its_calibrated_settings_the_controller_keeps_the_plan(autopilot):
+    """Against the fitted SITL response, the timed mode as it flies that autopilot (the
+    plan's velocity commanded ahead by the vehicle's mean delay; on PX4 also the push of a
+    slow velocity loop and the plan followed 0.8 s ahead) keeps the relay much nearer the
+    plan than the plain command, within the 3 m target, never above the limit."""
     path = _demo_like_path()
     model = sitl_response(autopilot)
-    ff = sitl_feed_forward(autopilot)
+    cal = sitl_control(autopilot)
     plain = replay_timed(path, model, TimedOptions(lead_s=0.0, accel_ff_per_s=0.0), limit_mps=2.5)
     tuned = replay_timed(
         path,
         model,
-        TimedOptions(lead_s=None, accel_ff_per_s=None),
+        TimedOptions(lead_s=None, accel_ff_per_s=None, ahead_s=cal.get("ahead_s", 0.0)),
         limit_mps=2.5,
-        accel_ff_per_s=ff,
+        accel_ff_per_s=cal["accel_ff_per_s"],
+        push_per_s=cal["push_per_s"],
+        speed_margin_mps=cal["speed_margin_mps"],
     )
 
     def worst(flight):
         on = flight.t >= 0
         return float(np.linalg.norm(path.position_at(flight.t[on]) - flight.xyz[on], axis=1).max())
 
-    assert worst(tuned) < 0.7 * worst(plain)
-    assert worst(tuned) < 2.0
-    # PX4's PI velocity loop overshoots a step from the hover by about 0.06 m/s.
-    assert np.linalg.norm(tuned.velocity, axis=1).max() <= 2.5 + 0.1
-    np.testing.assert_allclose(tuned.xyz[-1], path.xyz[-1], atol=0.3)
+    # PX4's worst is the 0.8 s it follows ahead at the start (about 2 m), by design.
+    assert worst(tuned) < (0.7 if autopilot == "ardupilot" else 0.9) * worst(plain)
+    assert worst(tuned) < 3.0
+    assert np.linalg.norm(tuned.velocity, axis=1).max() <= 2.5
+    np.testing.assert_allclose(tuned.xyz[-1], path.xyz[-1], atol=0.5)  # 3 s after the end
 
 
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])

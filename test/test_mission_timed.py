@@ -20,12 +20,20 @@ from prfi_ros.mission import (
     build_mission,
     trajectory_from_arrays,
 )
-from prfi_ros.mission.params import prepare_vehicle, read_param, set_param
+from prfi_ros.mission.params import (
+    prepare_vehicle,
+    read_param,
+    restore_params,
+    set_flight_params,
+    set_param,
+)
 from prfi_ros.mission.testing import PX4_PARAMS, PeerScript, ScriptedPeer
 from prfi_ros.mission.timed import (
+    Controller,
     TimedOptions,
     VehicleClock,
     clock_lag,
+    control_settings,
     fly_timed,
     sample_times,
     velocity_command,
@@ -48,6 +56,68 @@ def test_parameters_are_read_set_and_echoed():
             assert peer.params["WPNAV_SPEED_UP"] == pytest.approx(310.0)
         finally:
             link.close()
+
+
+def test_flight_parameters_are_set_for_the_flight_and_restored_after_it():
+    params = dict(PX4_PARAMS) | {"MPC_XY_VEL_P_ACC": 1.8, "MPC_XY_VEL_I_ACC": 0.4}
+    with ScriptedPeer(PeerScript(autopilot=12, params=params)) as peer:
+        link = MavLink(peer.connection)
+        try:
+            wanted = {"MPC_XY_VEL_P_ACC": 3.0, "MPC_XY_VEL_I_ACC": 0.4}
+            checks = set_flight_params(link, 1, wanted, bytewise=True)
+            assert peer.params["MPC_XY_VEL_P_ACC"] == pytest.approx(3.0)
+            assert [(c.name, c.before, c.after) for c in checks] == [
+                ("MPC_XY_VEL_P_ACC", pytest.approx(1.8), pytest.approx(3.0)),
+                ("MPC_XY_VEL_I_ACC", pytest.approx(0.4), pytest.approx(0.4)),  # kept
+            ]
+            assert restore_params(link, 1, checks, bytewise=True) == []
+            assert peer.params["MPC_XY_VEL_P_ACC"] == pytest.approx(1.8)
+        finally:
+            link.close()
+
+
+def test_px4_sitl_flies_with_raised_velocity_gains_and_a_push_ardupilot_without():
+    px4, copter = control_settings(TimedOptions(), 12), control_settings(TimedOptions(), 3)
+    assert px4.flight_params["MPC_XY_VEL_I_ACC"] > 0.4  # PX4's default creeps for seconds
+    assert px4.push_per_s > 0 and px4.ahead_s > 0
+    assert copter.flight_params == {} and copter.push_per_s == 0 and copter.ahead_s == 0
+    assert control_settings(TimedOptions(flight_params={}), 12).flight_params == {}
+
+
+def _level_leg():
+    return trajectory_from_arrays(1, [0.0, 40.0], [[0.0, 0.0, 5.0], [100.0, 0.0, 5.0]])
+
+
+def test_the_push_keeps_the_velocity_sent_at_the_limit_and_adds_acceleration():
+    """A relay behind a leg planned at the limit whose vehicle flies 0.2 m/s below its
+    setpoint: the cap adapts above the limit, the velocity sent stays at the limit and the
+    excess goes out as a horizontal acceleration along it; without the push, none."""
+    path = _level_leg()
+    pushed = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08, push_per_s=3.0)
+    plain = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08)
+    for k in range(200):
+        t = 5.0 + 0.05 * k
+        behind = path.position_at(t)[0] - [3.0, 0.0, 0.0]
+        for control in (pushed, plain):
+            u = control.velocity(t, 0.05, behind, np.array([2.3, 0.0, 0.0]))
+            assert np.linalg.norm(u) <= 2.5 + 1e-9
+    assert pushed.cap > 2.5
+    assert pushed.accel[0] > 0.1 and pushed.accel[1] == pushed.accel[2] == 0.0
+    assert plain.cap <= 2.5 and not plain.accel.any()
+    # Flying faster than the target on plan: the cap comes down, no push.
+    for k in range(200):
+        t = 20.0 + 0.05 * k
+        pushed.velocity(t, 0.05, path.position_at(t)[0] + [3.0, 0, 0], np.array([2.5, 0, 0]))
+    assert pushed.cap < 2.5 and not pushed.accel.any()
+
+
+def test_ahead_follows_the_plan_that_far_ahead_of_its_clock():
+    path = _level_leg()
+    control = Controller(path, 3.0, TimedOptions(ahead_s=0.8))  # the cap does not bite
+    at = path.position_at(10.8)[0]  # where the plan is 0.8 s later: no correction
+    u = control.velocity(10.0, 0.05, at, np.array([2.5, 0.0, 0.0]))
+    np.testing.assert_allclose(u, [2.5, 0.0, 0.0], atol=1e-9)
+    assert control.lead_total_s == pytest.approx(0.8)
 
 
 def test_px4_gets_the_mission_s_vertical_speeds_and_a_low_take_off_is_refused():

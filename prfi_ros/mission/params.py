@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from prfi_ros.mission.errors import LinkError, StartError
+from prfi_ros.mission.errors import LinkError, MissionError, StartError
 from prfi_ros.mission.items import Mission
 from prfi_ros.mission.link import MavLink
 
@@ -220,3 +220,48 @@ def prepare_vehicle(
                 f"the missions with --takeoff-alt {minimum:g} or more",
             )
     return out
+
+
+def set_flight_params(
+    link: MavLink,
+    system: int,
+    params: dict[str, float],
+    *,
+    bytewise: bool = False,
+    timeout_s: float = 1.0,
+    why: str = "for the flight",
+) -> list[ParamCheck]:
+    """Set each of ``params`` (name: value) for a flight; what each was before is in the
+    returned checks, for :func:`restore_params` afterwards."""
+    out = []
+    for name, value in params.items():
+        before = read_param(link, system, name, bytewise=bytewise, timeout_s=timeout_s).value
+        after = before
+        if not math.isclose(before, value, rel_tol=1e-4, abs_tol=1e-4):
+            after = set_param(link, system, name, value, bytewise=bytewise, timeout_s=timeout_s)
+            after = after.value
+        out.append(ParamCheck(name, before, after, why))
+    return out
+
+
+def restore_params(
+    link: MavLink,
+    system: int,
+    checks: list[ParamCheck],
+    *,
+    bytewise: bool = False,
+    timeout_s: float = 1.0,
+) -> list[str]:
+    """Set every parameter of ``checks`` that changed back to its value before; the names
+    that could not be restored (no answer), not raised: the flight is over either way."""
+    failed = []
+    for check in checks:
+        if check.before == check.after:
+            continue
+        try:
+            set_param(
+                link, system, check.name, check.before, bytewise=bytewise, timeout_s=timeout_s
+            )
+        except MissionError:
+            failed.append(check.name)
+    return failed

@@ -157,6 +157,8 @@ def replay_timed(
     after_end_s: float = 3.0,
     report_age_s: float = 0.05,
     accel_ff_per_s: float = 0.0,
+    push_per_s: float = 0.0,
+    speed_margin_mps: float | None = None,
 ) -> TimedReplay:
     """The timed mode's controller (:class:`~prfi_ros.mission.timed.Controller`) flying
     ``path`` with a vehicle that answers as ``response`` (fitted to SITL:
@@ -165,8 +167,10 @@ def replay_timed(
     The vehicle holds the path's start until the streaming begins (``lead_s`` before plan
     time 0), its position reports reach the controller ``report_age_s`` late, and the
     controller extrapolates them by the reported velocity as the real one does. Options
-    left ``None`` (``lead_s``, ``accel_ff_per_s``) are taken as the real flight takes them:
-    the feed-forward ``accel_ff_per_s`` and the mean delays of ``response`` with it.
+    left ``None`` (``lead_s``, ``accel_ff_per_s``, ``push_per_s``, ``speed_margin_mps``) are
+    taken as the real flight takes them: the feed-forward ``accel_ff_per_s``, the push
+    ``push_per_s`` and margin given here (as the autopilot's calibration gives them) and the
+    mean delays of ``response`` with that feed-forward.
     """
     from prfi_ros.mission.timed import Controller, TimedOptions
 
@@ -175,10 +179,14 @@ def replay_timed(
         np.max(np.linalg.norm(np.diff(path.xyz, axis=0), axis=1) / np.diff(path.t))
     )
     ff = accel_ff_per_s if opts.accel_ff_per_s is None else opts.accel_ff_per_s
-    if opts.lead_s is None:
-        control = Controller(path, limit, opts, response.lead_s(ff), response.lead_z_s, ff)
-    else:
-        control = Controller(path, limit, opts, opts.lead_s, opts.lead_s, ff)
+    push = push_per_s if opts.push_per_s is None else opts.push_per_s
+    margin = 0.03 if speed_margin_mps is None else speed_margin_mps
+    leads = (
+        (response.lead_s(ff), response.lead_z_s)
+        if opts.lead_s is None
+        else (opts.lead_s, opts.lead_s)
+    )
+    control = Controller(path, limit, opts, *leads, ff, speed_margin_mps=margin, push_per_s=push)
     lead = control.lead_total_s
     period, dt = 1.0 / opts.rate_hz, 0.01
     steps = round(period / dt)
@@ -188,15 +196,17 @@ def replay_timed(
     end = float(path.t[-1]) + after_end_s
     x, v, s = path.xyz[0].astype(float).copy(), np.zeros(3), np.zeros(2)
     history: list[tuple[np.ndarray, np.ndarray]] = [(x.copy(), v.copy())] * (age + 1)
-    pending = [np.zeros(3)] * (lag + 1)  # commands on their way to the controller
+    # Commands (velocity, acceleration feed-forward) on their way to the controller.
+    pending = [(np.zeros(3), np.zeros(3))] * (lag + 1)
     rows_t, rows_x, rows_v, rows_u = [], [], [], []
     while t <= end:
         seen_x, seen_v = history[-1 - age]
         u = control.velocity(t, period, seen_x + seen_v * report_age_s, seen_v)
         rows_t.append(t), rows_x.append(x.copy()), rows_v.append(v.copy()), rows_u.append(u)
         for _ in range(steps):
-            pending.append(u)
-            v_next, s = response.step(v, s, pending.pop(0), dt, ff)
+            pending.append((u, control.accel.copy()))
+            command, accel = pending.pop(0)
+            v_next, s = response.step(v, s, command, dt, accel=accel)
             x = x + 0.5 * (v + v_next) * dt
             v = v_next
             history.append((x.copy(), v.copy()))

@@ -43,13 +43,21 @@ class VehicleResponse:
     tau_z_s: float = 0.5
 
     def step(
-        self, v: np.ndarray, s: np.ndarray, u: np.ndarray, dt: float = DT, ff: float = 0.0
+        self,
+        v: np.ndarray,
+        s: np.ndarray,
+        u: np.ndarray,
+        dt: float = DT,
+        ff: float = 0.0,
+        accel: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """``(velocity m/s, integral m/s²)`` ``dt`` s after ``(v, s)`` under the command
-        ``u`` (already delayed) with ``ff * u`` sent as the acceleration feed-forward
-        (m/s², horizontal; see :func:`~prfi_ros.mission.timed.velocity_command`)."""
+        ``u`` (already delayed) with ``ff * u``, or ``accel`` if given (m/s², ENU, its
+        horizontal part), sent as the acceleration feed-forward (see
+        :class:`~prfi_ros.mission.timed.Controller`)."""
         e = u[:2] - v[:2]
-        a = self.p_per_s * e + s - self.drag_per_s * v[:2] + ff * u[:2]
+        a = self.p_per_s * e + s - self.drag_per_s * v[:2]
+        a = a + (ff * u[:2] if accel is None else np.asarray(accel, dtype=float)[:2])
         norm = float(np.hypot(a[0], a[1]))
         limited = norm > self.accel_mps2
         if limited:
@@ -171,11 +179,12 @@ def sitl_response(autopilot: str) -> VehicleResponse:
     return VehicleResponse(**CALIBRATION[autopilot]["response"])
 
 
-def sitl_feed_forward(autopilot: str) -> float:
-    """The acceleration feed-forward (1/s, times the commanded velocity) the timed mode
-    sends ``autopilot``'s SITL vehicle: its fitted drag on PX4 (whose velocity loop
-    otherwise creeps up to a command for seconds), 0 on ArduCopter."""
+def sitl_control(autopilot: str) -> dict:
+    """How the timed mode flies ``autopilot``'s SITL vehicle (``accel_ff_per_s``,
+    ``speed_margin_mps``, ``push_per_s``, ``flight_params``, ``ahead_s``: see
+    :class:`~prfi_ros.mission.timed.TimedOptions`), from its calibration."""
     from prfi_ros.mission.sitl_calibration import CALIBRATION
 
     sitl_response(autopilot)  # the name is checked there
-    return float(CALIBRATION[autopilot]["accel_ff_per_s"])
+    keys = ("accel_ff_per_s", "speed_margin_mps", "push_per_s", "flight_params", "ahead_s")
+    return {k: CALIBRATION[autopilot][k] for k in keys if k in CALIBRATION[autopilot]}

@@ -22,6 +22,9 @@ CALIBRATION: dict[str, dict] = {
             "tau_z_s": 0.579,
         },
         "accel_ff_per_s": 0.0,
+        "speed_margin_mps": 0.03,
+        "push_per_s": 0.0,
+        "flight_params": {},
         "vehicle": "ArduCopter 4.7.0-dev SITL (ArduPilot 90700977c5), GUIDED, WPNAV_ACCEL 250",
         "measured": "2026-12-17, demo plan, timed mode with lead, load average 18-21 on 2 cores, "
         "vehicle clocks 0.02 s behind real time over the flight",
@@ -37,9 +40,18 @@ CALIBRATION: dict[str, dict] = {
             "accel_mps2": 3.728,
             "tau_z_s": 0.168,
         },
-        # Sent: 0.5 /s, below the fitted drag. Measured on the demo plan: 0.725 /s flew up to
-        # 2.60-2.64 m/s (its integral on top), none lagged 6.5 m behind (the creep).
-        "accel_ff_per_s": 0.5,
+        # How the timed mode flies it (2026-12-20, demo plan, load 7-9; docs/MISSION.md): its
+        # horizontal velocity-loop gains raised for the flight (the defaults creep up to a
+        # command for seconds against SIH's drag), no drag feed-forward (0.5-0.725 /s flew
+        # 2.52-2.64 m/s), 0.08 m/s below the limit (sample noise), the excess of the adapted
+        # cap over the limit sent as acceleration (3 /s), the plan followed 0.8 s ahead.
+        # The response above is still the fit to the default gains (its mean delay, 1.29 s
+        # with no feed-forward, is the lead these settings were measured with).
+        "accel_ff_per_s": 0.0,
+        "speed_margin_mps": 0.08,
+        "push_per_s": 3.0,
+        "ahead_s": 0.8,
+        "flight_params": {"MPC_XY_VEL_P_ACC": 3.0, "MPC_XY_VEL_I_ACC": 3.0},
         "vehicle": "PX4 v1.15.2 SITL (SIH quad), OFFBOARD, default MPC_XY_VEL_P/I_ACC 1.8/0.4",
         "measured": "2026-12-17, demo plan, timed mode with lead and a 0.725 /s feed-forward, "
         "load average 18-21 on 2 cores, vehicle clocks 0.55 / 0.90 s behind real time over the "

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from prfi_ros.mission.errors import StartError
+from prfi_ros.mission.errors import MissionError, StartError
 from prfi_ros.mission.flight_path import flight_path, velocity_at
 from prfi_ros.mission.geodesy import global_to_enu
 from prfi_ros.mission.items import (
@@ -47,9 +47,10 @@ from prfi_ros.mission.items import (
     MAV_CMD_NAV_WAYPOINT,
     Mission,
 )
+from prfi_ros.mission.params import ParamCheck, restore_params, set_flight_params
 from prfi_ros.mission.plan_file import Trajectory
 from prfi_ros.mission.replay import item_positions
-from prfi_ros.mission.response import sitl_feed_forward, sitl_response
+from prfi_ros.mission.response import sitl_control, sitl_response
 from prfi_ros.mission.start import MAV_RESULT_ACCEPTED, StartReport, _command, start_missions
 from prfi_ros.mission.telemetry import (
     Recording,
@@ -85,8 +86,20 @@ class TimedOptions:
     the mode switch, streaming after the path ends, silence that counts as link loss (s),
     the position gain (1/s) and the speed cap (m/s; default: each relay's fastest leg),
     commanded ``speed_margin_mps`` below it (the vehicles overshoot a commanded speed by a
-    few cm/s: measured on ArduCopter SITL, 2.55 m/s flown for 2.50 commanded), its
-    adaptation rate (1/s) and upper bound (m/s, default the limit: never above it).
+    few cm/s: measured on ArduCopter SITL, 2.55 m/s flown for 2.50 commanded; ``None``: the
+    autopilot's SITL calibration), its adaptation rate (1/s) and upper bound (m/s, default
+    the limit: never above it).
+
+    ``push_per_s``: where the adapted cap would go above the limit (a vehicle flying slower
+    than its velocity setpoint), the velocity sent stays at the limit and the excess, times
+    this gain, is sent as a horizontal acceleration feed-forward instead (1/s; at most
+    ``push_high_mps`` above the limit; ``None``: the calibration's, PX4 3.0, ArduCopter 0:
+    off). ``flight_params``: vehicle parameters set for the timed flight and restored at its
+    end (``None``: the calibration's; PX4 SITL: its horizontal velocity-loop gains).
+    ``ahead_s``: follow the plan this far ahead of its clock (s; ``None``: the calibration's,
+    PX4 0.4, ArduCopter 0): a vehicle that flies a leg planned at the speed limit
+    ``speed_margin_mps`` slower falls behind along it; starting the leg that much ahead
+    splits that lag around the plan instead of only behind it.
 
     ``lead_s``: command the plan's velocity this far ahead (s, every axis; ``None``: the
     autopilot's fitted SITL response, :func:`control_settings`); ``smooth_s``: a first-order
@@ -100,12 +113,16 @@ class TimedOptions:
     link_loss_s: float = 2.5
     gain_per_s: float = 1.0
     speed_limit_mps: float | None = None
-    speed_margin_mps: float = 0.03
+    speed_margin_mps: float | None = None
     cap_gain_per_s: float = 0.5
     cap_high_mps: float | None = None
     lead_s: float | None = None
     smooth_s: float = 0.0
     accel_ff_per_s: float | None = None
+    push_per_s: float | None = None
+    push_high_mps: float = 0.3
+    flight_params: dict[str, float] | None = None
+    ahead_s: float | None = None
 
 
 @dataclass
@@ -152,21 +169,50 @@ def _set_mode(up: MissionUploader, which: str, timeout_s: float = 1.5) -> tuple[
     return set_custom_mode(up, main, sub, timeout_s)
 
 
-def control_settings(opts: TimedOptions, autopilot: int) -> tuple[float, float, float]:
-    """``(lead_s, lead_z_s, accel_ff_per_s)`` for a vehicle of ``autopilot``
-    (``MAV_AUTOPILOT``): the options' where given, else from its SITL vehicle's fitted
-    response (:func:`~prfi_ros.mission.response.sitl_response`: the feed-forward its
-    calibration uses, the mean delays with it); 0 for other autopilots."""
+@dataclass(frozen=True)
+class ControlSettings:
+    """What the controller of one relay uses (s, s, 1/s, m/s, 1/s), and the vehicle
+    parameters set for the flight."""
+
+    lead_s: float = 0.0
+    lead_z_s: float = 0.0
+    accel_ff_per_s: float = 0.0
+    speed_margin_mps: float = 0.03
+    push_per_s: float = 0.0
+    flight_params: dict[str, float] = field(default_factory=dict)
+    ahead_s: float = 0.0
+
+
+def control_settings(opts: TimedOptions, autopilot: int) -> ControlSettings:
+    """The settings for a vehicle of ``autopilot`` (``MAV_AUTOPILOT``): the options' where
+    given, else its SITL vehicle's calibration
+    (:data:`~prfi_ros.mission.sitl_calibration.CALIBRATION`; the leads are the mean delays
+    of its fitted response, :func:`~prfi_ros.mission.response.sitl_response`, with its
+    feed-forward); other autopilots: no lead, feed-forward, push or parameters."""
     name = {3: "ardupilot", 12: "px4"}.get(autopilot)
-    model = sitl_response(name) if name is not None else None
+    cal = sitl_control(name) if name is not None else {}
     ff = opts.accel_ff_per_s
     if ff is None:
-        ff = sitl_feed_forward(name) if name is not None else 0.0
+        ff = float(cal.get("accel_ff_per_s", 0.0))
     if opts.lead_s is not None:
-        return opts.lead_s, opts.lead_s, ff
-    if model is None:
-        return 0.0, 0.0, ff
-    return model.lead_s(ff), model.lead_z_s, ff
+        lead, lead_z = opts.lead_s, opts.lead_s
+    elif name is None:
+        lead, lead_z = 0.0, 0.0
+    else:
+        model = sitl_response(name)
+        lead, lead_z = model.lead_s(ff), model.lead_z_s
+    margin = opts.speed_margin_mps
+    push, ahead = opts.push_per_s, opts.ahead_s
+    params = opts.flight_params
+    return ControlSettings(
+        lead,
+        lead_z,
+        ff,
+        float(cal.get("speed_margin_mps", 0.03)) if margin is None else margin,
+        float(cal.get("push_per_s", 0.0)) if push is None else push,
+        dict(cal.get("flight_params", {})) if params is None else dict(params),
+        float(cal.get("ahead_s", 0.0)) if ahead is None else ahead,
+    )
 
 
 def velocity_command(
@@ -322,6 +368,28 @@ def begin_timed(
     trio = list(zip(uploaders, missions, paths, strict=True))
     followers = [_Follower(up, m, p, opts) for up, m, p in trio]
     for f in followers:
+        if not f.settings.flight_params:
+            continue
+        try:
+            f.param_checks = set_flight_params(
+                f.up.link,
+                f.up.target_system,
+                f.settings.flight_params,
+                bytewise=f.px4,
+                why="for the timed flight, restored after it",
+            )
+        except MissionError as exc:
+            for back in followers:
+                back.restore_params()
+            raise StartError(
+                f"uav{f.mission.uav}",
+                f"cannot set UAV {f.mission.uav}'s timed-flight parameters ({exc.message}). "
+                "Every relay is holding at its safe take-off height in its mission (AUTO): "
+                "land them or start the missions.",
+                started=[m.uav for m in missions],
+            ) from exc
+        say(f.mission.uav, "parameters: " + "; ".join(c.describe() for c in f.param_checks))
+    for f in followers:
         request_position(f.up.link, f.up.target_system, opts.rate_hz)
     # Hold first (the plan's start, which is the hold point), then the streamed mode: the
     # autopilots need setpoints before they take it.
@@ -334,6 +402,8 @@ def begin_timed(
         if result != MAV_RESULT_ACCEPTED:
             for back in followers[: k + 1]:
                 _set_mode(back.up, "mission")  # back to the hold in AUTO
+            for back in followers:
+                back.restore_params()
             why = "no answer" if result is None else f"MAV_RESULT {result}"
             raise StartError(
                 f"uav{f.mission.uav}",
@@ -395,6 +465,10 @@ class TimedFlight:
         else:
             for f in followers:
                 _hand_back(f.up, f.mission)
+        for f in followers:
+            failed = f.restore_params()
+            if failed:
+                self.say(f.mission.uav, f"could not restore {', '.join(failed)} (no answer)")
         recordings = [f.recording() for f in followers]
         fallbacks = {f.mission.uav: f.fallbacks for f in followers if f.fallbacks}
         commands = [np.array(f.sent, dtype=float).reshape(-1, 4) for f in followers]
@@ -470,6 +544,12 @@ class Controller:
     plan is now, at most ``cap`` (3-D). ``cap`` starts ``speed_margin_mps`` below the limit
     and adapts (``cap_gain_per_s``, between half the limit and ``cap_high_mps``) while the
     command is saturated, so the *flown* speed comes to the target, never above the limit.
+    With ``push_per_s`` > 0 the cap may adapt up to ``push_high_mps`` above the limit; the
+    velocity sent never exceeds the limit and :attr:`accel` (m/s², horizontal) carries the
+    excess as an acceleration feed-forward: a
+    vehicle whose velocity loop flies below its setpoint (PX4 SITL: 0.05-0.1 m/s in level
+    flight) is pushed to the target speed, and its vertical command is limited to what
+    the cap leaves beside the horizontal speed it flies.
     """
 
     def __init__(
@@ -480,14 +560,26 @@ class Controller:
         lead_s: float = 0.0,
         lead_z_s: float | None = None,
         accel_ff_per_s: float = 0.0,
+        *,
+        speed_margin_mps: float = 0.03,
+        push_per_s: float = 0.0,
+        ahead_s: float = 0.0,
     ) -> None:
         self.path, self.opts, self.lead_s = path, opts, float(lead_s)
         self.lead_z_s = self.lead_s if lead_z_s is None else float(lead_z_s)
         self.accel_ff_per_s = float(accel_ff_per_s)
+        self.push_per_s = float(push_per_s)
+        self.ahead_s = float(opts.ahead_s if opts.ahead_s is not None else ahead_s)
         self.limit = float(limit_mps)
-        self.target = max(self.limit - opts.speed_margin_mps, 0.5 * self.limit)
+        margin = opts.speed_margin_mps if opts.speed_margin_mps is not None else speed_margin_mps
+        self.target = max(self.limit - margin, 0.5 * self.limit)
         high = self.limit if opts.cap_high_mps is None else opts.cap_high_mps
+        if self.push_per_s > 0:
+            high = max(high, self.limit + opts.push_high_mps)
         self.cap_bounds = (0.5 * self.limit, max(high, self.target))
+        #: The acceleration feed-forward (m/s², ENU, horizontal) that goes with the last
+        #: command: ``accel_ff_per_s`` times it plus the push.
+        self.accel = np.zeros(3)
         self.cap = self.target
         self._saturated_s = 0.0
         self._smoothed = np.zeros(3)
@@ -495,12 +587,13 @@ class Controller:
     @property
     def lead_total_s(self) -> float:
         """How long before plan time 0 the first command that moves goes out (s)."""
-        return max(self.lead_s, self.lead_z_s) + self.opts.smooth_s
+        return max(self.lead_s, self.lead_z_s) + self.opts.smooth_s + self.ahead_s
 
     def velocity(
         self, t: float, dt: float, xyz: np.ndarray | None, v: np.ndarray | None
     ) -> np.ndarray:
         """The command for plan time ``t`` (s; before ``-lead_s``: hold the start)."""
+        t = t + self.ahead_s
         plan_xyz = self.path.position_at(max(t, 0.0))[0]
         smooth = self.opts.smooth_s
         plan_v = np.zeros(3)
@@ -510,8 +603,8 @@ class Controller:
         if smooth > 0:  # a first-order filter: it never leaves the plan's velocities' hull
             self._smoothed += (plan_v - self._smoothed) * (1.0 - math.exp(-dt / smooth))
             plan_v = self._smoothed.copy()
+        wanted = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, 1e9)
         if xyz is not None and v is not None:
-            wanted = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, 1e9)
             speed = float(np.linalg.norm(v))
             low, high = self.cap_bounds
             if float(np.linalg.norm(wanted)) <= self.cap:
@@ -522,9 +615,27 @@ class Controller:
                 # Steer the flown speed only once it has settled near the cap (not while
                 # accelerating from a hover or a corner: that would wind the cap up).
                 if self._saturated_s > 1.0 and abs(speed - self.cap) < 0.6:
-                    self.cap += self.opts.cap_gain_per_s * (self.target - speed) * dt
+                    # With the push, too fast comes down four times as quickly as too slow
+                    # goes up (the push acts at once; PX4 SITL flew 2.53 m/s for 2.50 sent).
+                    fast = 4.0 if self.push_per_s > 0 and speed > self.target else 1.0
+                    self.cap += fast * self.opts.cap_gain_per_s * (self.target - speed) * dt
             self.cap = min(max(self.cap, low), high)
-        return velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, self.cap)
+        cap = min(self.cap, self.limit)
+        out = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, cap)
+        if v is not None and self.push_per_s > 0:
+            # The vertical command no faster than the cap leaves beside the horizontal speed
+            # flown now: at a corner the vertical speed (quick to answer) must not add to a
+            # horizontal one still coming down (PX4 SITL: 2.53 m/s flown at 2.42 sent).
+            flown_h = float(np.hypot(v[0], v[1]))
+            room = math.sqrt(max(cap**2 - flown_h**2, 0.0))
+            out[2] = min(max(out[2], -room), room)
+        self.accel = self.accel_ff_per_s * out
+        self.accel[2] = 0.0
+        excess = min(float(np.linalg.norm(wanted)), self.cap) - self.limit
+        horizontal = float(np.hypot(out[0], out[1]))
+        if self.push_per_s > 0 and excess > 0 and horizontal > 1e-6:
+            self.accel[:2] += self.push_per_s * excess * out[:2] / horizontal
+        return out
 
 
 class _Follower:
@@ -535,9 +646,22 @@ class _Follower:
     ) -> None:
         self.up, self.mission, self.path, self.opts = up, mission, path, opts
         kind = up.autopilot.autopilot if up.autopilot is not None else 3
-        lead, lead_z, ff = control_settings(opts, kind)
+        got = self.settings = control_settings(opts, kind)
         limit = opts.speed_limit_mps or mission.speed_limit_mps
-        self.control = Controller(path, limit, opts, lead, lead_z, ff)
+        self.control = Controller(
+            path,
+            limit,
+            opts,
+            got.lead_s,
+            got.lead_z_s,
+            got.accel_ff_per_s,
+            speed_margin_mps=got.speed_margin_mps,
+            push_per_s=got.push_per_s,
+            ahead_s=got.ahead_s,
+        )
+        self.px4 = kind == 12
+        #: The parameters set for the flight (restored at its end).
+        self.param_checks: list[ParamCheck] = []
         self._last_command = time.monotonic()
         self.mode_name = str(MODES.get(kind, MODES[3])["timed_name"])
         self.rows: list[tuple[float, ...]] = []
@@ -553,6 +677,14 @@ class _Follower:
         self.on_mission = False
         self.heard_again: float | None = None
         self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
+
+    def restore_params(self) -> list[str]:
+        """Set the parameters changed for the flight back; the names that did not answer."""
+        failed = restore_params(
+            self.up.link, self.up.target_system, self.param_checks, bytewise=self.px4
+        )
+        self.param_checks = [c for c in self.param_checks if c.name in failed]
+        return failed
 
     def heard(self, msg: object, t0: float) -> None:
         now = time.monotonic()
@@ -589,8 +721,8 @@ class _Follower:
             when, xyz, flown = self._where
             xyz = xyz + flown * min(max(now - when, 0.0), 1.0)
         v = self.control.velocity(t, dt, xyz, flown)
-        ff = self.control.accel_ff_per_s
-        _send_velocity(self.up, v, int(max(t, 0.0) * 1000), ff * v if ff else None)
+        pushed = self.control.accel_ff_per_s or self.control.push_per_s
+        _send_velocity(self.up, v, int(max(t, 0.0) * 1000), self.control.accel if pushed else None)
         if self.t0 is not None:
             self.sent.append((now - self.t0, float(v[0]), float(v[1]), float(v[2])))
 
