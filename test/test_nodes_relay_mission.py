@@ -137,6 +137,15 @@ def test_a_goal_that_is_served_succeeds_with_the_achieved_connection_time(
             )
             assert not any(p.modes for p in peers)  # not stopped: it serves on
             nodes.check_alive()
+            # A failure after the success is answered too: the outcome was logged from one
+            # call site at either severity, which rclpy refuses ("Logger severity cannot be
+            # changed between calls") and the action callback raised instead of answering.
+            bad = client.send_goal(RelayMission, "relay_mission", goal(min_ue_rate_bps=-5e6))
+            status, result = bad.result()
+            assert status == GoalStatus.STATUS_ABORTED
+            assert result.error_code == Result.INVALID_ARGUMENT, result.error_msg
+            assert "min_ue_rate_bps" in result.error_msg
+            nodes.check_alive()
     finally:
         for peer in peers:
             peer.close()

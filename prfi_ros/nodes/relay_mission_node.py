@@ -42,6 +42,7 @@ from prfi_ros.live.runner import (
 )
 from prfi_ros.nodes.map_codec import map_from_message, point_array
 from prfi_ros.nodes.mission_messages import plan_trajectories
+from prfi_ros.nodes.outcome_log import log_outcome
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.nodes.spin import run_node
@@ -397,8 +398,7 @@ class RelayMissionNode(Node):
         if outcome.plan is not None:
             result.plan = outcome.plan
         result.replans = int(outcome.replans)
-        log = self.get_logger().info if outcome.code == 0 else self.get_logger().warning
-        log(f"relay_mission: {result.error_msg}")
+        log_outcome(self.get_logger(), outcome.code == 0, f"relay_mission: {result.error_msg}")
         if outcome.code == ErrorCode.SUCCESS:
             handle.succeed()
         elif outcome.code == ErrorCode.CANCELED and handle.is_cancel_requested:

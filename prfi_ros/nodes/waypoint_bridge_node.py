@@ -35,7 +35,6 @@ from dataclasses import dataclass, field, replace
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import MultiThreadedExecutor
-from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -60,6 +59,7 @@ from prfi_ros.mission import (
 from prfi_ros.mission.inflight import hold_position, return_home, switch_missions
 from prfi_ros.mission.timed import TimedFlight, TimedOptions, begin_timed
 from prfi_ros.nodes.mission_messages import plan_trajectories
+from prfi_ros.nodes.outcome_log import log_outcome
 from prfi_ros.nodes.parameters import ParamSpec, current_values, declare, parameter_validator
 from prfi_ros.nodes.qos import LATCHED_QOS
 from prfi_ros.nodes.spin import run_node
@@ -186,16 +186,6 @@ class UavLink:
     progress_at: float = -math.inf
     progress_state: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
-
-
-def _log_outcome(logger: RcutilsLogger, ok: bool, text: str) -> None:
-    """Log ``text`` as info (ok) or a warning, each from its own line: rclpy refuses a
-    second severity from one call site ("Logger severity cannot be changed between
-    calls"), which made the first failure after a success an unexpected error."""
-    if ok:
-        logger.info(text)
-    else:
-        logger.warning(text)
 
 
 class WaypointBridgeNode(Node):
@@ -526,7 +516,7 @@ class WaypointBridgeNode(Node):
         if ok_uavs:
             parts.insert(0, f"uploaded and verified: UAV {', '.join(map(str, ok_uavs))}")
         message = "; ".join(parts)
-        _log_outcome(self.get_logger(), not failed, f"upload_missions: {message}")
+        log_outcome(self.get_logger(), not failed, f"upload_missions: {message}")
         return not failed, message
 
     def _on_upload(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -760,7 +750,7 @@ class WaypointBridgeNode(Node):
             ok = ok and why is None
             parts.append(f"UAV {link.uav}: {why or what + ' accepted'}")
         text = "; ".join(parts)
-        _log_outcome(self.get_logger(), ok, f"{what}_missions: {text}")
+        log_outcome(self.get_logger(), ok, f"{what}_missions: {text}")
         return ok, text
 
     # ------------------------------------------------------------------ export
