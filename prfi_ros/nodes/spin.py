@@ -13,8 +13,10 @@ the machine was loaded.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -82,4 +84,25 @@ def run_node(
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+    _exit_if_work_abandoned(code)
     return code
+
+
+def _exit_if_work_abandoned(code: int) -> None:
+    """End the process at once with ``code`` while abandoned work still runs on a daemon thread.
+
+    A plan dropped at shutdown goes on in numpy/scipy on its daemon thread; finalizing the
+    interpreter under it was seen to end the planner with SIGSEGV instead of exit status 0
+    (once, on a loaded machine). With such a thread alive, flush and ``os._exit`` instead.
+    """
+    current = threading.current_thread()
+    busy = [
+        t
+        for t in threading.enumerate()
+        if t is not current and t.daemon and t.is_alive() and t.name != "supervisor-watch"
+    ]
+    if busy:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
