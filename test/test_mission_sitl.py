@@ -22,7 +22,6 @@ import pytest
 
 from prfi_ros.mission import (
     MissionOptions,
-    MissionRejectedError,
     Origin,
     StartError,
     build_missions,
@@ -30,7 +29,14 @@ from prfi_ros.mission import (
 )
 from prfi_ros.mission.flight_path import flight_path
 from prfi_ros.mission.readiness import wait_ready
-from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.mission.sitl import (
+    fly,
+    free_instance,
+    home_of,
+    open_link,
+    start_vehicle,
+    upload_when_ready,
+)
 from prfi_ros.mission.telemetry import record
 from prfi_ros.mission.timed import begin_timed
 from prfi_ros.mission.uploader import MissionUploader
@@ -148,15 +154,7 @@ def test_a_refused_arm_says_the_autopilot_s_reason(tmp_path):
         mission = build_missions(plan, ORIGIN, "ardupilot")[0]
         up = MissionUploader(link, vehicle.system_id, uav=1)
         # Just booted, ArduCopter refuses missions for a few seconds (NO_SPACE): retry.
-        deadline = time.monotonic() + 25.0
-        while True:
-            try:
-                up.upload(mission)
-                break
-            except MissionRejectedError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(1.0)
+        upload_when_ready(up, mission, timeout_s=25.0)
         t0 = time.monotonic()
         with pytest.raises(StartError) as err:
             start_missions([up], [mission], ready_timeout_s=3.0)

@@ -117,6 +117,13 @@ def _spread_along(
     return out
 
 
+def _waypoints(times: np.ndarray, points: list[np.ndarray]) -> Trajectory:
+    """The trajectory through ``points`` at ``times`` (s), without the zero-length steps
+    (a phase of no duration, e.g. a hover the relay need not wait)."""
+    keep = np.concatenate([[True], np.diff(times) > 0])
+    return Trajectory(times[keep], np.stack(points)[keep])
+
+
 def _direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Horizontal unit vector from ``a`` to ``b`` (x if they share x, y)."""
     v = np.array([b[0] - a[0], b[1] - a[1], 0.0])
@@ -137,9 +144,7 @@ def _one_after_another(
     out = []
     for j in range(own.shape[0]):
         times = np.array([0.0, climb[j], begin[j], begin[j] + leg[j]])
-        pts = np.stack([own[j], tops[j], tops[j], targets[j]])
-        keep = np.concatenate([[True], np.diff(times) > 0])
-        out.append(Trajectory(times[keep], pts[keep]))
+        out.append(_waypoints(times, [own[j], tops[j], tops[j], targets[j]]))
     return out
 
 
@@ -167,9 +172,7 @@ def _in_lanes(
         times = np.array(
             [0.0, legs[0][j], begin[1], begin[1] + legs[1][j], begin[2], begin[2] + legs[2][j]]
         )
-        pts = np.stack([own[j], tops[j], tops[j], side[j], side[j], ends[j]])
-        keep = np.concatenate([[True], np.diff(times) > 0])
-        out.append(Trajectory(times[keep], pts[keep]))
+        out.append(_waypoints(times, [own[j], tops[j], tops[j], side[j], side[j], ends[j]]))
     return out
 
 
