@@ -23,10 +23,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from prfi_ros.experiments import ExperimentConfig
-from prfi_ros.experiments.config import planner_seed
+from prfi_ros.experiments import ExperimentConfig, draw_request
 from prfi_ros.experiments.runner import Worker
-from prfi_ros.planning import PlanRequest
 
 
 def main() -> int:
@@ -51,15 +49,7 @@ def main() -> int:
             times = []
             for i, (seed, d) in enumerate(draws):
                 res = worker.planner.plan(
-                    PlanRequest(
-                        bs=tuple(d.bs.tolist()),
-                        ue=tuple(d.ue.tolist()),
-                        rate_bps=rate * 1e6,
-                        relays=k,
-                        planner=p,
-                        seed=planner_seed(seed),
-                        time_budget_s=cfg.time_budget_s,
-                    )
+                    draw_request(d, seed, rate * 1e6, k, p, cfg.time_budget_s)
                 )
                 times.append(res.planning_time_s)
                 if res.status == "success" and math.isfinite(res.connection_time_s):

@@ -24,11 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from prfi_ros.experiments import ExperimentConfig
-from prfi_ros.experiments.config import planner_seed
+from prfi_ros.experiments import ExperimentConfig, draw_request
 from prfi_ros.experiments.figures import FIGURES
 from prfi_ros.experiments.runner import Worker
-from prfi_ros.planning import PlanRequest
 
 METHODS = ("prfi", "prfi_plus")
 
@@ -63,16 +61,7 @@ def main() -> int:
             got = {}
             for m in METHODS:
                 t0, c0 = time.perf_counter(), time.process_time()
-                res = worker.planner.plan(
-                    PlanRequest(
-                        bs=tuple(d.bs.tolist()),
-                        ue=tuple(d.ue.tolist()),
-                        rate_bps=rate * 1e6,
-                        relays=2,
-                        planner=m,
-                        seed=planner_seed(seed),
-                    )
-                )
+                res = worker.planner.plan(draw_request(d, seed, rate * 1e6, planner=m))
                 plan[m].append(time.process_time() - c0)
                 wall[m].append(time.perf_counter() - t0)
                 ok = res.status == "success"

@@ -13,8 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from prfi_ros.experiments import ExperimentConfig
-from prfi_ros.experiments.config import planner_seed
+from prfi_ros.experiments import Draw, ExperimentConfig, draw_request
 from prfi_ros.experiments.runner import Worker
 from prfi_ros.planning import ConfigError, Planner, PlanRequest, evaluate, paper_settings
 from prfi_ros.planning.lattice_search import (
@@ -34,17 +33,9 @@ def worker() -> Worker:
     return Worker(ExperimentConfig(figure="fig4", points=(RATE_MBPS,), mc=4, seed=0))
 
 
-def _request(worker: Worker, i: int, planner: str) -> tuple[PlanRequest, object]:
+def _request(worker: Worker, i: int, planner: str) -> tuple[PlanRequest, Draw]:
     seed, d = worker.draw(RATE_MBPS, i)
-    req = PlanRequest(
-        bs=tuple(d.bs.tolist()),
-        ue=tuple(d.ue.tolist()),
-        rate_bps=RATE_MBPS * 1e6,
-        relays=2,
-        planner=planner,
-        seed=planner_seed(seed),
-    )
-    return req, d
+    return draw_request(d, seed, RATE_MBPS * 1e6, planner=planner), d
 
 
 def test_lattice_points_are_in_fbar_and_edges_clear(worker: Worker) -> None:
@@ -116,7 +107,7 @@ def test_search_makes_prfi_plus_sooner_and_stays_valid(worker: Worker) -> None:
         assert with_search.status == without.status
         if with_search.status != "success":
             continue
-        prfi = base.plan(PlanRequest(**{**req.__dict__, "planner": "prfi"}))
+        prfi = base.plan(_request(worker, i, "prfi")[0])
         assert with_search.connection_time_s <= prfi.connection_time_s + 1e-9
         gained += with_search.connection_time_s < without.connection_time_s - 1e-6
         for channel in (base.planning_channel, base.evaluation_channel):
@@ -151,16 +142,8 @@ def test_one_relay_prfi_plus_is_sooner_and_valid() -> None:
     scene = planner.scene
     for i in (1, 2):
         seed, d = w.draw(150.0, i)
-        req = PlanRequest(
-            bs=tuple(d.bs.tolist()),
-            ue=tuple(d.ue.tolist()),
-            rate_bps=150e6,
-            relays=1,
-            planner="prfi",
-            seed=planner_seed(seed),
-        )
-        prfi = planner.plan(req)
-        plus = planner.plan(PlanRequest(**{**req.__dict__, "planner": "prfi_plus"}))
+        prfi = planner.plan(draw_request(d, seed, 150e6, relays=1, planner="prfi"))
+        plus = planner.plan(draw_request(d, seed, 150e6, relays=1, planner="prfi_plus"))
         assert prfi.status == plus.status == "success"
         assert plus.connection_time_s < prfi.connection_time_s
         for channel in (planner.planning_channel, planner.evaluation_channel):

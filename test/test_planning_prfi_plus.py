@@ -12,10 +12,9 @@ import math
 import numpy as np
 import pytest
 
-from prfi_ros.experiments import ExperimentConfig, run_experiment
-from prfi_ros.experiments.config import planner_seed
+from prfi_ros.experiments import ExperimentConfig, draw_request, run_experiment
 from prfi_ros.experiments.runner import Worker
-from prfi_ros.planning import ConfigError, PlannerSettings, PlanRequest, evaluate
+from prfi_ros.planning import ConfigError, PlannerSettings, evaluate
 from prfi_ros.planning.bound import ReachabilityBound
 from prfi_ros.planning.validation import launch_point
 
@@ -43,16 +42,7 @@ def cases(worker: Worker) -> list[dict]:
                 ("benchmark1", 1),
                 ("benchmark3", 2),
             ):
-                plans[method] = worker.planner.plan(
-                    PlanRequest(
-                        bs=tuple(d.bs.tolist()),
-                        ue=tuple(d.ue.tolist()),
-                        rate_bps=rate * 1e6,
-                        relays=k,
-                        planner=method,
-                        seed=planner_seed(seed),
-                    )
-                )
+                plans[method] = worker.planner.plan(draw_request(d, seed, rate * 1e6, k, method))
             out.append({"rate": rate * 1e6, "draw": d, "plans": plans})
     return out
 
@@ -96,9 +86,8 @@ def test_prfi_plus_judged_on_the_planning_channel_is_valid_too(worker: Worker) -
     base = worker.planner
     planner = Planner(base.scene, base.radio, PlannerSettings(refine_channel="planning"))
     seed, d = worker.draw(100.0, 0)
-    req = PlanRequest(bs=tuple(d.bs.tolist()), ue=tuple(d.ue.tolist()), rate_bps=100e6, seed=seed)
-    prfi = planner.plan(req)
-    plus = planner.plan(PlanRequest(**{**req.__dict__, "planner": "prfi_plus"}))
+    prfi = planner.plan(draw_request(d, seed, 100e6))
+    plus = planner.plan(draw_request(d, seed, 100e6, planner="prfi_plus"))
     assert plus.status == "success" and plus.diagnostics["evaluation_valid"]
     # on its own (LOS) model it ends no later than PRFI's destination
     assert plus.planned_cost_s <= prfi.planned_cost_s + 1e-9

@@ -18,6 +18,8 @@ Public API:
     The Monte Carlo draws of BS–UE pairs (Figs. 3–4 and Fig. 5).
 :func:`draw_ground_points`
     Points uniform on the ground outside the padded buildings (no link condition).
+:func:`draw_request`
+    The :class:`~prfi_ros.planning.PlanRequest` of a draw, as the runner plans it.
 :func:`summarize`, :func:`mean_rate_curves`, :func:`paired_with_prfi`
     Failure probability, E[T_c | T_c < ∞], E[r_UE(t)], and PRFI's T_c against each
     method's on the realizations where both succeed.
@@ -32,6 +34,7 @@ from prfi_ros.experiments.runner import (
     CURVE_COLUMNS,
     NONDETERMINISTIC_COLUMNS,
     RunOutcome,
+    draw_request,
     output_paths,
     run_experiment,
 )
@@ -61,6 +64,7 @@ __all__ = [
     "draw_at_distance",
     "draw_below_rate",
     "draw_ground_points",
+    "draw_request",
     "mean_rate_curves",
     "output_paths",
     "paired_with_prfi",

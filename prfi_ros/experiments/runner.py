@@ -104,6 +104,29 @@ def separation_violations(result: PlanResult, min_separation_m: float) -> int:
     return int(not closest_approach(result.trajectories).keeps(min_separation_m))
 
 
+def draw_request(
+    draw: Draw,
+    seed: int,
+    rate_bps: float,
+    relays: int = 2,
+    planner: str = "prfi",
+    time_budget_s: float | None = None,
+) -> PlanRequest:
+    """The plan request of an experiment draw, as :class:`Worker` makes it: the draw's BS
+    and UE, the required UE rate ``rate_bps`` (bit/s), ``relays`` relays planned by
+    ``planner``, the planner seed of the realization ``seed`` (:func:`planner_seed`) and
+    ``time_budget_s`` (s; None: no budget)."""
+    return PlanRequest(
+        bs=tuple(draw.bs.tolist()),
+        ue=tuple(draw.ue.tolist()),
+        rate_bps=rate_bps,
+        relays=relays,
+        planner=planner,
+        seed=planner_seed(seed),
+        time_budget_s=time_budget_s,
+    )
+
+
 def row_key(row: Row) -> Key:
     """(point, realization, method) of a row."""
     return (row["point"], int(row["realization"]), row["method"])
@@ -188,15 +211,7 @@ class Worker:
             if k not in bounds:
                 bounds[k] = self.lower_bound_s(d, k, rate)
             result = self.planner.plan(
-                PlanRequest(
-                    bs=tuple(d.bs.tolist()),
-                    ue=tuple(d.ue.tolist()),
-                    rate_bps=rate,
-                    relays=k,
-                    planner=METHOD_PLANNER[method],
-                    seed=p_seed,
-                    time_budget_s=cfg.time_budget_s,
-                )
+                draw_request(d, seed, rate, k, METHOD_PLANNER[method], cfg.time_budget_s)
             )
             row = self._row(task, seed, p_seed, d, method, rate, result)
             row["lower_bound_s"] = _num(bounds[k])
