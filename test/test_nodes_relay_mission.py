@@ -186,6 +186,32 @@ def test_a_goal_plans_uploads_and_waits_for_the_operator_until_cancelled(node_se
     node_set.check_alive()
 
 
+def test_a_ring_goal_takes_the_next_seed_when_its_plan_loses_a_ue_walking_off(
+    node_set, client, peers
+):
+    """Seed 1's plan for a 20 m ring around (95, 95) first serves the UE through a building
+    while the relays still fly, and a UE walking south at once loses it (about 2 s): the
+    mission asks planner_node for the next seed's plan, which keeps it, and uploads that."""
+    plans = {}
+    for seed in (1, 2):
+        call = client.send_goal(RelayMission, "relay_mission", goal(serve_radius_m=20.0, seed=seed))
+        waiting(call, client)
+        uploading = [f.message for f in call.feedback if f.phase == Feedback.PHASE_UPLOADING]
+        call.cancel()
+        status, result = call.result()
+        assert status == GoalStatus.STATUS_CANCELED, result.error_msg
+        plans[seed] = (result.plan, uploading)
+    (plan_1, uploading_1), (plan_2, uploading_2) = plans[1], plans[2]
+    assert any("walking off" in m for m in uploading_1), uploading_1
+    assert not any("walking off" in m for m in uploading_2), uploading_2  # it kept at once
+    # The seed-1 goal flies seed 2's plan: the same paths, the same T_c.
+    assert plan_1.connection_time_s == plan_2.connection_time_s
+    assert [
+        [(p.pose.position.x, p.pose.position.y) for p in path.poses] for path in plan_1.paths
+    ] == [[(p.pose.position.x, p.pose.position.y) for p in path.poses] for path in plan_2.paths]
+    node_set.check_alive()
+
+
 def test_a_new_goal_preempts_the_running_one(node_set, client, peers):
     first = client.send_goal(RelayMission, "relay_mission", goal())
     first_fb = waiting(first, client)

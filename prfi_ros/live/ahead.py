@@ -5,8 +5,10 @@ A plan made for the UE's point alone serves it only there; the relays then chase
 UE (each replan takes them seconds to serve again). :class:`UeTrack` estimates the walk's
 velocity; :func:`stretch_points` gives the positions the UE is predicted to pass in the
 next seconds (the PlanRelays ``ue_stretch`` of a replan) and, for a UE standing still,
-:func:`ring_points` a ring around it (it may walk off in any direction). Positions m,
-times s (the caller's clock), speeds m/s.
+:func:`ring_points` a ring around it (it may walk off in any direction);
+:func:`walk_off_loss_s` says how long a UE walking off the moment a plan first serves it
+would be without service while the relays still fly to that ring-serving destination.
+Positions m, times s (the caller's clock), speeds m/s.
 
 >>> track = UeTrack(window_s=2.0)
 >>> for t in range(4):
@@ -23,9 +25,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
+
+from prfi_ros.live.prediction import planned_positions
+from prfi_ros.planning.trajectory import Trajectory
 
 #: Below this speed (m/s) the UE counts as standing still.
 STILL_MPS = 0.2
@@ -98,3 +103,47 @@ def ring_points(center: Sequence[float], radius_m: float, count: int = 8) -> np.
         return np.zeros((0, 3))
     a = np.linspace(0.0, 2 * math.pi, count, endpoint=False)
     return c[None, :] + float(radius_m) * np.stack([np.cos(a), np.sin(a), np.zeros(count)], axis=1)
+
+
+def walk_off_loss_s(
+    trajectories: Sequence[Trajectory],
+    ue: Sequence[float],
+    t_c_s: float,
+    speed_mps: float,
+    radius_m: float,
+    rate_at: Callable[[np.ndarray, np.ndarray], float],
+    free: Callable[[np.ndarray], np.ndarray],
+    required_bps: float,
+    step_s: float = 0.2,
+    count: int = 8,
+) -> float:
+    """Seconds (s) without service of a UE that walks off ``ue`` at ``speed_mps`` the moment
+    ``t_c_s`` the plan first serves it, in the worst of ``count`` directions.
+
+    Each direction is walked (``step_s`` samples, the plan's positions at each time) while
+    the UE is within ``radius_m`` of ``ue`` (the ring the destination serves), the relays
+    still fly (up to their trajectories' end) and the points are ``free`` (the walk stops
+    at the first the UE cannot stand at); a sample counts as lost when
+    ``rate_at(relay positions (K, 3), ue position (3,))`` is below ``required_bps``.
+    0 when the plan, once it serves the UE, keeps serving it wherever it walks off.
+    """
+    if not (math.isfinite(t_c_s) and speed_mps > 0 and radius_m > 0 and trajectories):
+        return 0.0
+    end = max(float(tr.duration_s) for tr in trajectories)
+    span = min(end - t_c_s, radius_m / float(speed_mps))
+    if span <= 0:
+        return 0.0
+    times = t_c_s + np.arange(1, math.floor(span / step_s + 1e-9) + 1) * step_s
+    if times.size == 0:
+        return 0.0
+    configs = [planned_positions(trajectories, float(t)) for t in times]
+    centre = np.asarray(ue, dtype=float).reshape(3)
+    worst = 0.0
+    for d in ring_points(np.zeros(3), 1.0, count):
+        points = centre[None, :] + speed_mps * (times - t_c_s)[:, None] * d[None, :]
+        ok = np.asarray(free(points), dtype=bool)
+        blocked = np.nonzero(~ok)[0]
+        n = int(blocked[0]) if blocked.size else points.shape[0]
+        lost = sum(rate_at(configs[i], points[i]) < required_bps for i in range(n))
+        worst = max(worst, lost * step_s)
+    return float(worst)

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from prfi_ros.live.ahead import UeTrack, ring_points, stretch_points
+from prfi_ros.live.ahead import UeTrack, ring_points, stretch_points, walk_off_loss_s
 from prfi_ros.live.phases import Phase, PhaseMachine
 from prfi_ros.live.prediction import ConnectionClock, planned_positions
 from prfi_ros.live.triggers import ReplanTriggers
@@ -91,10 +91,12 @@ class Ports(Protocol):
         start_config: np.ndarray | None,
         ue_stretch: np.ndarray | None = None,
         vehicles: list[int] | None = None,
+        attempt: int = 0,
     ) -> PlanOutcome:
         """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``; the
         destination also serving the (N, 3) ``ue_stretch`` points if given; plan UAV j flown
-        by vehicle ``vehicles[j]``, default vehicle j)."""
+        by vehicle ``vehicles[j]``, default vehicle j). ``attempt`` > 0 asks for another
+        plan of the same request: the sampling planners' seed moved on by ``attempt``."""
 
     def upload(self, plan_id: int) -> StepOutcome:
         """Upload and verify plan ``plan_id``'s missions on every relay (not started)."""
@@ -149,6 +151,11 @@ STRETCH_STEP_M = 3.0
 RATE_REPLAN_GAP_S = 2.0
 #: How often (s) the rate check looks ahead.
 RATE_CHECK_S = 0.25
+#: Plans (the goal's seed, then the next seeds) tried for a first plan that serves a ring
+#: until one keeps a UE walking off served (:func:`~prfi_ros.live.ahead.walk_off_loss_s`).
+WALK_OFF_TRIES = 3
+#: Walking off loses at most this long (s) and the plan counts as keeping the UE.
+WALK_OFF_TOLERANCE_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -162,7 +169,12 @@ class RunnerOptions:
     planned for. A replan of a walking UE asks for a destination that also serves its
     predicted positions over ``plan_ahead_s`` (PlanRelays ``ue_stretch``; shorter stretches,
     then the UE alone, if none is found); for a UE standing still, with
-    ``serve_radius_m`` > 0, a ring of that radius around it (the first plan too).
+    ``serve_radius_m`` > 0, a ring of that radius around it (the first plan too). A plan
+    for the ring that first serves the UE while the relays are still on their way (e.g.
+    through a building's walls) can lose it again if it walks off at once: then the next
+    seeds are tried (up to :data:`WALK_OFF_TRIES` plans) for one whose service, once it
+    starts, holds for a UE walking off at ``walk_off_mps`` in any direction within the ring
+    (0: take the first plan).
     """
 
     start: bool = False
@@ -172,6 +184,7 @@ class RunnerOptions:
     lookahead_s: float = 10.0
     plan_ahead_s: float = 30.0
     serve_radius_m: float = 0.0
+    walk_off_mps: float = 1.5
     #: (K, 3) m: the relays already fly and were last seen there (a preempting goal) ...
     airborne: np.ndarray | None = None
     #: ... flown by these vehicles (None: vehicle k is plan UAV k).
@@ -199,6 +212,10 @@ class MissionRunner:
         self.track = UeTrack()
         self._last_rate_check = -math.inf
         self._last_rate_replan = -math.inf
+        #: Seconds without service of a UE walking off the first plan (walk_off_loss_s)
+        #: and how many plans were tried for it.
+        self.walk_off_loss_s = 0.0
+        self.walk_off_plans = 0
 
     # ------------------------------------------------------------------ helpers
     def _enter(self, phase: Phase, message: str) -> None:
@@ -269,6 +286,8 @@ class MissionRunner:
                 return alone
             for stretch in self._stretches(alone.ue)[:-1]:
                 plan = self.ports.plan(None, start, stretch, vehicles)
+                if plan.code == 0 and not self.track.moving:
+                    return self._keeping(plan, start, stretch, vehicles)
                 if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
                     return plan if plan.code == 0 else alone
             return alone
@@ -278,6 +297,64 @@ class MissionRunner:
             if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
                 return plan
         return plan
+
+    def _walk_off_loss(self, plan: PlanOutcome, ring: np.ndarray) -> float:
+        """:func:`~prfi_ros.live.ahead.walk_off_loss_s` of ``plan`` within ``ring``."""
+        radius = float(np.max(np.linalg.norm(ring - plan.ue[None, :], axis=1)))
+        return walk_off_loss_s(
+            plan.trajectories,
+            plan.ue,
+            plan.connection_time_s,
+            self.options.walk_off_mps,
+            radius,
+            lambda positions, p: self.ports.ue_rate(plan, positions, p),
+            self.ports.free_points,
+            plan.rate_bps,
+        )
+
+    def _keeping(
+        self,
+        plan: PlanOutcome,
+        start: np.ndarray | None,
+        ring: np.ndarray,
+        vehicles: list[int] | None,
+    ) -> PlanOutcome:
+        """Of ``plan`` and the plans of the next seeds (for the same ``ring``), the first
+        that keeps a UE walking off served, else the one losing it least (then the least
+        T_c, then the latest). The bridge builds the latest plan's missions, so a better
+        earlier one is asked for again (its seed gives the same plan)."""
+        if self.options.walk_off_mps <= 0:
+            return plan
+        best = latest = plan
+        best_key = (round(self._walk_off_loss(plan, ring), 1), plan.connection_time_s)
+        best_attempt = attempt = 0
+        while best_key[0] > WALK_OFF_TOLERANCE_S + 1e-9 and attempt + 1 < WALK_OFF_TRIES:
+            attempt += 1
+            other = self.ports.plan(None, start, ring, vehicles, attempt)
+            if other.code != 0:
+                break
+            latest = other
+            key = (round(self._walk_off_loss(other, ring), 1), other.connection_time_s)
+            if key <= best_key:
+                best, best_key, best_attempt = other, key, attempt
+        self.walk_off_loss_s, self.walk_off_plans = best_key[0], attempt + 1
+        if best is not latest:
+            again = self.ports.plan(None, start, ring, vehicles, best_attempt)
+            self.walk_off_plans += 1
+            if again.code != 0:  # the planner is gone meanwhile: the latest plan it made
+                return latest
+            best = again
+        return best
+
+    def _walk_off_note(self) -> str:
+        """What the walk-off check did for the first plan (empty if it took the first)."""
+        if self.walk_off_plans <= 1:
+            return ""
+        return (
+            f" ({self.walk_off_plans} plans asked for one whose service holds for a UE "
+            f"walking off at {self.options.walk_off_mps:g} m/s: it loses "
+            f"{self.walk_off_loss_s:.1f} s)"
+        )
 
     def _serves_ahead(self) -> tuple[bool, float, np.ndarray]:
         """Whether the plan's destination serves the UE at its positions predicted over
@@ -389,7 +466,7 @@ class MissionRunner:
         stopped = self._stopped()
         if stopped is not None:
             return stopped
-        self._enter(Phase.UPLOADING, f"uploading plan {plan.plan_id}")
+        self._enter(Phase.UPLOADING, f"uploading plan {plan.plan_id}{self._walk_off_note()}")
         step = self.ports.upload(plan.plan_id)
         if not step.ok:
             return self._outcome(ErrorCode.UPLOAD_FAILED, f"upload failed: {step.message}")

@@ -449,9 +449,12 @@ class _NodePorts:
         start_config: np.ndarray | None,
         ue_stretch: np.ndarray | None = None,
         vehicles: list[int] | None = None,
+        attempt: int = 0,
     ) -> PlanOutcome:
         node = self.node
         request = plan_request(self.goal)
+        if attempt > 0:  # another plan: the goal's seed (0: the node's, 1) moved on
+            request.seed = (int(self.goal.seed or 1) + attempt - 1) % (2**31 - 1) + 1
         if vehicles is not None:
             request.vehicles = [int(v) for v in vehicles]
         if ue_stretch is not None and len(ue_stretch):
