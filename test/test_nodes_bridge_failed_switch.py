@@ -9,10 +9,14 @@ over the old mission as ArduCopter does). ``switch_missions`` must answer the fa
 its MAV_MISSION_RESULT, report UAV 2 FAILED with plan 3 still its last good mission (put
 back on the vehicle by the uploader), switch UAV 1 alone, and UAV 2 must fly on with plan
 3's mission (MISSION_CURRENT moving on through its items, the same items held). Once the
-fault is gone, the retry switches both.
+fault is gone, the retry uploads to and switches UAV 2 alone: UAV 1, already flying plan 4,
+gets no upload and no switch (which would send it back to the plan's first item). A third
+call has nothing to switch.
 """
 
 from __future__ import annotations
+
+import time
 
 import pytest
 from test_mission_inflight_failed_upload import _record_stores, shifted_plan
@@ -97,11 +101,22 @@ def test_a_failed_upload_in_flight_keeps_the_relay_on_its_old_mission(airborne):
     assert state.mission_total == len(held) - 1  # ArduPilot: without home
     assert vehicle.mission == held
 
-    # The fault gone, the retry uploads, verifies and switches both relays.
+    # The fault gone, the retry uploads, verifies and switches UAV 2 alone.
+    first = fleet.vehicles[0]
+    first_uploads = first.server.uploads
+    c.wait_for(lambda: watcher.state[1].mission_current >= 3, 20.0, "UAV 1 on its way")
+    first_current = watcher.state[1].mission_current
     vehicle.fail_uploads(None)
     again = watcher.trigger("switch_missions")
     assert again.success, again.message
-    assert "switched UAV 1, 2" in again.message
+    assert "switched UAV 2 within" in again.message, again.message
+    assert "UAV 1 already on plan 4" in again.message
+    assert first.server.uploads == first_uploads  # nothing sent to UAV 1 again
+    # UAV 1 flies on from where it was: no switch back to the item after its hold
+    pause = time.monotonic() + 1.0
+    c.wait_for(lambda: time.monotonic() > pause, 2.0, "a second of telemetry")
+    assert watcher.state[1].mission_current >= first_current
+    assert watcher.status[1].state == MissionStatus.STATE_STARTED
     c.wait_for(
         lambda: (
             watcher.status[2].last_good_plan_id == 4
@@ -112,4 +127,7 @@ def test_a_failed_upload_in_flight_keeps_the_relay_on_its_old_mission(airborne):
     )
     assert vehicle.mission != held and vehicle.server.uploads >= 2
     c.wait_for(lambda: watcher.state[2].mission_total == len(vehicle.mission) - 1, 5.0, "new total")
+    third = watcher.trigger("switch_missions")
+    assert third.success and "nothing to switch" in third.message, third.message
+    assert "UAV 1, 2 already on plan 4" in third.message
     assert bridge.alive()

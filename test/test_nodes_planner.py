@@ -180,7 +180,29 @@ BAD_REQUESTS = [
         Code.INSIDE_OBSTACLE,
         "ue_stretch[1]",
     ),
+    (
+        "stretch sizes that do not add up",
+        {"ue_stretch": [Point(x=95.0, y=90.0)], "ue_stretch_sizes": [3, 0]},
+        Code.INVALID_ARGUMENT,
+        "ue_stretch_sizes",
+    ),
 ]
+
+
+def test_several_stretches_in_one_call_answer_the_first_that_plans(node_set, client):
+    """ue_stretch_sizes: the two far corners cannot be served at 160 Mbit/s, the street
+    ahead can: one call, plan of part 1, its paths published."""
+    far = [Point(x=5.0, y=95.0), Point(x=95.0, y=5.0)]
+    street = [Point(x=95.0, y=float(y)) for y in (90.0, 85.0, 80.0)]
+    response = call_plan(
+        client,
+        plan_request(min_ue_rate_bps=160e6, ue_stretch=far + street, ue_stretch_sizes=[2, 3, 0]),
+        node_set,
+    )
+    assert response.error_code == Code.SUCCESS, response.error_msg
+    assert response.ue_stretch_part == 1 and response.plan_id > 0
+    alone = call_plan(client, plan_request(min_ue_rate_bps=160e6, ue_stretch=far), node_set)
+    assert alone.error_code == Code.UNREACHABLE_RATE and alone.ue_stretch_part == 0
 
 
 def test_a_plan_from_the_relays_in_the_air(node_set, client):

@@ -27,7 +27,13 @@ from prfi_ros.planning import (
     load_radio_profile,
     load_scene,
 )
-from prfi_ros.planning.separation import config_min_distance, edge_min_distance
+from prfi_ros.planning.separation import (
+    config_min_distance,
+    configs_separated,
+    edge_min_distance,
+    edges_separated,
+    start_separation,
+)
 from prfi_ros.planning.takeoff import free_takeoff, ring_offsets, takeoff_ring
 
 coord = st.floats(-50, 50, allow_nan=False)
@@ -210,6 +216,71 @@ def test_a_start_in_the_air_that_already_serves_the_ue_hovers_there(ring_city):
     )
     assert again.ok and again.connection_time_s == 0.0
     assert [tr.positions.tolist() for tr in again.trajectories] == [[p] for p in end]
+
+
+def test_a_pair_starting_closer_keeps_its_start_distance_others_the_separation():
+    """start_separation: the float itself when every pair starts far enough apart (the
+    checks are the plain ones); else a matrix with the close pair's start distance."""
+    apart = np.array([[0.0, 0.0, 10.0], [6.0, 0.0, 10.0], [0.0, 6.0, 10.0]])
+    assert start_separation(apart, 5.0) == 5.0 and isinstance(start_separation(apart, 5.0), float)
+    close = np.array([[0.0, 0.0, 10.0], [4.5, 0.0, 10.0], [0.0, 6.0, 10.0]])
+    need = start_separation(close, 5.0)
+    assert need[0, 1] == need[1, 0] == pytest.approx(4.5)
+    assert need[0, 2] == need[1, 2] == 5.0
+    # moving the close pair apart passes; bringing it closer, or UAV-3 within 5 m, does not
+    apart_b = close + np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, 0, 0]])
+    closer_b = close + np.array([[0.5, 0, 0], [0, 0, 0], [0, 0, 0]])
+    third_b = close + np.array([[0, 0, 0], [0, 0, 0], [0, -1.5, 0]])
+    a = np.stack([close] * 3)
+    ok = edges_separated(a, np.stack([apart_b, closer_b, third_b]), need)
+    assert ok.tolist() == [True, False, False]
+    assert configs_separated(np.stack([close, closer_b]), need).tolist() == [True, False]
+    assert not configs_separated(close[None], 5.0)[0]  # the plain rule would refuse it
+
+
+@pytest.mark.parametrize("planner", ["prfi", "prfi_plus", "prm"])
+@pytest.mark.parametrize(
+    "config",
+    [[[8.0, 30.0, 20.0], [12.5, 30.0, 20.0]], [[20.0, 5.0, 8.0], [20.0, 9.5, 8.0]]],
+    ids=["side-by-side", "in-line"],
+)
+def test_relays_in_the_air_closer_than_the_separation_plan_and_never_come_closer(
+    ring_city, planner, config
+):
+    """Relays flying 4.5 m apart (< 5 m) are planned from where they are: never closer
+    than 4.5 m at any time, and 5 m apart where they arrive."""
+    res = ring_city.plan(
+        PlanRequest(
+            bs=(5, 5, 0),
+            ue=(95, 95, 0),
+            rate_bps=100e6,
+            seed=1,
+            planner=planner,
+            start_config=config,
+        )
+    )
+    assert res.ok, res.message
+    for tr, p in zip(res.trajectories, config, strict=True):
+        assert np.array_equal(tr.positions[0], p)
+    closest = closest_approach(res.trajectories)
+    assert closest.distance_m >= 4.5 - 1e-6, closest
+    assert res.min_relay_distance_m == pytest.approx(closest.distance_m)
+    ends = np.stack([tr.positions[-1] for tr in res.trajectories])
+    assert np.linalg.norm(ends[0] - ends[1]) >= 5.0 - 1e-6
+    # the flight to the first points apart: every later waypoint pair is 5 m apart
+    later = np.stack(
+        [tr.position_at(np.asarray(res.trajectories[0].times[1:])) for tr in res.trajectories]
+    )
+    assert np.all(np.linalg.norm(later[0] - later[1], axis=-1) >= 5.0 - 1e-6)
+
+
+def test_take_off_points_closer_than_the_separation_are_still_refused(ring_city):
+    res = ring_city.plan(
+        PlanRequest(
+            bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, takeoff_points=[[5, 5, 0], [9, 5, 0]]
+        )
+    )
+    assert res.error_code == ErrorCode.INVALID_ARGUMENT and res.field == "takeoff_points"
 
 
 def test_an_unconnected_start_in_the_air_is_refused_naming_it(ring_city):

@@ -86,3 +86,74 @@ def test_an_empty_stretch_is_the_plan_of_the_ue_alone(city):
     assert alone.ok and empty.ok
     for a, b in zip(alone.trajectories, empty.trajectories, strict=True):
         assert np.array_equal(a.times, b.times) and np.array_equal(a.positions, b.positions)
+
+
+#: The two other corners of the city: no destination serves them and the UE at (95, 95)
+#: at 160 Mbit/s (UNREACHABLE_RATE), while the street stretch and the UE alone plan.
+FAR = [(5.0, 95.0, 0.0), (95.0, 5.0, 0.0)]
+FAST = 160e6
+
+
+def test_stretches_in_one_call_plan_the_first_that_plans(city):
+    """ue_stretch_sizes: the far stretch fails, the UE alone plans, in one call; the
+    result is the plan of the UE alone (same seed, bit for bit)."""
+    far = city.plan(PlanRequest(bs=BS, ue=UE, rate_bps=FAST, seed=1, ue_stretch=FAR))
+    assert not far.ok and far.error_code in (
+        ErrorCode.UNREACHABLE_RATE,
+        ErrorCode.NO_VALID_TRAJECTORY,
+    ), far.message
+    both = city.plan(
+        PlanRequest(
+            bs=BS,
+            ue=UE,
+            rate_bps=FAST,
+            seed=1,
+            ue_stretch=FAR + STRETCH,
+            ue_stretch_sizes=[2, 6, 0],
+        )
+    )
+    assert both.ok, both.message
+    assert both.diagnostics["ue_stretch_part"] == 1  # the street stretch, after the far one
+    tries = both.diagnostics["ue_stretch_tries"]
+    assert [t["points"] for t in tries] == [2, 6]
+    assert tries[0]["error"] == far.error_code.name and tries[1]["error"] == "SUCCESS"
+    alone_ladder = city.plan(
+        PlanRequest(bs=BS, ue=UE, rate_bps=FAST, seed=1, ue_stretch=FAR, ue_stretch_sizes=[2, 0])
+    )
+    alone = city.plan(PlanRequest(bs=BS, ue=UE, rate_bps=FAST, seed=1))
+    assert alone_ladder.ok and alone_ladder.diagnostics["ue_stretch_part"] == 1
+    for a, b in zip(alone.trajectories, alone_ladder.trajectories, strict=True):
+        assert np.array_equal(a.times, b.times) and np.array_equal(a.positions, b.positions)
+
+
+def test_a_start_that_fails_ends_the_tries(city):
+    """Relays in the air without r_CC fail every stretch alike: one try, its error."""
+    res = city.plan(
+        PlanRequest(
+            bs=(0.0, 0.0, 0.0),
+            ue=UE,
+            rate_bps=RATE,
+            seed=1,
+            start_config=[[60, 60, 20], [65, 65, 20]],
+            ue_stretch=STRETCH,
+            ue_stretch_sizes=[6, 0],
+        )
+    )
+    assert res.error_code == ErrorCode.NO_VALID_TRAJECTORY and res.field == "start_config"
+    assert len(res.diagnostics["ue_stretch_tries"]) == 1
+
+
+@pytest.mark.parametrize(
+    ("sizes", "stretch", "field"),
+    [
+        ([2, 0], STRETCH, "ue_stretch_sizes"),  # 2 points, 6 given
+        ([], STRETCH, "ue_stretch_sizes"),
+        ([6, -1], STRETCH, "ue_stretch_sizes"),
+        ([1, 1], [(95.0, 90.0, 0.0), (15.0, 15.0, 0.0)], "ue_stretch[1]"),  # in a building
+    ],
+)
+def test_bad_stretch_sizes_are_refused_naming_the_field(city, sizes, stretch, field):
+    res = city.plan(
+        PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=1, ue_stretch=stretch, ue_stretch_sizes=sizes)
+    )
+    assert not res.ok and res.field == field, (res.field, res.message)

@@ -44,6 +44,10 @@ class PlanOutcome:
     plan: Any = None
     #: The vehicle (1-based) flying each of the plan's UAVs, UAV-1 first.
     vehicles: list[int] = field(default_factory=list)
+    #: The planner's own time for it (s; PlanRelays planning_time_s) ...
+    planning_time_s: float = 0.0
+    #: ... and which of the stretches tried planned (0-based).
+    stretch_part: int = 0
 
 
 @dataclass
@@ -92,11 +96,15 @@ class Ports(Protocol):
         ue_stretch: np.ndarray | None = None,
         vehicles: list[int] | None = None,
         attempt: int = 0,
+        ue_stretch_sizes: list[int] | None = None,
     ) -> PlanOutcome:
         """Plan the goal (UE at ``ue`` if given, relays starting at ``start_config``; the
         destination also serving the (N, 3) ``ue_stretch`` points if given; plan UAV j flown
         by vehicle ``vehicles[j]``, default vehicle j). ``attempt`` > 0 asks for another
-        plan of the same request: the sampling planners' seed moved on by ``attempt``."""
+        plan of the same request: the sampling planners' seed moved on by ``attempt``. With
+        ``ue_stretch_sizes``, ``ue_stretch`` holds stretches of these sizes one after the
+        other (0: the UE alone), tried in turn by the planner in this one call: the first
+        that plans."""
 
     def upload(self, plan_id: int) -> StepOutcome:
         """Upload and verify plan ``plan_id``'s missions on every relay (not started)."""
@@ -216,6 +224,8 @@ class MissionRunner:
         #: and how many plans were tried for it.
         self.walk_off_loss_s = 0.0
         self.walk_off_plans = 0
+        #: plan_relays calls made so far (a replan's figures say how many it took)
+        self.plan_calls = 0
 
     # ------------------------------------------------------------------ helpers
     def _enter(self, phase: Phase, message: str) -> None:
@@ -275,28 +285,44 @@ class MissionRunner:
         tries.append(None)
         return tries
 
+    def _plan_call(self, *args: Any, **kwargs: Any) -> PlanOutcome:
+        """One ``plan_relays`` call through the ports (counted in :attr:`plan_calls`)."""
+        self.plan_calls += 1
+        return self.ports.plan(*args, **kwargs)
+
     def _plan_ahead(
         self, ue: np.ndarray | None, start: np.ndarray | None, vehicles: list[int] | None = None
     ) -> PlanOutcome:
-        """Plan for the UE at ``ue`` (None: the goal's) and where it may be next; the
-        first stretch the planner finds a plan for wins (the last answer if none)."""
+        """Plan for the UE at ``ue`` (None: the goal's) and where it may be next: one
+        ``plan_relays`` call with every stretch (:meth:`_stretches`), the first that plans
+        wins (the planner tries them in turn)."""
         if ue is None:  # the goal's UE (maybe geographic): the plan says where it is
-            alone = self.ports.plan(None, start, None, vehicles)
+            alone = self._plan_call(None, start, None, vehicles)
             if alone.code != 0:
                 return alone
-            for stretch in self._stretches(alone.ue)[:-1]:
-                plan = self.ports.plan(None, start, stretch, vehicles)
-                if plan.code == 0 and not self.track.moving:
-                    return self._keeping(plan, start, stretch, vehicles)
-                if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
-                    return plan if plan.code == 0 else alone
-            return alone
-        plan = PlanOutcome(int(ErrorCode.UNKNOWN), "no plan asked")
-        for stretch in self._stretches(ue):
-            plan = self.ports.plan(ue, start, stretch, vehicles)
-            if plan.code in (0, int(ErrorCode.NODE_UNAVAILABLE)):
-                return plan
-        return plan
+            tries = self._stretches(alone.ue)[:-1]
+            if not tries:
+                return alone
+            plan = self._plan_stretches(None, start, tries, vehicles)
+            if plan.code == 0 and not self.track.moving:
+                return self._keeping(plan, start, tries[plan.stretch_part], vehicles)
+            return plan if plan.code == 0 else alone
+        return self._plan_stretches(ue, start, self._stretches(ue), vehicles)
+
+    def _plan_stretches(
+        self,
+        ue: np.ndarray | None,
+        start: np.ndarray | None,
+        tries: list[np.ndarray | None],
+        vehicles: list[int] | None,
+    ) -> PlanOutcome:
+        """One ``plan_relays`` call trying ``tries`` in turn (PlanRelays
+        ``ue_stretch_sizes``; None: the UE alone)."""
+        if len(tries) == 1:
+            return self._plan_call(ue, start, tries[0], vehicles)
+        sizes = [0 if t is None else int(t.shape[0]) for t in tries]
+        points = np.concatenate([t for t in tries if t is not None], axis=0)
+        return self._plan_call(ue, start, points, vehicles, ue_stretch_sizes=sizes)
 
     def _walk_off_loss(self, plan: PlanOutcome, ring: np.ndarray) -> float:
         """:func:`~prfi_ros.live.ahead.walk_off_loss_s` of ``plan`` within ``ring``."""
@@ -330,7 +356,7 @@ class MissionRunner:
         best_attempt = attempt = 0
         while best_key[0] > WALK_OFF_TOLERANCE_S + 1e-9 and attempt + 1 < WALK_OFF_TRIES:
             attempt += 1
-            other = self.ports.plan(None, start, ring, vehicles, attempt)
+            other = self._plan_call(None, start, ring, vehicles, attempt)
             if other.code != 0:
                 break
             latest = other
@@ -339,7 +365,7 @@ class MissionRunner:
                 best, best_key, best_attempt = other, key, attempt
         self.walk_off_loss_s, self.walk_off_plans = best_key[0], attempt + 1
         if best is not latest:
-            again = self.ports.plan(None, start, ring, vehicles, best_attempt)
+            again = self._plan_call(None, start, ring, vehicles, best_attempt)
             self.walk_off_plans += 1
             if again.code != 0:  # the planner is gone meanwhile: the latest plan it made
                 return latest
@@ -598,7 +624,9 @@ class MissionRunner:
             positions, vehicles = positions[keep], [vehicles[j] for j in keep]
         ue = self._ue()
         t_replan = self._elapsed()
+        t0, calls = time.monotonic(), self.plan_calls
         plan = self._plan_ahead(ue, positions, vehicles)
+        plan_s, calls = time.monotonic() - t0, self.plan_calls - calls
         if plan.code != 0 and lost:
             step = self.ports.stop_flight()
             return self._outcome(
@@ -614,7 +642,9 @@ class MissionRunner:
             )
             return None
         self._enter(Phase.UPLOADING, f"switching the relays to plan {plan.plan_id} ({reason})")
+        t0 = time.monotonic()
         step = self.ports.switch(plan.plan_id)
+        switch_s = time.monotonic() - t0
         triggers.planned(plan.ue, plan.map_revision)
         if not step.ok:
             self._enter(
@@ -625,5 +655,10 @@ class MissionRunner:
             return None
         self.plan, self.t_plan = plan, t_replan
         self.replans += 1
-        self._enter(Phase.FLYING, f"flying plan {plan.plan_id}: {step.message}")
+        self._enter(
+            Phase.FLYING,
+            f"flying plan {plan.plan_id}: {step.message} (replan: planned in {plan_s:.3f} s, "
+            f"{calls} plan_relays call(s), planner {plan.planning_time_s:.3f} s, stretch "
+            f"{plan.stretch_part}; switched in {switch_s:.3f} s)",
+        )
         return None

@@ -155,6 +155,7 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         return default if value == 0 else float(value)  # NaN != 0: kept, reported later
 
     seed = int(request.seed) if request.seed else int(defaults.seed)
+    sizes = [int(n) for n in getattr(request, "ue_stretch_sizes", [])]
     if request.geographic:
         local: dict[str, object] = {"bs": None, "ue": None}
         local["bs_geo"], local["ue_geo"] = (geo_values(request.bs_geo), geo_values(request.ue_geo))
@@ -177,6 +178,7 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         takeoff_points=point_list(request.takeoff_points),
         start_config=point_list(request.start_config),
         ue_stretch=point_list(getattr(request, "ue_stretch", [])),
+        ue_stretch_sizes=sizes or None,
     )
 
 
@@ -242,6 +244,8 @@ def fill_response(
     response.ue_rate_bps = float(result.ue_rate_bps)
     response.planning_time_s = float(result.planning_time_s)
     response.min_relay_distance_m = float(result.min_relay_distance_m)
+    if hasattr(response, "ue_stretch_part"):
+        response.ue_stretch_part = int(result.diagnostics.get("ue_stretch_part", 0))
     return response
 
 

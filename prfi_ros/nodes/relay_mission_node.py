@@ -450,6 +450,7 @@ class _NodePorts:
         ue_stretch: np.ndarray | None = None,
         vehicles: list[int] | None = None,
         attempt: int = 0,
+        ue_stretch_sizes: list[int] | None = None,
     ) -> PlanOutcome:
         node = self.node
         request = plan_request(self.goal)
@@ -461,6 +462,8 @@ class _NodePorts:
             request.ue_stretch = [
                 Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in ue_stretch
             ]
+        if ue_stretch_sizes:
+            request.ue_stretch_sizes = [int(n) for n in ue_stretch_sizes]
         if ue is not None:
             request.geographic = False
             request.ue = Point(x=float(ue[0]), y=float(ue[1]), z=float(ue[2]))
@@ -506,6 +509,8 @@ class _NodePorts:
             map_revision=int(msg.map_revision),
             plan=msg,
             vehicles=plan_vehicles(msg),
+            planning_time_s=float(response.planning_time_s),
+            stretch_part=int(getattr(response, "ue_stretch_part", 0)),
         )
 
     # -- the bridge

@@ -12,7 +12,8 @@ mission library (resampled, timed, per autopilot profile). Nothing flies by itse
 - ``export_missions`` (prfi_interfaces/ExportMissions) writes ``.waypoints``/``.plan`` files;
 - in flight (relay_mission_node's replanning and cancel): ``switch_missions`` uploads and
   verifies the latest plan's missions on relays that fly and switches them all at one moment
-  (a relay whose upload failed keeps its previous mission); ``hold_missions`` /
+  (a relay whose upload failed keeps its previous mission; a retry switches only the relays
+  not yet on the new plan); ``hold_missions`` /
   ``return_missions`` make every connected relay hold position / return to launch.
 
 ``auto_upload`` (off by default) uploads each new plan's missions as soon as they are built;
@@ -181,6 +182,9 @@ class UavLink:
     state: int = MissionStatus.STATE_IDLE
     plan_id: int = 0
     last_good_plan_id: int = 0
+    #: The plan whose mission the relay flies (started, or switched to in flight); 0: none
+    #: (before the start, after a hold or return). A retried switch leaves it alone.
+    flying_plan_id: int = 0
     message: str = "no plan yet"
     #: When (monotonic s) and in which state upload progress was last published.
     progress_at: float = -math.inf
@@ -486,13 +490,19 @@ class WaypointBridgeNode(Node):
             )
             results[link.uav] = None
 
-    def _upload_all(self) -> tuple[bool, str]:
+    def _upload_all(self, only: set[int] | None = None) -> tuple[bool, str]:
+        """Upload and verify the missions of every relay of the plan (or of the UAVs
+        ``only``), in parallel; (all succeeded, what each said)."""
         if self._timed_thread is not None and self._timed_thread.is_alive():
             return False, "a timed flight is running: no upload until it ends"
         with self._state_lock:
             if self._plan is None:
                 return False, "no plan to upload: no relay_plan received, or it built no mission"
-            links = [link for link in self._links if link.mission is not None]
+            links = [
+                link
+                for link in self._links
+                if link.mission is not None and (only is None or link.uav in only)
+            ]
         wired = [link for link in links if link.connection]
         if not wired:
             return False, "no autopilot connections configured (parameter connections)"
@@ -559,6 +569,7 @@ class WaypointBridgeNode(Node):
         except Exception as exc:  # PrfiError, or anything else: a node never dies on a request
             return self._start_failed(links, exc, response, "start_missions")
         for link in links:
+            link.flying_plan_id = link.plan_id
             self._set(link, MissionStatus.STATE_STARTED, f"mission of plan {link.plan_id} started")
         response.success = True
         response.message = (
@@ -599,6 +610,7 @@ class WaypointBridgeNode(Node):
         )
         self._timed_thread.start()
         for link in links:
+            link.flying_plan_id = link.plan_id
             self._set(
                 link,
                 MissionStatus.STATE_STARTED,
@@ -665,6 +677,7 @@ class WaypointBridgeNode(Node):
         started = set(getattr(exc, "started", ()))
         for link in links:
             if link.uav in started:
+                link.flying_plan_id = link.plan_id
                 self._set(
                     link,
                     MissionStatus.STATE_STARTED,
@@ -691,15 +704,31 @@ class WaypointBridgeNode(Node):
         return response
 
     def _switch_all(self) -> tuple[bool, str]:
-        uploaded, message = self._upload_all()
+        """Upload, verify and switch the relays not yet on the latest plan (a retry after a
+        failed one leaves those already switched alone: switching them again would send
+        them back to the plan's first item)."""
+        with self._state_lock:
+            wired = [link for link in self._links if link.mission is not None and link.connection]
+            todo = {link.uav for link in wired if link.flying_plan_id != link.plan_id}
+            on_it = [link for link in wired if link.uav not in todo]
+        already = (
+            f"UAV {', '.join(str(link.uav) for link in on_it)} already on plan {on_it[0].plan_id}"
+            if on_it
+            else ""
+        )
+        if wired and not todo:
+            return True, f"nothing to switch: {already}"
+        uploaded, message = self._upload_all(only=todo)
         with self._state_lock:
             links = [
                 link
-                for link in self._links
-                if link.mission is not None
-                and link.connection
+                for link in wired
+                if link.uav in todo
+                and link.mission is not None
                 and link.last_good_plan_id == link.plan_id
             ]
+        if already:
+            message = f"{message}; {already}" if message else already
         if not links:
             return False, f"nothing switched: {message}"
         try:
@@ -710,9 +739,11 @@ class WaypointBridgeNode(Node):
             switched = set(getattr(err, "started", ()))
             for link in links:
                 if link.uav in switched:
+                    link.flying_plan_id = link.plan_id
                     self._set(link, MissionStatus.STATE_STARTED, f"switched to plan {link.plan_id}")
             return False, f"{message}; switch failed: {err}"
         for link in links:
+            link.flying_plan_id = link.plan_id
             self._set(
                 link, MissionStatus.STATE_STARTED, f"switched to plan {link.plan_id} in flight"
             )
@@ -748,6 +779,8 @@ class WaypointBridgeNode(Node):
             except Exception as exc:  # PrfiError or a link failure: report, never die
                 why = str(exc) if isinstance(exc, PrfiError) else f"unexpected error: {exc!r}"
             ok = ok and why is None
+            if why is None:
+                link.flying_plan_id = 0  # holds or returns: no longer on the plan's mission
             parts.append(f"UAV {link.uav}: {why or what + ' accepted'}")
         text = "; ".join(parts)
         log_outcome(self.get_logger(), ok, f"{what}_missions: {text}")

@@ -18,7 +18,7 @@ import numpy as np
 from prfi_ros.planning.channels import Channel
 from prfi_ros.planning.rates import hop_capacities, rates_from_capacities
 from prfi_ros.planning.scene import Scene
-from prfi_ros.planning.separation import closest_approach
+from prfi_ros.planning.separation import Separation, closest_approach
 from prfi_ros.planning.trajectory import Trajectory
 
 #: Relative slack when comparing rates and speeds with their limits.
@@ -79,12 +79,13 @@ def evaluate(
     v_max_mps: float,
     dt_s: float = 0.1,
     scene: Scene | None = None,
-    min_separation_m: float = 0.0,
+    min_separation_m: Separation = 0.0,
 ) -> Evaluation:
     """Rates r_k(t), r_UE(t) on a uniform grid of step ``dt_s`` (s), T_c and validity.
 
     ``min_separation_m`` (m): the distance every pair of UAVs must keep (0: not required;
-    the closest approach is reported either way).
+    the closest approach is reported either way), or a (K, K) matrix of each pair's
+    (:func:`~prfi_ros.planning.separation.start_separation`).
     """
     scene = scene if scene is not None else channel.scene
     times = sample_times(trajectories, dt_s)
@@ -126,9 +127,14 @@ def evaluate(
                 positions_ok = False
                 problems.append(f"UAV-{k + 1} leg {int(np.argmax(hit))} crosses an obstacle")
     closest = closest_approach(trajectories)
-    separation_ok = closest.keeps(min_separation_m)
+    worst = (
+        closest
+        if np.ndim(min_separation_m) == 0
+        else closest_approach(trajectories, min_separation_m)
+    )
+    separation_ok = worst.keeps(min_separation_m)
     if not separation_ok:
-        problems.append(closest.describe(min_separation_m))
+        problems.append(worst.describe(min_separation_m))
     return Evaluation(
         times=times,
         relay_rates_bps=r,

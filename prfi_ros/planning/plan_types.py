@@ -163,6 +163,12 @@ class PlanRequest:
     ``ue`` (a walking UE's predicted positions): a destination CP then gives r_UE >= rate
     at every one of them. ``None`` (the default): ``ue`` alone. The sets of ``prfi``,
     ``prfi_plus`` and ``prm`` honour it; T_c is judged at ``ue``.
+
+    ``ue_stretch_sizes`` (ints >= 0, summing to the number of ``ue_stretch`` points):
+    ``ue_stretch`` then holds several stretches one after the other, best first (a size 0:
+    ``ue`` alone); they are planned in turn, in one call sharing ``time_budget_s``, and
+    the first that plans is the result (``diagnostics["ue_stretch_part"]``: its index;
+    ``["ue_stretch_tries"]``: each try). ``None``: ``ue_stretch`` is one stretch.
     """
 
     bs: Sequence[float] | None
@@ -181,6 +187,7 @@ class PlanRequest:
     takeoff_spacing_m: float | None = None
     min_separation_m: float | None = None
     ue_stretch: Sequence[Sequence[float]] | None = None
+    ue_stretch_sizes: Sequence[int] | None = None
 
 
 def _finite_or_none(value: float | None) -> float | None:

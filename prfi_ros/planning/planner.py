@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -54,9 +55,9 @@ from prfi_ros.planning.refine import (
 from prfi_ros.planning.roadmap import roadmap_shortest_path
 from prfi_ros.planning.sampling import sample_around_path, sample_uniform
 from prfi_ros.planning.scene import Scene
-from prfi_ros.planning.separation import closest_approach, configs_separated
+from prfi_ros.planning.separation import closest_approach, configs_separated, start_separation
 from prfi_ros.planning.trajectory import Trajectory, trajectories_from_configs
-from prfi_ros.planning.validation import ValidRequest, validate_request
+from prfi_ros.planning.validation import ValidRequest, stretch_parts, validate_request
 
 
 class Planner:
@@ -171,11 +172,56 @@ class Planner:
             valid.v_max_mps,
             dt_s=self.settings.eval_dt_s,
             scene=self.scene,
-            min_separation_m=valid.min_separation_m,
+            min_separation_m=start_separation(valid.starts, valid.min_separation_m),
         )
 
     def plan(self, request: PlanRequest) -> PlanResult:
-        """Plan one request; failures are results, never exceptions."""
+        """Plan one request; failures are results, never exceptions.
+
+        With ``ue_stretch_sizes``: the stretches in turn, the first that plans
+        (:meth:`_plan_first_stretch`)."""
+        if request.ue_stretch_sizes is not None:
+            return self._plan_first_stretch(request)
+        return self._plan_one(request)
+
+    def _plan_first_stretch(self, request: PlanRequest) -> PlanResult:
+        """Plan ``request``'s ``ue_stretch`` parts in turn, sharing its time budget; the
+        first success, else the last failure. A failure no other stretch can mend (a bad
+        field, the start, the budget) ends the tries."""
+        t0 = time.perf_counter()
+        try:
+            self.validate(request)  # every field and stretch point, named as given
+        except PrfiError:
+            return self._plan_one(request)  # the same error, as a failure result
+        parts = stretch_parts(request)
+        budget = request.time_budget_s
+        tries: list[dict[str, object]] = []
+        result = None
+        for part in parts:
+            left = None if budget is None else float(budget) - (time.perf_counter() - t0)
+            if left is not None and left <= 0 and result is not None:
+                break
+            sub = replace(request, ue_stretch=part, ue_stretch_sizes=None)
+            if left is not None:
+                sub = replace(sub, time_budget_s=max(left, 1e-6))
+            result = self._plan_one(sub)
+            tries.append(
+                {
+                    "points": 0 if part is None else len(part),
+                    "error": result.error_code.name,
+                    "planning_time_s": result.planning_time_s,
+                }
+            )
+            if result.ok or not _another_stretch_may_plan(result):
+                break
+        assert result is not None
+        result.diagnostics["ue_stretch_part"] = len(tries) - 1
+        result.diagnostics["ue_stretch_tries"] = tries
+        result.planning_time_s = time.perf_counter() - t0
+        return result
+
+    def _plan_one(self, request: PlanRequest) -> PlanResult:
+        """Plan one request (its ``ue_stretch`` one stretch)."""
         is_benchmark = isinstance(request.planner, str) and request.planner.startswith("benchmark")
         t0 = time.perf_counter()
         result = PlanResult(
@@ -237,9 +283,10 @@ class Planner:
         result.diagnostics["evaluation_problems"] = ev.problems
         if not ev.separation_ok:
             # the planners check every edge exactly; this is the last line of defence
+            need = start_separation(valid.starts, valid.min_separation_m)
             raise SeparationViolationError(
                 "min_separation_m",
-                f"{valid.planner}: " + closest_approach(trajs).describe(valid.min_separation_m),
+                f"{valid.planner}: " + closest_approach(trajs, need).describe(need),
             )
         return ev
 
@@ -448,6 +495,23 @@ def _start_problem(ctx: RequestContext, valid: ValidRequest) -> str:
         f"the relays {where} are not connected: the {hop_name(hop, ctx.relays)} hop "
         f"carries {caps[hop]:.4g} bit/s, below the {ctx.thr_feasible[hop]:.4g} bit/s the "
         "relays' command and control need (r_k >= r_CC)"
+    )
+
+
+#: Failures of one ``ue_stretch`` another (shorter) stretch may not have.
+_STRETCH_FAILURES = (
+    ErrorCode.UNREACHABLE_RATE,
+    ErrorCode.NO_VALID_TRAJECTORY,
+    ErrorCode.SEPARATION_VIOLATION,
+)
+
+
+def _another_stretch_may_plan(result: PlanResult) -> bool:
+    """Whether a failed try of one stretch leaves the next one a chance (not a failure
+    of the start, which every stretch shares)."""
+    return result.error_code in _STRETCH_FAILURES and result.field not in (
+        "start_config",
+        "takeoff_points",
     )
 
 

@@ -26,7 +26,7 @@ from prfi_ros.planning.grid import FlightGrid
 from prfi_ros.planning.memory_guard import memory_limit_bytes as default_memory_limit
 from prfi_ros.planning.rates import hop_capacities, hop_thresholds
 from prfi_ros.planning.scene import Scene
-from prfi_ros.planning.separation import edges_separated
+from prfi_ros.planning.separation import edges_separated, start_separation, sub_separation
 
 #: Grids with more points test A_K (N₂ for K = 2) point by point on demand.
 ON_DEMAND_SET_MIN_POINTS = 20_000
@@ -87,8 +87,9 @@ class RequestContext:
     each relay's trajectory begins (its take-off point on the ring around ``launch``, or
     its position in the air; default: every relay at ``launch``); node index -1 in column
     k is UAV-(k+1) there. Every pair of relays keeps ``min_separation_m`` (m) on every
-    edge. ``ue_stretch`` (N, 3) are further UE positions (m) a destination must serve too:
-    the UE hop's capacity is then the least over ``ue`` and those points.
+    edge (a pair of relays in the air that starts closer: its start distance).
+    ``ue_stretch`` (N, 3) are further UE positions (m) a destination must serve too: the
+    UE hop's capacity is then the least over ``ue`` and those points.
     """
 
     prepared: PreparedScene
@@ -112,6 +113,9 @@ class RequestContext:
         if self.starts is None:
             self.starts = np.repeat(self.launch[None, :], self.relays, axis=0)
         self.starts = np.asarray(self.starts, dtype=float).reshape(self.relays, 3)
+        #: what each pair keeps on every edge (m): min_separation_m, or a (K, K) matrix
+        #: when relays in the air start closer (:func:`.separation.start_separation`)
+        self.separation = start_separation(self.starts, self.min_separation_m)
         #: all relays start at the launch point (the paper's take-off): node -1 is "at the BS"
         self.starts_at_launch = bool(np.all(self.starts == self.launch))
         #: c(q_BS, q) for every grid point q
@@ -330,7 +334,7 @@ class RequestContext:
         if e == 0:
             return np.zeros(0, dtype=bool)
         self.edges_checked += e
-        ok = edges_separated(a, b, self.min_separation_m)
+        ok = edges_separated(a, b, sub_separation(self.separation, first_relay - 1))
         scene = self.prepared.scene
         moving = np.any(a != b, axis=2) & ok[:, None]  # (E, K)
         if not scene.flight_solids.empty and np.any(moving):

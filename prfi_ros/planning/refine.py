@@ -77,8 +77,9 @@ def _meets(
 
 def feasible_configs(ctx: RequestContext, q: np.ndarray) -> np.ndarray:
     """Whether each (M, K, 3) CP has r_k >= r_CC for every UAV (planning channel) and
-    every pair of UAVs ``ctx.min_separation_m`` apart."""
-    ok = configs_separated(q, ctx.min_separation_m)
+    every pair of UAVs ``ctx.min_separation_m`` apart (a pair of relays in the air
+    that starts closer: its start distance)."""
+    ok = configs_separated(q, ctx.separation)
     if np.any(ok):
         ok[ok] = _meets(ctx.prepared.channel, ctx, q[ok], ctx.thr_feasible[:-1])
     return ok

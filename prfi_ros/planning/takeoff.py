@@ -30,7 +30,7 @@ import numpy as np
 
 from prfi_ros.planning.errors import InsideObstacleError, NoValidTrajectoryError
 from prfi_ros.planning.scene import Scene
-from prfi_ros.planning.separation import edges_separated
+from prfi_ros.planning.separation import SEPARATION_TOLERANCE_M, edges_separated, pair_separation
 
 if TYPE_CHECKING:
     from prfi_ros.planning.prepared import RequestContext
@@ -168,7 +168,9 @@ def _assign(ctx: RequestContext, lists: list[np.ndarray], anchor: int) -> np.nda
         for i, g in chosen.items():
             a = np.broadcast_to(np.stack([starts[j], starts[i]])[None], (cand.size, 2, 3))
             b = np.stack([pts[cand], np.broadcast_to(pts[g], (cand.size, 3))], axis=1)
-            ok &= edges_separated(a, b, d)
+            ok &= edges_separated(a, b, pair_separation(ctx.separation, j, i))
+            if np.ndim(ctx.separation) != 0:  # a pair starting closer arrives d apart
+                ok &= np.linalg.norm(pts[cand] - pts[g], axis=1) >= d - SEPARATION_TOLERANCE_M
         if np.any(ok):  # UAV-(j+1) must serve UAV-(j+2) there (r_CC for those behind it)
             live = np.nonzero(ok)[0]
             hop = ctx.pair_capacities(cand[live], np.full(live.size, chosen[j + 1]))

@@ -6,11 +6,14 @@ link to them. The relays take off around the launch point: the BS when it is in 
 region, else the nearest free ground point of the region (:func:`launch_point`); each on
 its own point of a ring of ``takeoff_spacing_m`` (:mod:`prfi_ros.planning.takeoff`), or
 at the ``takeoff_points`` the request gives, or the plan starts in the air from the
-request's ``start_config``. Every pair of start points is ``min_separation_m`` apart.
+request's ``start_config``. Every pair of take-off points is ``min_separation_m`` apart;
+relays in the air (``start_config``) may be closer, where they are: such a pair then never
+comes closer than it starts (:func:`~prfi_ros.planning.separation.start_separation`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -309,8 +312,9 @@ def resolve_starts(
     """(K, 3) start of each relay's trajectory (m) and the field it comes from.
 
     ``start_config`` (in the air) or ``takeoff_points`` as the request gives them, else
-    the take-off ring around ``launch``; checked to be free, in the region, and pairwise
-    ``min_separation_m`` apart.
+    the take-off ring around ``launch``; checked to be free, in the region, and (on the
+    ground) pairwise ``min_separation_m`` apart. Relays in the air are where they are: a
+    pair of ``start_config`` closer than that is planned to never come closer.
     """
     if request.start_config is not None and request.takeoff_points is not None:
         raise InvalidArgumentError(
@@ -322,7 +326,8 @@ def resolve_starts(
         if value is not None:
             points = _snap_into_region(_point_list(value, name, relays), scene)
             _check_start_points(points, name, scene)
-            _check_separated(points, name, min_separation_m)
+            if name == "takeoff_points":
+                _check_separated(points, name, min_separation_m)
             return points, name
     if relays >= 2 and spacing_m < min_separation_m - SEPARATION_TOLERANCE_M:
         raise InvalidArgumentError(
@@ -358,6 +363,37 @@ def _ue_stretch(request: PlanRequest, scene: Scene, planner: str) -> np.ndarray 
     return np.stack([_point(p, f"ue_stretch[{i}]", scene) for i, p in enumerate(value)])
 
 
+def stretch_parts(request: PlanRequest) -> list[list | None]:
+    """The ``ue_stretch`` alternatives of a request with ``ue_stretch_sizes``, best first
+    (None: ``ue`` alone); :class:`InvalidArgumentError` naming ``ue_stretch_sizes`` if the
+    sizes do not split ``ue_stretch``."""
+    sizes = request.ue_stretch_sizes
+    points = [] if request.ue_stretch is None else request.ue_stretch
+    if isinstance(sizes, str) or not isinstance(sizes, Sequence | np.ndarray):
+        raise InvalidArgumentError(
+            "ue_stretch_sizes", f"ue_stretch_sizes must be a list of counts, got {sizes!r}"
+        )
+    if len(sizes) == 0 or any(
+        isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0 for n in sizes
+    ):
+        raise InvalidArgumentError(
+            "ue_stretch_sizes",
+            f"ue_stretch_sizes must be one or more counts >= 0 (0: ue alone), got {list(sizes)}",
+        )
+    if isinstance(points, str) or not isinstance(points, Sequence | np.ndarray):
+        raise InvalidArgumentError(
+            "ue_stretch", f"ue_stretch must be a list of X,Y,Z points (m), got {points!r}"
+        )
+    if int(sum(sizes)) != len(points):
+        raise InvalidArgumentError(
+            "ue_stretch_sizes",
+            f"ue_stretch_sizes {list(sizes)} add up to {int(sum(sizes))} points, "
+            f"ue_stretch has {len(points)}",
+        )
+    bounds = np.concatenate([[0], np.cumsum(np.asarray(sizes, dtype=np.int64))])
+    return [list(points[a:b]) if b > a else None for a, b in itertools.pairwise(bounds)]
+
+
 def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettings) -> ValidRequest:
     """Return the checked request, or raise the typed error of its first bad field."""
     planner = request.planner
@@ -378,6 +414,8 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
     _not_in_no_fly_zone(bs, scene)
     launch = launch_point(bs, scene)
     ue = _position(request, "ue", scene)
+    if request.ue_stretch_sizes is not None:
+        stretch_parts(request)  # the sizes split the points (each is checked below)
     ue_stretch = _ue_stretch(request, scene, planner)
     rate = _number(request.rate_bps, "rate_bps")
     if rate <= 0:
