@@ -84,11 +84,26 @@ class _LibraryPorts:
         self.predictor = RatePredictor(self.scene, radio)
         self.plans: list[tuple[int, bool]] = []
 
-    def plan(self, ue, start_config, ue_stretch=None, vehicles=None, attempt: int = 0):
+    def plan(
+        self,
+        ue,
+        start_config,
+        ue_stretch=None,
+        vehicles=None,
+        attempt: int = 0,
+        ue_stretch_sizes=None,
+    ):
         seed = 1 + attempt
         stretch = None if ue_stretch is None else np.asarray(ue_stretch).tolist()
         result = self.planner.plan(
-            PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=seed, ue_stretch=stretch)
+            PlanRequest(
+                bs=BS,
+                ue=UE,
+                rate_bps=RATE,
+                seed=seed,
+                ue_stretch=stretch,
+                ue_stretch_sizes=ue_stretch_sizes,
+            )
         )
         self.plans.append((seed, stretch is not None))
         assert result.ok, result.message
@@ -103,6 +118,7 @@ class _LibraryPorts:
             r_cc_bps=result.r_cc_bps,
             connection_time_s=result.connection_time_s,
             vehicles=[1, 2],
+            stretch_part=int(result.diagnostics.get("ue_stretch_part", 0)),
         )
 
     def ue_rate(self, plan, positions, ue):
