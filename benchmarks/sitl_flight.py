@@ -15,7 +15,11 @@ library's tomographic channel. Printed per autopilot:
 - per relay, the largest distance from the flown path (the plan raised to the safe
   take-off height) at the same time, and when;
 - per relay and plan leg, the largest 3-D speed flown vs the plan's speed limit;
-- how long the start took from the command to the release.
+- how long the start took from the command to the release;
+- how far each vehicle's clock fell behind ours during the flight, and (timed mode) the
+  figures on our clock beside the ones on the plan clock the flight followed (the
+  vehicles' own, docs/MISSION.md "Which clock the targets are judged on"): the targets are
+  judged on the plan clock.
 
 Targets (issue "Fly on time"): T_c within 2 s, each relay within 3 m, never above the limit.
 SITL runs in real time (about 2 minutes per autopilot); run it un-niced on a quiet machine.
@@ -36,6 +40,7 @@ from prfi_ros.experiments.flown import flown_report
 from prfi_ros.mission import MissionOptions, parse_origin, parse_plan
 from prfi_ros.mission.flight_path import flight_path
 from prfi_ros.mission.sitl import fly, free_instance, home_of, open_link, start_vehicle
+from prfi_ros.mission.telemetry import Recording
 from prfi_ros.mission.timed import TimedOptions
 from prfi_ros.planning import Planner, PlanRequest, load_radio_profile, load_scene, make_channel
 
@@ -97,16 +102,28 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
             arrays[f"cmd{k}"] = sent
         np.savez(args.json.with_suffix(f".{autopilot}.npz"), **arrays)
     paths = [flight_path(t, args.takeoff_alt) for t in plan.trajectories]
-    report = flown_report(
-        paths,
-        flight.recordings,
-        doc["v_max_mps"],
-        channel=channel,
-        bs=BS,
-        ue=UE,
-        rate_bps=RATE,
-        r_cc_bps=doc["r_cc_bps"],
-    )
+
+    def judged(recordings: list) -> object:
+        return flown_report(
+            paths,
+            recordings,
+            doc["v_max_mps"],
+            channel=channel,
+            bs=BS,
+            ue=UE,
+            rate_bps=RATE,
+            r_cc_bps=doc["r_cc_bps"],
+        )
+
+    wall = judged(flight.recordings)
+    report = wall
+    if flight.plan_t:  # timed: judged on the plan clock it followed (the vehicles' own)
+        report = judged(
+            [
+                Recording(t, rec.xyz, rec.velocity)
+                for t, rec in zip(flight.plan_t, flight.recordings, strict=True)
+            ]
+        )
     return {
         "autopilot": autopilot,
         "mode": "timed" if args.timed else "mission",
@@ -122,6 +139,9 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
         "samples": [len(r.t) for r in flight.recordings],
         "clock_lag_s": flight.clock_lag_s,
         "max_distance_vehicle_clock_m": _on_vehicle_clock(paths, flight),
+        "clock": "plan (the vehicles' own)" if flight.plan_t else "ours",
+        "wall_clock_tc_s": wall.connection_time_s,
+        "wall_clock_max_distance_m": wall.max_distance_m,
         "load_average": os.getloadavg(),
     }
 
@@ -140,7 +160,7 @@ def _on_vehicle_clock(paths: list, flight: object) -> list[float]:
 
 def _print(row: dict) -> None:
     tc = row["flown_tc_s"]
-    print(f"{row['autopilot']} ({row['mode']}):")
+    print(f"{row['autopilot']} ({row['mode']}; times on {row['clock']} clock):")
     flown = "never" if tc is None else f"{tc:.1f} s"
     diff = "" if tc is None else f" ({tc - row['planned_tc_s']:+.1f} s)"
     print(f"  T_c flown {flown} vs planned {row['planned_tc_s']:.1f} s{diff}")
@@ -161,8 +181,17 @@ def _print(row: dict) -> None:
         lags = ", ".join(f"{v:.2f}" for v in row["clock_lag_s"])
         own = " / ".join(f"{v:.2f}" for v in row["max_distance_vehicle_clock_m"])
         print(
-            f"  vehicle clocks fell behind real time by {lags} s during the flight; on the "
-            f"vehicles' own clocks the max distance is {own} m"
+            f"  vehicle clocks fell behind real time by {lags} s during the flight; on each "
+            f"vehicle's own clock the max distance is {own} m"
+        )
+    if row["clock"] != "ours":
+        wtc = row["wall_clock_tc_s"]
+        print(
+            "  on our (wall) clock instead: T_c "
+            + ("never" if wtc is None else f"{wtc:.1f} s ({wtc - row['planned_tc_s']:+.1f} s)")
+            + ", max distance "
+            + " / ".join(f"{v:.2f}" for v in row["wall_clock_max_distance_m"])
+            + " m"
         )
     print(
         "  load average (1, 5, 15 min) at the end: "

@@ -33,9 +33,10 @@ from prfi_ros.mission.sim_fleet import start_fleet
 from prfi_ros.mission.sim_protocol import MAV_MISSION_UNSUPPORTED_FRAME
 from prfi_ros.mission.sim_vehicle import SimConfig, SimVehicle
 from prfi_ros.mission.sitl import home_of
+from prfi_ros.mission.start import command_long
 from prfi_ros.mission.telemetry import position_row, recording_from_rows, request_position
 from prfi_ros.mission.testing import demo_plan
-from prfi_ros.mission.timed import _command, _set_mode
+from prfi_ros.mission.timed import _set_mode
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 FAST = ProtocolSettings(count_timeout_s=0.3, item_timeout_s=0.2, request_timeout_s=1.0)
@@ -212,7 +213,7 @@ def test_guided_velocity_then_timeout_and_mission_set_current(demo):
     up.link.mav.mission_set_current_send(1, 1, last)
     msg = up.link.recv(["MISSION_CURRENT"], time.monotonic() + 2.0, lambda m: m.seq == last)
     assert msg is not None and vehicle.current == last
-    assert _command(up, 224, [9999.0], timeout_s=0.5, retries=0) == 4  # no such item
+    assert command_long(up, 224, [9999.0], timeout_s=0.5, retries=0) == 4  # no such item
 
 
 def test_link_down_silences_the_vehicle_and_it_comes_back():

@@ -29,7 +29,9 @@ from prfi_ros.mission.params import (
 )
 from prfi_ros.mission.testing import PX4_PARAMS, PeerScript, ScriptedPeer
 from prfi_ros.mission.timed import (
+    STALL_S,
     Controller,
+    PlanClock,
     TimedOptions,
     VehicleClock,
     clock_lag,
@@ -109,6 +111,75 @@ def test_the_push_keeps_the_velocity_sent_at_the_limit_and_adds_acceleration():
         t = 20.0 + 0.05 * k
         pushed.velocity(t, 0.05, path.position_at(t)[0] + [3.0, 0, 0], np.array([2.5, 0, 0]))
     assert pushed.cap < 2.5 and not pushed.accel.any()
+
+
+def test_a_flown_speed_near_the_limit_stops_the_push_at_once():
+    """PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push: once the
+    flown speed passes the guard (a quarter of the margin above the target), the cap is
+    back at the target and no acceleration is pushed, in that very period."""
+    path = _level_leg()
+    control = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08, push_per_s=3.0)
+    for k in range(200):  # behind and slow: the cap adapts above the limit, pushing
+        t = 5.0 + 0.05 * k
+        control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.3, 0, 0]))
+    assert control.cap > 2.5 and control.accel[0] > 0.1
+    t = 15.0
+    u = control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.46, 0, 0]))
+    assert control.guard == pytest.approx(2.44)
+    assert control.cap == pytest.approx(2.42) and not control.accel.any()
+    assert np.linalg.norm(u) == pytest.approx(2.42)
+
+
+def _clock(stamps):
+    clock = VehicleClock()
+    for boot, received in stamps:
+        clock.sample_time(boot, received)
+    return clock
+
+
+def test_the_plan_clock_is_the_slowest_relay_s_own_and_a_lost_one_does_not_hold_it():
+    """Relay 1's clock stands still for 1 s at our 10 s (its simulator stalled), relay 2's
+    runs on: the plan waits for relay 1 (at most STALL_S past its last stamp). Relay 2 then
+    falls silent for longer than the link-loss time while relay 1 reports: the plan no
+    longer waits for it, and when it reports again it is tied to the plan where it is."""
+    one = [(b, 1000.0 + b + (1.0 if b >= 10.0 else 0.0)) for b in np.arange(0.0, 10.0, 0.05)]
+    two = [(b, 1000.0 + b) for b in np.arange(0.0, 10.0, 0.05)]
+    clocks = [_clock(one), _clock(two)]
+    plan = PlanClock(clocks, t0=1000.0, drop_s=2.5)
+    plan.start(1000.0 + 9.96)
+    assert plan.at(1000.0 + 9.97) == pytest.approx(9.97, abs=0.02)
+    assert plan.at(1000.0 + 10.9) == pytest.approx(9.95 + STALL_S, abs=0.02)  # waits
+    for b in np.arange(10.0, 13.0, 0.05):  # relay 1 again (1 s behind); relay 2 silent
+        clocks[0].sample_time(b, 1001.0 + b)
+    assert plan.at(1014.0) == pytest.approx(13.0, abs=0.02)  # relay 1's own clock
+    assert plan.at(1014.0) < 1014.0 - 1000.0 - 0.9
+    for b in np.arange(12.0, 13.0, 0.05):  # relay 1 on; relay 2 back after 4 s of silence
+        clocks[0].sample_time(b + 1.0, 1002.0 + b)
+        clocks[1].sample_time(b + 2.0, 1002.0 + b)
+    assert plan.at(1014.96) == pytest.approx(13.95, abs=0.06)  # not held back by relay 2
+
+
+def test_the_plan_waits_for_relays_whose_simulators_stall():
+    """Both stand-ins stall for 1.5 s one second into the flight (no positions, their
+    boot clocks stand still, as PX4 SIH short of CPU): on the vehicles' clock the plan
+    stands still meanwhile and the flight ends 1.5 s later on ours; on our clock
+    (``vehicle_clock=False``, the old behaviour) it runs on."""
+    for vehicle_clock, behind in ((True, 1.5), (False, 0.0)):
+        scripts = [PeerScript(position_for_s=30.0, clock_stall=(1.0, 1.5)) for _ in (1, 2)]
+        peers, ups, trajs, missions = _fleet(scripts)
+        try:
+            opts = TimedOptions(after_end_s=1.0, vehicle_clock=vehicle_clock)
+            report = fly_timed(ups, missions, trajs, options=opts)
+            assert not report.fallbacks
+            wall, plan = report.plan_clock[:, 0], report.plan_clock[:, 1]
+            assert wall[-1] - plan[-1] == pytest.approx(behind, abs=0.35)
+            assert plan[-1] == pytest.approx(4.0, abs=0.1)  # the path's end + after_end_s
+            during = plan[(wall > 1.4) & (wall < 2.3)]
+            assert np.ptp(during) < (0.4 if vehicle_clock else 10.0)
+            for t in report.plan_t if vehicle_clock else []:  # on the clock it followed
+                assert t[-1] == pytest.approx(plan[-1], abs=0.15)
+        finally:
+            _close(peers, ups)
 
 
 def test_ahead_follows_the_plan_that_far_ahead_of_its_clock():
@@ -209,6 +280,33 @@ def test_a_silent_relay_falls_back_to_its_mission():
         _close(peers, ups)
 
 
+def test_a_take_off_that_stalls_near_the_ground_is_sent_on_to_its_hold(monkeypatch):
+    """UAV 2's take-off stays at 0.3 m (as PX4 SITL's did in 2 of 7 starts): after the
+    stall time it is sent on to its hold item (MISSION_SET_CURRENT) and counts as holding
+    once it reports the hold's height; without that it would time out at the ground."""
+    import prfi_ros.mission.start as start
+
+    monkeypatch.setattr(start, "TAKEOFF_STALL_S", 1.0)
+    scripts = [PeerScript(), PeerScript(takeoff_s=None, takeoff_height_m=0.3)]
+    peers, ups, _, missions = _fleet(scripts)
+    said = []
+    try:
+        report = start.start_missions(
+            ups,
+            missions,
+            release=False,
+            hold_timeout_s=6.0,
+            on_status=lambda uav, text: said.append((uav, text)),
+        )
+        assert sorted(report.holding_s) == [1, 2]
+        assert report.holding_s[2] > 1.0  # only after the stall time
+        assert [seq for _, seq in peers[1].set_current] == [missions[1].hold_seq]
+        assert any(u == 2 and "take-off stalled at 0.3 m" in t for u, t in said)
+        assert peers[0].set_current == []  # UAV 1 took off by itself
+    finally:
+        _close(peers, ups)
+
+
 def test_a_refused_mode_change_says_why_and_puts_every_relay_back_on_its_hold():
     scripts = [
         PeerScript(),
@@ -240,6 +338,11 @@ def test_samples_are_timed_by_the_vehicle_clock_not_by_when_they_were_read():
     assert np.abs(got - taken).max() < 0.1
     assert np.abs(received - taken).max() > 0.4  # what the receive times alone would say
     assert clock_lag(np.stack([received, boot], axis=1)) == pytest.approx(0.6 - 0.0, abs=0.1)
+    # A simulator that stalls 3 s at its 10 s: the samples after it are not timed by the
+    # offsets from before it.
+    stalled = 1000.0 + boot + np.where(boot >= 10.0, 3.0, 0.0)
+    got = sample_times(stalled + rng.exponential(0.02, len(boot)), boot)
+    assert np.abs(got - stalled).max() < 0.1
     clock = VehicleClock()
     online = np.array([clock.sample_time(b, r) for b, r in zip(boot, received, strict=True)])
     assert np.abs(online - taken)[100:].max() < 0.15  # after the first 5 s window

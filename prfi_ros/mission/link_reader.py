@@ -24,9 +24,9 @@ from collections.abc import Callable, Iterable
 
 from prfi_ros.mission.errors import LinkError
 from prfi_ros.mission.link import MavLink
+from prfi_ros.mission.telemetry import request_messages
 from prfi_ros.mission.vehicle_state import TelemetryMonitor, VehicleState
 
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
 #: Message id -> rate (Hz) asked for, besides GLOBAL_POSITION_INT (33) at ``rate_hz``.
 STREAM_RATES_HZ = {1: 1.0, 24: 1.0, 42: 2.0}
 #: Ask again when no position came for this long while heartbeats do, s.
@@ -69,11 +69,7 @@ class TelemetryLink:
 
     def request_streams(self, system: int) -> None:
         """Ask ``system`` for the telemetry streams (see the module doc)."""
-        rates = {33: self.rate_hz, **STREAM_RATES_HZ}
-        for message_id, hz in rates.items():
-            self.link.mav.command_long_send(
-                system, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, message_id, 1e6 / hz, 0, 0, 0, 0, 0
-            )
+        request_messages(self.link, system, {33: self.rate_hz, **STREAM_RATES_HZ})
 
     def state(self, system: int) -> VehicleState:
         """What ``system`` last said."""

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from prfi_ros.mission.link import MavLink
+from prfi_ros.mission.telemetry import request_messages
 
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 GPS_FIX_3D = 3
@@ -85,15 +86,11 @@ READY_GRACE_S = 1.5
 #: Messages the readiness wait asks for (ArduPilot streams only what a GCS asks for):
 #: SYS_STATUS, GPS_RAW_INT, MISSION_CURRENT, GLOBAL_POSITION_INT, EKF_STATUS_REPORT.
 STREAMS = (1, 24, 42, 33, 193)
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
 
 
 def request_streams(link: MavLink, system: int, rate_hz: float = 4.0) -> None:
     """Ask ``system`` to send the readiness and progress messages at ``rate_hz``."""
-    for message_id in STREAMS:
-        link.mav.command_long_send(
-            system, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, message_id, 1e6 / rate_hz, 0, 0, 0, 0, 0
-        )
+    request_messages(link, system, dict.fromkeys(STREAMS, rate_hz))
 
 
 def wait_ready(

@@ -167,6 +167,9 @@ class Flight:
     commands: list[np.ndarray] = field(default_factory=list)
     clock_lag_s: list[float] = field(default_factory=list)
     vehicle_t: list[np.ndarray] = field(default_factory=list)
+    #: Timed mode: per relay each sample's time on the plan's clock the flight followed
+    #: (:class:`~prfi_ros.mission.timed.PlanClock`).
+    plan_t: list[np.ndarray] = field(default_factory=list)
 
 
 def fly(
@@ -220,6 +223,7 @@ def fly(
             flown.commands,
             flown.clock_lag_s,
             flown.vehicle_t,
+            flown.plan_t,
         )
     report = start_missions(
         uploaders, missions, ready_timeout_s=ready_timeout_s, on_status=on_status

@@ -33,6 +33,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from prfi_ros.mission.errors import MissionError, StartError
 from prfi_ros.mission.items import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_MISSION_START, Mission
 from prfi_ros.mission.params import prepare_vehicle
@@ -86,7 +88,7 @@ def _is_ack(uploader: MissionUploader, command: int) -> Callable[[Any], bool]:
     return accept
 
 
-def _command(
+def command_long(
     uploader: MissionUploader,
     command: int,
     params: Sequence[float],
@@ -94,7 +96,9 @@ def _command(
     timeout_s: float,
     retries: int,
 ) -> int | None:
-    """Send ``COMMAND_LONG`` and wait for its final ACK: the ``MAV_RESULT``, or ``None``."""
+    """Send ``COMMAND_LONG`` to ``uploader``'s vehicle and wait (``timeout_s`` per try, up
+    to ``retries`` more tries; ``MAV_RESULT_IN_PROGRESS`` extends it, bounded) for its final
+    ``COMMAND_ACK``: the ``MAV_RESULT``, or ``None`` without one."""
     limit = time.monotonic() + timeout_s * IN_PROGRESS_TIMEOUTS
     for attempt in range(retries + 1):
         _send(uploader, command, params, attempt)
@@ -118,7 +122,9 @@ def _disarm(uploaders: Sequence[MissionUploader], timeout_s: float) -> list[int]
     """Disarm each; return the indices that may still be armed."""
     left = []
     for i, up in enumerate(uploaders):
-        result = _command(up, MAV_CMD_COMPONENT_ARM_DISARM, [0.0], timeout_s=timeout_s, retries=2)
+        result = command_long(
+            up, MAV_CMD_COMPONENT_ARM_DISARM, [0.0], timeout_s=timeout_s, retries=2
+        )
         if result != MAV_RESULT_ACCEPTED:
             left.append(i)
     return left
@@ -362,7 +368,7 @@ def _arm(
     """Arm, retrying once a second while refused until ``deadline``: (result, reason)."""
     since = time.monotonic()
     while True:
-        result = _command(
+        result = command_long(
             up, MAV_CMD_COMPONENT_ARM_DISARM, [1.0], timeout_s=timeout_s, retries=retries
         )
         if result == MAV_RESULT_ACCEPTED or result is None or time.monotonic() >= deadline:
@@ -381,25 +387,36 @@ def _mission_current(pairs: list[tuple[MissionUploader, Mission]]) -> Callable[[
     return accept
 
 
+#: A take-off still this far below its safe height (fraction) this long (s) after the
+#: take-off command has stalled: the vehicle is sent on to its hold item (once). Seen on PX4
+#: SITL in 2 of 7 starts: "Takeoff detected", then its take-off setpoint stays at the ground.
+TAKEOFF_STALL_S = 15.0
+TAKEOFF_STALL_FRACTION = 0.5
+
+
 def _wait_holding(
     pairs: list[tuple[MissionUploader, Mission]],
     report: StartReport,
     timeout_s: float,
     say: Callable[[int, str], None],
 ) -> tuple[int, str] | None:
-    """Wait until every UAV's current item is its hold (it reached the safe height)."""
+    """Wait until every UAV's current item is its hold (it reached the safe height). A
+    take-off that stalls below the safe height is sent on to the hold item once; that
+    UAV then counts as holding only once it is near the safe height."""
     t0 = time.monotonic()
     deadline = t0 + timeout_s
     waiting = {i for i in range(len(pairs))}
     links = {id(up.link): up.link for up, _ in pairs}
     last: dict[int, int] = {}
+    height: dict[int, float] = {}  # above home (m), from GLOBAL_POSITION_INT
+    resent: set[int] = set()
     while waiting and time.monotonic() < deadline:
         for link in links.values():
             mine = [i for i in waiting if pairs[i][0].link is link]
             if not mine:
                 continue
             msg = link.recv(
-                ["MISSION_CURRENT"],
+                ["MISSION_CURRENT", "GLOBAL_POSITION_INT"],
                 min(deadline, time.monotonic() + 0.05),
                 _mission_current([pairs[i] for i in mine]),
             )
@@ -409,17 +426,41 @@ def _wait_holding(
                 up, mission = pairs[i]
                 if msg.get_srcSystem() != up.target_system:
                     continue
+                if msg.get_type() == "GLOBAL_POSITION_INT":
+                    height[i] = msg.relative_alt / 1000.0
+                    continue
                 last[i] = int(msg.seq)
-                if msg.seq == mission.hold_seq:
+                high = height.get(i, np.inf) >= mission.takeoff_alt_m - 0.5
+                if msg.seq == mission.hold_seq and (i not in resent or high):
                     waiting.discard(i)
                     uav = _uav(up, mission)
                     report.holding_s[uav] = time.monotonic() - t0
                     say(uav, f"holding at {mission.takeoff_alt_m:.1f} m")
+        for i in sorted(waiting - resent):
+            up, mission = pairs[i]
+            low = height.get(i, np.inf) < TAKEOFF_STALL_FRACTION * mission.takeoff_alt_m
+            before = last.get(i, 0) < (mission.hold_seq or 0)
+            if time.monotonic() - t0 > TAKEOFF_STALL_S and low and before:
+                resent.add(i)
+                up.link.mav.mission_set_current_send(
+                    up.target_system, up.target_component, int(mission.hold_seq or 0)
+                )
+                say(
+                    _uav(up, mission),
+                    f"take-off stalled at {height.get(i, 0.0):.1f} m after "
+                    f"{TAKEOFF_STALL_S:g} s: sent on to its hold (item #{mission.hold_seq})",
+                )
     if waiting:
         i = min(waiting)
+        up, mission = pairs[i]
         seen = f"its current item is #{last[i]}" if i in last else "no MISSION_CURRENT heard"
+        if i in height:
+            seen += f", {height[i]:.1f} m above home"
+        texts = up.link.texts_since(up.target_system, t0)
+        if texts:
+            seen += "; the autopilot says " + " / ".join(dict.fromkeys(texts[-3:]))
         return i, (
-            f"did not reach its hold (item #{pairs[i][1].hold_seq}) at the safe take-off "
+            f"did not reach its hold (item #{mission.hold_seq}) at the safe take-off "
             f"height within {timeout_s:g} s ({seen})"
         )
     return None

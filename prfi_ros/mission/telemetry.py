@@ -10,7 +10,7 @@ synchronised release).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,21 +36,19 @@ class Recording:
         return np.stack([np.interp(times, self.t, self.xyz[:, k]) for k in range(3)], axis=1)
 
 
+def request_messages(link: MavLink, system: int, rates_hz: Mapping[int, float]) -> None:
+    """Ask ``system`` to send each message id of ``rates_hz`` at its rate (Hz):
+    ``MAV_CMD_SET_MESSAGE_INTERVAL``, one per message (ArduPilot streams only what a
+    ground station asks for)."""
+    for message_id, hz in rates_hz.items():
+        link.mav.command_long_send(
+            system, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, message_id, 1e6 / hz, 0, 0, 0, 0, 0
+        )
+
+
 def request_position(link: MavLink, system: int, rate_hz: float) -> None:
     """Ask ``system`` for ``GLOBAL_POSITION_INT`` at ``rate_hz``."""
-    link.mav.command_long_send(
-        system,
-        1,
-        MAV_CMD_SET_MESSAGE_INTERVAL,
-        0,
-        MSG_GLOBAL_POSITION_INT,
-        1e6 / rate_hz,
-        0,
-        0,
-        0,
-        0,
-        0,
-    )
+    request_messages(link, system, {MSG_GLOBAL_POSITION_INT: rate_hz})
 
 
 def position_row(msg: object, t: float) -> tuple[float, ...]:

@@ -216,6 +216,14 @@ class PeerScript:
     - ``mode_result``: ``MAV_RESULT`` for ``MAV_CMD_DO_SET_MODE``; after an accepted mode
       change it sends ``GLOBAL_POSITION_INT`` 20 times a second for ``position_for_s`` (then
       falls silent, as over a lost link); :attr:`ScriptedPeer.modes` lists the modes set.
+    - ``takeoff_height_m``: while flying a started mission it also reports
+      ``GLOBAL_POSITION_INT`` at this height above home until its current item is the
+      hold, then at the hold's height (a take-off that stalls near the ground, with
+      ``takeoff_s=None``: PX4 SITL once hovered at 0.1 m after "Takeoff detected").
+    - ``clock_stall``: ``(at_s, for_s)``: its positions carry a boot clock
+      (``time_boot_ms``, from the first mode change; otherwise 0) that stands still for
+      ``for_s`` from ``at_s`` after that change, with no positions meanwhile: a simulator
+      that stalls (PX4 SIH short of CPU), its physics and clock together.
     - ``in_progress_every_s``: after answering a command with ``MAV_RESULT_IN_PROGRESS``
       (5), keep repeating that answer this often and never finish (``None``: answer once).
     - ``accept_setup_signing``: take the key of a ``SETUP_SIGNING`` message and from then on
@@ -244,6 +252,8 @@ class PeerScript:
     params: dict[str, float] = field(default_factory=dict)
     mode_result: int | None = 0
     position_for_s: float = 0.0
+    clock_stall: tuple[float, float] | None = None
+    takeoff_height_m: float | None = None
 
 
 class ScriptedPeer:
@@ -319,6 +329,7 @@ class ScriptedPeer:
         self.velocity_targets: list[tuple[float, float, float, float]] = []
         self._positions_until = 0.0
         self._last_position = 0.0
+        self._mode_at: float | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="scripted-peer", daemon=True)
         self._thread.start()
@@ -414,9 +425,18 @@ class ScriptedPeer:
 
     def _report_position(self) -> None:
         now = time.monotonic()
+        boot_ms = 0
+        stall = self.script.clock_stall
+        if stall is not None and self._mode_at is not None:
+            since = now - self._mode_at
+            if stall[0] <= since < stall[0] + stall[1]:
+                return  # stalled: no clock, no positions
+            boot_ms = round(1000 * (since - (stall[1] if since >= stall[0] else 0.0)))
         if now < self._positions_until and now - self._last_position >= 0.05:
             self._last_position = now
-            self.conn.mav.global_position_int_send(0, 473977420, 85455940, 493000, 5000, 0, 0, 0, 0)
+            self.conn.mav.global_position_int_send(
+                boot_ms, 473977420, 85455940, 493000, 5000, 0, 0, 0, 0
+            )
 
     def _report_current(self) -> None:
         """While flying a started mission, send MISSION_CURRENT every 0.1 s."""
@@ -432,6 +452,13 @@ class ScriptedPeer:
             self._started_at = None
         self._last_current = time.monotonic()
         self.conn.mav.mission_current_send(self._current)
+        if self.script.takeoff_height_m is not None:
+            holds = [it for it in self.stored if it.command == 17]
+            at_hold = bool(holds) and self._current == holds[0].seq
+            height = holds[0].z if at_hold else self.script.takeoff_height_m
+            self.conn.mav.global_position_int_send(
+                0, 473977420, 85455940, 493000, round(1000 * height), 0, 0, 0, 0
+            )
 
     def _request(self, seq: int) -> None:
         self.requests.append(seq)
@@ -526,6 +553,7 @@ class ScriptedPeer:
                 self.modes.append((time.monotonic(), msg.param2, msg.param3))
                 if len(self.modes) == 1:
                     self._positions_until = time.monotonic() + self.script.position_for_s
+                    self._mode_at = time.monotonic()
             elif self.script.refusal_text is not None:
                 self.conn.mav.statustext_send(3, self.script.refusal_text.encode())
         elif msg.command == MAV_CMD_MISSION_START:

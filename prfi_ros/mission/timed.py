@@ -51,7 +51,7 @@ from prfi_ros.mission.params import ParamCheck, restore_params, set_flight_param
 from prfi_ros.mission.plan_file import Trajectory
 from prfi_ros.mission.replay import item_positions
 from prfi_ros.mission.response import sitl_control, sitl_response
-from prfi_ros.mission.start import MAV_RESULT_ACCEPTED, StartReport, _command, start_missions
+from prfi_ros.mission.start import MAV_RESULT_ACCEPTED, StartReport, command_long, start_missions
 from prfi_ros.mission.telemetry import (
     Recording,
     position_row,
@@ -63,6 +63,8 @@ from prfi_ros.mission.uploader import MissionUploader
 #: A relay that fell back to its mission is streamed again once its reports are back this
 #: long (s).
 RESUME_S = 1.0
+#: Where between the target speed and the limit the push's guard is (fraction).
+GUARD_FRACTION = 0.25
 #: Plan time that means "hold the start" (before any lead).
 HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
@@ -101,6 +103,12 @@ class TimedOptions:
     ``speed_margin_mps`` slower falls behind along it; starting the leg that much ahead
     splits that lag around the plan instead of only behind it.
 
+    ``vehicle_clock``: the plan's clock is the vehicles' own (each one's boot clock from
+    the release; the slowest of them, :class:`PlanClock`), not ours: a simulator short of
+    CPU slows its vehicle's physics and clock together (PX4 SIH fell 5.4 s behind real time
+    in one flight), and a plan followed on our clock then runs away from it. On real
+    vehicles both clocks are real time. ``False``: our clock (``time.monotonic()``).
+
     ``lead_s``: command the plan's velocity this far ahead (s, every axis; ``None``: the
     autopilot's fitted SITL response, :func:`control_settings`); ``smooth_s``: a first-order
     filter on that velocity (s, 0 = none); ``accel_ff_per_s``: send this times the commanded
@@ -123,6 +131,7 @@ class TimedOptions:
     push_high_mps: float = 0.3
     flight_params: dict[str, float] | None = None
     ahead_s: float | None = None
+    vehicle_clock: bool = True
 
 
 @dataclass
@@ -144,6 +153,11 @@ class TimedReport:
     #: Per relay, each recorded sample's time on the vehicle's own clock (s, 0 at the
     #: release): what the flight looks like to a vehicle whose simulator fell behind.
     vehicle_t: list[np.ndarray] = field(default_factory=list)
+    #: Per relay, each recorded sample's time on the plan's clock the flight followed
+    #: (s; :class:`PlanClock`; with ``vehicle_clock=False`` the same as the recordings').
+    plan_t: list[np.ndarray] = field(default_factory=list)
+    #: Rows ``(our time s, plan time s)`` of every control period, both 0 at the release.
+    plan_clock: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def set_custom_mode(
@@ -152,7 +166,7 @@ def set_custom_mode(
     """DO_SET_MODE to custom mode ``(main, sub)``: the MAV_RESULT (None: no answer) and the
     vehicle's last distinct STATUSTEXTs since the command, joined."""
     since = time.monotonic()
-    result = _command(
+    result = command_long(
         up,
         MAV_CMD_DO_SET_MODE,
         [MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub],
@@ -444,21 +458,31 @@ class TimedFlight:
         opts, followers = self.opts, self.followers
         # The plan's clock: its t = 0 is lead_s from now, the vehicles are already told to
         # set off (a vehicle flies a command about that late).
-        t0 = time.monotonic() + max(f.control.lead_total_s for f in followers)
-        end = t0 + max(float(f.path.t[-1]) for f in followers) + opts.after_end_s
+        start = time.monotonic()
+        t0 = start + max(f.control.lead_total_s for f in followers)
+        end_s = max(float(f.path.t[-1]) for f in followers) + opts.after_end_s
         for f in followers:
             f.rows.clear()
             f.boot_s.clear()
             f.sent.clear()
             f.t0 = t0
-            f.last_heard = time.monotonic()
-        tick, worst_lag = time.monotonic(), 0.0
-        while time.monotonic() < end and not self.stop.is_set():
-            worst_lag = max(worst_lag, time.monotonic() - tick)
+            f.last_heard = start
+        clock = PlanClock([f.clock for f in followers], t0, opts.link_loss_s)
+        clock.start(start)
+        steps: list[tuple[float, ...]] = []  # (our t, plan t, each relay's own clock)
+        tick, worst_lag, t = start, 0.0, start - t0
+        while not self.stop.is_set():
+            now = time.monotonic()
+            t = clock.at(now) if opts.vehicle_clock else now - t0
+            if t >= end_s or now - t0 >= end_s + CLOCK_BEHIND_MAX_S:
+                break
+            own = [f.clock.now(now) for f in followers]
+            steps.append((now - t0, t, *(np.nan if b is None else b for b in own)))
+            worst_lag = max(worst_lag, now - tick)
             tick += 1.0 / opts.rate_hz
-            _step(followers, time.monotonic() - t0, time.monotonic(), t0, min(tick, end), self.say)
+            _step(followers, t, now, t0, tick, self.say)
         if self.stop.is_set():
-            self.stopped_at_s = time.monotonic() - t0
+            self.stopped_at_s = t
             for f in followers:
                 _fall_back(f.up, f.mission, f.path, max(self.stopped_at_s, 0.0))
                 self.say(f.mission.uav, "timed flight stopped: back on its mission")
@@ -475,7 +499,33 @@ class TimedFlight:
         seen = [np.array(f.boot_s).reshape(-1, 2) for f in followers]
         lags = [clock_lag(x) for x in seen]
         own = [vehicle_times(x, t0) for x in seen]
-        return TimedReport(self.start, recordings, t0, fallbacks, worst_lag, commands, lags, own)
+        table = np.array(steps, dtype=float).reshape(-1, 2 + len(followers))
+        plan_t = [
+            plan_times(x[:, 1], table[:, 2 + k], table[:, 1]) if opts.vehicle_clock else r.t
+            for k, (x, r) in enumerate(zip(seen, recordings, strict=True))
+        ]
+        return TimedReport(
+            self.start,
+            recordings,
+            t0,
+            fallbacks,
+            worst_lag,
+            commands,
+            lags,
+            own,
+            plan_t,
+            table[:, :2].copy(),
+        )
+
+
+#: A vehicle whose stamps stop advancing for longer than this (s) has stopped its clock (a
+#: stalled simulator): its clock is taken to stand at its last stamp plus this.
+STALL_S = 0.25
+#: The vehicle clock now is carried on from the least-delayed message of this long (s).
+NOW_WINDOW_S = 1.0
+#: A timed flight whose plan clock stands still (every relay silent) ends at the latest this
+#: long (s, on our clock) after the plan would have ended.
+CLOCK_BEHIND_MAX_S = 30.0
 
 
 class VehicleClock:
@@ -487,29 +537,122 @@ class VehicleClock:
         self.window_s = window_s
         self._seen: list[tuple[float, float]] = []  # (received, received - boot)
         self._last_boot = -np.inf
+        #: When (``time.monotonic()``) the last message with a newer stamp came.
+        self.last_received = -np.inf
+        self._stamps = 0
 
     def sample_time(self, boot_s: float, received: float) -> float:
         """When (``time.monotonic()``) the vehicle took a sample stamped ``boot_s`` (a
         vehicle whose stamps do not advance: when it was received)."""
         if self._seen and boot_s <= self._last_boot:
             return received
-        self._last_boot = boot_s
+        self._last_boot, self.last_received = boot_s, received
+        self._stamps += 1
         self._seen.append((received, received - boot_s))
         while self._seen[0][0] < received - self.window_s:
             self._seen.pop(0)
         return boot_s + min(offset for _, offset in self._seen)
 
+    def now(self, at: float) -> float | None:
+        """The vehicle's boot clock (s) at our ``at`` (``time.monotonic()``): its last
+        stamp carried on by our clock through the least-delayed offset of the last
+        :data:`NOW_WINDOW_S` (after a stall the older offsets are out of date), but no
+        further than :data:`STALL_S` past that stamp (a vehicle that stops stamping has
+        stopped its clock); ``None`` until it has sent two different stamps (a vehicle
+        whose stamps do not advance keeps no clock)."""
+        if self._stamps < 2:
+            return None
+        offset = self._seen[-1][1]
+        for received, earlier in reversed(self._seen):
+            if received < at - NOW_WINDOW_S:
+                break
+            offset = min(offset, earlier)
+        carried = at - offset
+        return min(max(carried, self._last_boot), self._last_boot + STALL_S)
+
+
+class PlanClock:
+    """The plan's clock of a timed flight: the slowest relay's own clock since the release.
+
+    :meth:`start` ties each relay's boot clock (:class:`VehicleClock`) to plan time at our
+    ``t0`` (the release); :meth:`at` is then the least of the relays' clocks since then and
+    of ours, never going back. A relay silent for longer than ``drop_s`` while another
+    reports (a lost link) no longer holds the plan back, and is tied anew to the plan time
+    when it reports again; when every relay is silent (their simulators stalled, or every
+    link lost) the plan waits for them."""
+
+    def __init__(self, clocks: Sequence[VehicleClock], t0: float, drop_s: float) -> None:
+        self.clocks, self.t0, self.drop_s = list(clocks), float(t0), float(drop_s)
+        self._base: list[float | None] = [None] * len(self.clocks)
+        self.t = -np.inf
+
+    def start(self, now: float) -> None:
+        """Tie every relay heard so far to the plan's clock (its t = 0 is our ``t0``)."""
+        for i, clock in enumerate(self.clocks):
+            own = clock.now(now)
+            self._base[i] = None if own is None else own - (now - self.t0)
+        self.t = now - self.t0
+
+    def at(self, now: float) -> float:
+        """Plan time (s) at our ``now`` (``time.monotonic()``)."""
+        live = [now - c.last_received <= self.drop_s for c in self.clocks]
+        t = now - self.t0
+        fresh = []
+        for i, clock in enumerate(self.clocks):
+            own = clock.now(now)
+            if own is None or (not live[i] and any(live)):
+                self._base[i] = None
+            elif self._base[i] is None:
+                fresh.append((i, own))
+            else:
+                t = min(t, own - self._base[i])
+        self.t = max(self.t, t)
+        for i, own in fresh:  # heard again: tied to the plan where it is now
+            self._base[i] = own - self.t
+        return self.t
+
+
+#: A vehicle clock that falls this much behind ours at once (s) has stalled (its simulator).
+JUMP_S = 0.3
+
 
 def sample_times(received: np.ndarray, boot_s: np.ndarray, window_s: float = 5.0) -> np.ndarray:
     """Sample times on the receiver's clock (s) of messages received at ``received`` and
     stamped ``boot_s`` by the vehicle: boot time plus the smallest ``received - boot`` within
-    ``window_s`` either side."""
+    ``window_s`` either side, not across a stall (where that offset jumps up by more than
+    :data:`JUMP_S` and stays: the vehicle's clock stood still while ours ran on)."""
     offset = received - boot_s
+    n = len(offset)
+    starts = [0]
+    for i in range(1, n):
+        lo = max(starts[-1], int(np.searchsorted(received, received[i] - window_s)))
+        hi = int(np.searchsorted(received, received[i] + window_s, side="right"))
+        later = received[hi - 1] - received[i] >= 1.0  # enough after it to tell
+        if lo < i and later and offset[i:hi].min() - offset[lo:i].min() > JUMP_S:
+            starts.append(i)
+    ends = [*starts[1:], n]
     out = np.empty_like(offset)
-    for i, at in enumerate(received):
-        lo, hi = np.searchsorted(received, [at - window_s, at + window_s])
-        out[i] = offset[lo:hi].min()
+    for first, end in zip(starts, ends, strict=True):
+        for i in range(first, end):
+            lo = max(first, int(np.searchsorted(received, received[i] - window_s)))
+            hi = min(end, int(np.searchsorted(received, received[i] + window_s, side="right")))
+            out[i] = offset[lo:hi].min()
     return boot_s + out
+
+
+def plan_times(boot_s: np.ndarray, own_s: np.ndarray, plan_s: np.ndarray) -> np.ndarray:
+    """Plan time (s) of samples stamped ``boot_s`` by a vehicle, given its clock ``own_s``
+    and the plan's ``plan_s`` at each control period (NaN: not heard yet): the plan time
+    when the vehicle's clock read the stamp.
+
+    >>> plan_times(np.array([10.5]), np.array([10.0, 11.0]), np.array([0.0, 0.8]))
+    array([0.4])
+    """
+    keep = np.isfinite(own_s)
+    if not keep.any():
+        return np.full(len(boot_s), np.nan)
+    own = np.maximum.accumulate(own_s[keep])
+    return np.interp(boot_s, own, plan_s[keep])
 
 
 def clock_lag(seen: np.ndarray, window_s: float = 3.0) -> float:
@@ -549,7 +692,9 @@ class Controller:
     excess as an acceleration feed-forward: a
     vehicle whose velocity loop flies below its setpoint (PX4 SITL: 0.05-0.1 m/s in level
     flight) is pushed to the target speed, and its vertical command is limited to what
-    the cap leaves beside the horizontal speed it flies.
+    the cap leaves beside the horizontal speed it flies. A flown speed above
+    :attr:`guard` (a quarter of the margin above the target) takes the cap back to the
+    target at once: no push near the limit.
     """
 
     def __init__(
@@ -573,6 +718,9 @@ class Controller:
         self.limit = float(limit_mps)
         margin = opts.speed_margin_mps if opts.speed_margin_mps is not None else speed_margin_mps
         self.target = max(self.limit - margin, 0.5 * self.limit)
+        #: With the push: a flown speed above this (m/s) brings the cap down to the
+        #: target at once (a quarter of the margin above it).
+        self.guard = self.target + GUARD_FRACTION * (self.limit - self.target)
         high = self.limit if opts.cap_high_mps is None else opts.cap_high_mps
         if self.push_per_s > 0:
             high = max(high, self.limit + opts.push_high_mps)
@@ -619,6 +767,10 @@ class Controller:
                     # goes up (the push acts at once; PX4 SITL flew 2.53 m/s for 2.50 sent).
                     fast = 4.0 if self.push_per_s > 0 and speed > self.target else 1.0
                     self.cap += fast * self.opts.cap_gain_per_s * (self.target - speed) * dt
+            if self.push_per_s > 0 and speed > self.guard:
+                # Flying near the limit: the push and any cap above the target go at once
+                # (PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push).
+                self.cap = min(self.cap, self.target)
             self.cap = min(max(self.cap, low), high)
         cap = min(self.cap, self.limit)
         out = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, cap)
@@ -676,7 +828,8 @@ class _Follower:
         #: On its mission after a fallback, and since when its reports are back.
         self.on_mission = False
         self.heard_again: float | None = None
-        self._where: tuple[float, np.ndarray, np.ndarray] | None = None  # (time, xyz, v)
+        #: (our time, its boot time, xyz, v) of its last report
+        self._where: tuple[float, float, np.ndarray, np.ndarray] | None = None
 
     def restore_params(self) -> list[str]:
         """Set the parameters changed for the flight back; the names that did not answer."""
@@ -693,14 +846,16 @@ class _Follower:
             self.heard_again = now
         # When the vehicle measured it, not when it was read: on a busy computer messages
         # wait in the socket (seen: up to 0.7 s), and a late position looks like a lag.
-        when = self.clock.sample_time(float(msg.time_boot_ms) / 1000.0, now)  # type: ignore[attr-defined]
+        boot = float(msg.time_boot_ms) / 1000.0  # type: ignore[attr-defined]
+        when = self.clock.sample_time(boot, now)
         row = position_row(msg, when - t0)
         self.rows.append(row)
-        self.boot_s.append((now, float(msg.time_boot_ms) / 1000.0))  # type: ignore[attr-defined]
+        self.boot_s.append((now, boot))
         x, y, z = global_to_enu(
             [row[1]], [row[2]], [row[3]], self.mission.origin, self.mission.ground_z_m
         )
-        self._where = (when, np.array([x[0], y[0], z[0]]), np.array([row[5], row[4], -row[6]]))
+        xyz, v = np.array([x[0], y[0], z[0]]), np.array([row[5], row[4], -row[6]])
+        self._where = (when, boot, xyz, v)
 
     def recording(self) -> Recording:
         """The flight as recorded, each sample at the time the vehicle took it (its boot
@@ -718,8 +873,12 @@ class _Follower:
         dt, self._last_command = min(now - self._last_command, 0.2), now
         xyz = flown = None
         if self._where is not None:  # where it is now, from its last report
-            when, xyz, flown = self._where
-            xyz = xyz + flown * min(max(now - when, 0.0), 1.0)
+            when, boot, xyz, flown = self._where
+            # How long it has flown since: on its own clock (which stops when its
+            # simulator stalls), or on ours.
+            own = self.clock.now(now) if self.opts.vehicle_clock else None
+            since = now - when if own is None else own - boot
+            xyz = xyz + flown * min(max(since, 0.0), 1.0)
         v = self.control.velocity(t, dt, xyz, flown)
         pushed = self.control.accel_ff_per_s or self.control.push_per_s
         _send_velocity(self.up, v, int(max(t, 0.0) * 1000), self.control.accel if pushed else None)
