@@ -575,8 +575,9 @@ def test_benchmark_2_with_four_relays_from_a_turned_ring_flies_in_lanes(ring_cit
 def test_a_start_in_the_air_a_round_off_outside_the_region_is_taken_on_its_edge(ring_city):
     """Three relays whose UAV-1 hovers at the grid corner (0, 0, 17.5) m come back from the
     fleet's position conversions at x = -1e-10 m (seen in `prfi demo --live --relays 3`,
-    whose replans were all refused): the start is taken on the edge; 1 m outside is still
-    refused, naming the field."""
+    whose replans were all refused): the start is taken on the edge; so is a relay that
+    overshot the edge by 0.26 m in flight (replan_latency.py --walk); 1.5 m outside is
+    still refused, naming the field."""
     req = dict(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, relays=3, seed=1)
     first = ring_city.plan(PlanRequest(**req))
     assert first.ok, first.message
@@ -586,6 +587,10 @@ def test_a_start_in_the_air_a_round_off_outside_the_region_is_taken_on_its_edge(
     again = ring_city.plan(PlanRequest(start_config=config, **req))
     assert again.ok, again.message
     assert again.trajectories[0].positions[0].tolist() == [0.0, config[0][1], config[0][2]]
-    config[0][0] = -1.0
+    config[0][0] = -0.26
+    over = ring_city.plan(PlanRequest(start_config=config, **req))
+    assert over.ok, over.message
+    assert over.trajectories[0].positions[0].tolist() == [0.0, config[0][1], config[0][2]]
+    config[0][0] = -1.5
     far = ring_city.plan(PlanRequest(start_config=config, **req))
     assert far.error_code == ErrorCode.OUTSIDE_REGION and far.field == "start_config[0]"

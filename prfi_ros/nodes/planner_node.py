@@ -408,7 +408,7 @@ class PlannerNode(Node):
         grace = float(values["timeout_grace_s"])
         started = time.perf_counter()
         try:
-            result = self.runner.run(lambda: planner.plan(lib_request), budget + grace)
+            result = self.runner.run(lambda: _timed_plan(planner, lib_request), budget + grace)
         except RunnerClosed:
             response.planning_time_s = time.perf_counter() - started
             return self._fail(
@@ -430,7 +430,9 @@ class PlannerNode(Node):
         self._publish(result, entry, frame, response, vehicles)
         self.get_logger().info(
             f"plan {response.plan_id}: {result.planner}, {result.relays} relay(s), "
-            f"T_c {result.connection_time_s:.2f} s, planned in {result.planning_time_s:.3f} s"
+            f"T_c {result.connection_time_s:.2f} s, planned in {result.planning_time_s:.3f} s "
+            f"({result.diagnostics.get('cpu_s', 0.0):.3f} s CPU, "
+            f"{result.diagnostics.get('edges_checked', 0)} edges checked)"
         )
         return response
 
@@ -468,6 +470,14 @@ class PlannerNode(Node):
         if k not in self._path_pubs:
             self._path_pubs[k] = self.create_publisher(Path, f"uav{k}/planned_path", LATCHED_QOS)
         return self._path_pubs[k]
+
+
+def _timed_plan(planner: Planner, request: Any) -> PlanResult:
+    """``planner.plan(request)`` with the CPU time of its thread in ``diagnostics["cpu_s"]``."""
+    cpu = time.thread_time()
+    result = planner.plan(request)
+    result.diagnostics["cpu_s"] = time.thread_time() - cpu
+    return result
 
 
 def main(args: list[str] | None = None) -> int:

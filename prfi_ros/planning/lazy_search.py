@@ -48,6 +48,18 @@ class LazyGraph:
         key = self.u * n_nodes + self.v
         self._order = np.argsort(key)
         self._sorted_keys = key[self._order]
+        # The CSR structure of every edge, built once; an invalid edge's weight becomes inf
+        # (Dijkstra never relaxes through it, as if it were absent). With a repeated edge
+        # the matrix is built from the valid edges each time instead (weights summed).
+        self._unique = bool(np.all(np.diff(self._sorted_keys) > 0))
+        if self._unique:
+            index = np.int32 if max(n_nodes, u.size) < 2**31 - 1 else np.int64
+            counts = np.bincount(self.u, minlength=n_nodes)
+            self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(index)
+            self._indices = self.v[self._order].astype(index)
+            self._data = self.w[self._order]
+            self._pos = np.empty(u.size, dtype=np.int64)
+            self._pos[self._order] = np.arange(u.size)
 
     def edge_ids(self, path: list[int]) -> np.ndarray:
         """Indices of the edges along ``path``."""
@@ -57,7 +69,15 @@ class LazyGraph:
         return self._order[pos]
 
     def matrix(self) -> sparse.csr_matrix:
-        """CSR matrix of the edges not known to be invalid."""
+        """CSR matrix of the edges not known to be invalid (inf weights for invalid ones)."""
+        if self._unique:
+            data = self._data.copy()
+            data[self._pos[self.state < 0]] = np.inf
+            out = sparse.csr_matrix(
+                (data, self._indices, self._indptr), shape=(self.n, self.n), copy=False
+            )
+            out.has_sorted_indices = True
+            return out
         keep = self.state >= 0
         return sparse.csr_matrix(
             (self.w[keep], (self.u[keep], self.v[keep])), shape=(self.n, self.n)

@@ -11,6 +11,7 @@ filtered by capacity) and checks straight Q-space edges.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -64,7 +65,22 @@ class PreparedScene:
         if grid.n_points > ON_DEMAND_SET_MIN_POINTS:
             # the on-demand searches' adjacency, built here rather than by the first plan
             _ = grid.neighbour_csr, grid.adjacency_csr
+        self._bs_row: tuple[bytes, np.ndarray] | None = None
+        self._row_lock = threading.Lock()
         self.preparation_time_s = time.perf_counter() - t0
+
+    def bs_row(self, bs: np.ndarray) -> np.ndarray:
+        """c(q_BS, q) (bit/s) for every grid point q, read-only; the latest BS's row is
+        kept (replans of one mission share their BS)."""
+        key = np.asarray(bs, dtype=float).tobytes()
+        with self._row_lock:
+            if self._bs_row is not None and self._bs_row[0] == key:
+                return self._bs_row[1]
+        row = self.channel.capacity(np.asarray(bs, dtype=float), self.grid.points)
+        row.setflags(write=False)
+        with self._row_lock:
+            self._bs_row = (key, row)
+        return row
 
     def radius_m(self, rate_bps: float) -> float:
         """Largest distance (m) of a link with capacity >= ``rate_bps`` (inf if unknown).
@@ -118,8 +134,8 @@ class RequestContext:
         self.separation = start_separation(self.starts, self.min_separation_m)
         #: all relays start at the launch point (the paper's take-off): node -1 is "at the BS"
         self.starts_at_launch = bool(np.all(self.starts == self.launch))
-        #: c(q_BS, q) for every grid point q
-        self.c_bs = ch.capacity(self.bs, pts)
+        #: c(q_BS, q) for every grid point q (the same BS's row is kept for the next plans)
+        self.c_bs = self.prepared.bs_row(self.bs)
         #: c(q, q_UE) where q is within c⁻¹(rate) of the UE (only there can it reach the
         #: rate), 0 elsewhere: what the destination tests need (:attr:`c_ue` is the full row)
         self.c_ue_near = np.zeros(pts.shape[0])
@@ -149,7 +165,10 @@ class RequestContext:
         caps = channel.capacity(points, self.ue)
         if self.ue_stretch is not None:
             for p in np.asarray(self.ue_stretch, dtype=float).reshape(-1, 3):
-                caps = np.minimum(caps, channel.capacity(points, p))
+                live = np.nonzero(caps > 0)[0]  # a 0 stays the least: not computed again
+                if live.size == 0:
+                    break
+                caps[live] = np.minimum(caps[live], channel.capacity(points[live], p))
         return caps
 
     @property

@@ -241,12 +241,21 @@ def _where(p: np.ndarray) -> str:
 START_SNAP_M = 0.01
 
 
-def _snap_into_region(points: np.ndarray, scene: Scene) -> np.ndarray:
-    """(K, 3) ``points`` with coordinates within :data:`START_SNAP_M` outside the region
-    set onto its boundary; others unchanged (and refused by the checks)."""
+#: Relays in the air (``start_config``) at most this far (m) outside the region are planned
+#: from its boundary: an autopilot overshoots a mission's corner on the region's edge by
+#: decimetres (the simulated fleet by 0.24-0.26 m in ``replan_latency.py --walk``), and a
+#: relay flying there cannot be refused; it flies the few decimetres to the plan's start.
+START_AIR_SNAP_M = 1.0
+
+
+def _snap_into_region(
+    points: np.ndarray, scene: Scene, limit_m: float = START_SNAP_M
+) -> np.ndarray:
+    """(K, 3) ``points`` with coordinates within ``limit_m`` outside the region set onto
+    its boundary; others unchanged (and refused by the checks)."""
     lo, hi = np.asarray(scene.region_lo, dtype=float), np.asarray(scene.region_hi, dtype=float)
     clipped = np.clip(points, lo, hi)
-    near = np.abs(clipped - points) <= START_SNAP_M
+    near = np.abs(clipped - points) <= limit_m
     return np.where(near, clipped, points)
 
 
@@ -324,7 +333,8 @@ def resolve_starts(
     for name in ("start_config", "takeoff_points"):
         value = getattr(request, name)
         if value is not None:
-            points = _snap_into_region(_point_list(value, name, relays), scene)
+            limit = START_AIR_SNAP_M if name == "start_config" else START_SNAP_M
+            points = _snap_into_region(_point_list(value, name, relays), scene, limit)
             _check_start_points(points, name, scene)
             if name == "takeoff_points":
                 _check_separated(points, name, min_separation_m)
