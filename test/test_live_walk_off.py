@@ -83,6 +83,7 @@ class _LibraryPorts:
         self.planner = Planner(self.scene, radio, PlannerSettings(**RING_TAKEOFF))
         self.predictor = RatePredictor(self.scene, radio)
         self.plans: list[tuple[int, bool]] = []
+        self.ue = UE
 
     def plan(
         self,
@@ -98,7 +99,7 @@ class _LibraryPorts:
         result = self.planner.plan(
             PlanRequest(
                 bs=BS,
-                ue=UE,
+                ue=self.ue,
                 rate_bps=RATE,
                 seed=seed,
                 ue_stretch=stretch,
@@ -157,3 +158,20 @@ def test_the_first_ring_plan_keeps_a_ue_walking_off(ports):
     assert ports.plans == [(1, False), (1, True)]
     assert runner._walk_off_loss(seed1, ring) >= 1.0
     assert seed1.connection_time_s < plan.connection_time_s
+
+
+def test_seeds_giving_one_plan_end_the_search(ports):
+    """(60, 95): every seed plans the same flight, which loses a UE walking north or west
+    at once (the relays are still 17 s away): after the second plan the search stops
+    and flies it (no third plan, no plan asked again)."""
+    ports.plans.clear()
+    ports.ue = (60.0, 95.0, 0.0)
+    try:
+        runner = MissionRunner(ports, RunnerOptions(serve_radius_m=20.0))
+        plan = runner._plan_ahead(None, None)
+    finally:
+        ports.ue = UE
+    assert plan.code == 0
+    assert ports.plans == [(1, False), (1, True), (2, True)]
+    assert runner.walk_off_plans == 2 and runner.walk_off_loss_s > 1.0
+    assert plan.plan_id == len(ports.plans)  # the latest: what the bridge builds

@@ -201,6 +201,14 @@ class RunnerOptions:
     feedback_period_s: float = 0.5
 
 
+def _same_paths(a: PlanOutcome, b: PlanOutcome) -> bool:
+    """Whether two plans fly the same trajectories (times s, positions m)."""
+    return len(a.trajectories) == len(b.trajectories) and all(
+        np.array_equal(x.times, y.times) and np.array_equal(x.positions, y.positions)
+        for x, y in zip(a.trajectories, b.trajectories, strict=True)
+    )
+
+
 class MissionRunner:
     """Run one goal through its phases; :meth:`run` returns its :class:`MissionOutcome`."""
 
@@ -347,8 +355,9 @@ class MissionRunner:
     ) -> PlanOutcome:
         """Of ``plan`` and the plans of the next seeds (for the same ``ring``), the first
         that keeps a UE walking off served, else the one losing it least (then the least
-        T_c, then the latest). The bridge builds the latest plan's missions, so a better
-        earlier one is asked for again (its seed gives the same plan)."""
+        T_c, then the latest); a seed giving the same plan as the one before ends the
+        search. The bridge builds the latest plan's missions, so a better earlier one is
+        asked for again (its seed gives the same plan)."""
         if self.options.walk_off_mps <= 0:
             return plan
         best = latest = plan
@@ -359,10 +368,13 @@ class MissionRunner:
             other = self._plan_call(None, start, ring, vehicles, attempt)
             if other.code != 0:
                 break
+            same = _same_paths(other, latest)
             latest = other
             key = (round(self._walk_off_loss(other, ring), 1), other.connection_time_s)
             if key <= best_key:
                 best, best_key, best_attempt = other, key, attempt
+            if same:  # the seeds give this one plan (e.g. the feasible initialization's)
+                break
         self.walk_off_loss_s, self.walk_off_plans = best_key[0], attempt + 1
         if best is not latest:
             again = self._plan_call(None, start, ring, vehicles, best_attempt)
