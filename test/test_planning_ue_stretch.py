@@ -44,6 +44,22 @@ def test_the_destination_serves_every_stretch_point(city):
     assert walking.ue == UE  # T_c is judged at ue
 
 
+def test_prfi_plus_ends_where_the_stretch_is_served_too(city):
+    """PRFI+ cuts its path at the earliest hover that serves the UE; with a stretch that
+    hover must serve every stretch point too (on the channel its refinement judges on,
+    the evaluation channel), while T_c is still judged at ue."""
+    alone = city.plan(PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=1, planner="prfi_plus"))
+    walking = city.plan(
+        PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=1, planner="prfi_plus", ue_stretch=STRETCH)
+    )
+    assert alone.ok and walking.ok, (alone.message, walking.message)
+    judge = city.evaluation_channel
+    assert min(_rates(judge, _destination(alone), STRETCH)) < RATE  # loses the walk
+    served = _rates(judge, _destination(walking), [UE, *STRETCH])
+    assert min(served) >= RATE * (1 - 1e-9), served
+    assert walking.ue == UE and walking.connection_time_s < 60.0
+
+
 def test_a_stretch_from_the_air_starts_where_the_relays_are(city):
     first = city.plan(PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=1))
     start = _destination(first)[0]
@@ -68,7 +84,7 @@ def test_a_stretch_from_the_air_starts_where_the_relays_are(city):
         ),
         ([(95.0, 90.0, -3.0)], "prfi", "ue_stretch[0]", ErrorCode.OUTSIDE_REGION),
         ([(95.0, float("nan"), 0.0)], "prfi", "ue_stretch[0][1]", ErrorCode.NON_FINITE_INPUT),
-        ([(95.0, 90.0, 0.0)], "prfi_plus", "ue_stretch", ErrorCode.INVALID_ARGUMENT),
+        ([(95.0, 90.0, 0.0)], "benchmark2", "ue_stretch", ErrorCode.INVALID_ARGUMENT),
         ("95,90,0", "prfi", "ue_stretch", ErrorCode.INVALID_ARGUMENT),
     ],
 )
@@ -124,6 +140,21 @@ def test_stretches_in_one_call_plan_the_first_that_plans(city):
     assert alone_ladder.ok and alone_ladder.diagnostics["ue_stretch_part"] == 1
     for a, b in zip(alone.trajectories, alone_ladder.trajectories, strict=True):
         assert np.array_equal(a.times, b.times) and np.array_equal(a.positions, b.positions)
+
+
+def test_a_planner_judging_ue_alone_passes_over_the_stretches(city):
+    """benchmark2 refuses a stretch: the ladder goes on to the UE alone (as the runner's
+    one call per replan must), the same plan as asked for the UE alone."""
+    req = dict(bs=BS, ue=UE, rate_bps=10e6, seed=1, planner="benchmark2")
+    res = city.plan(
+        PlanRequest(**req, ue_stretch=STRETCH + STRETCH[:3], ue_stretch_sizes=[6, 3, 0])
+    )
+    assert res.ok, res.message
+    assert res.diagnostics["ue_stretch_part"] == 2
+    assert [t["error"] for t in res.diagnostics["ue_stretch_tries"][:2]] == ["INVALID_ARGUMENT"] * 2
+    alone = city.plan(PlanRequest(**req))
+    for a, b in zip(alone.trajectories, res.trajectories, strict=True):
+        assert np.array_equal(a.positions, b.positions)
 
 
 def test_a_start_that_fails_ends_the_tries(city):

@@ -318,7 +318,7 @@ def lattice_candidates(
     a_ok = np.isfinite(d1)
     a_ok[a_ok] = judge.capacity(ctx.bs, pts[a_ok]) >= thr[0]
     if k == 1:
-        a_ok[a_ok] = judge.capacity(pts[a_ok], ctx.ue) >= thr[-1]
+        a_ok[a_ok] = ctx.ue_capacity(judge, pts[a_ok]) >= thr[-1]
         order = np.nonzero(a_ok)[0]
         order = order[np.argsort(d1[order], kind="stable")][:pairs]
         out = []
@@ -329,7 +329,7 @@ def lattice_candidates(
     near1 = np.linalg.norm(pts - ctx.starts[1], axis=1) <= limit
     d2, p2, _ = _reach(lat, scene, ctx.starts[1], near1, limit)
     b_ok = np.isfinite(d2)
-    b_ok[b_ok] = judge.capacity(pts[b_ok], ctx.ue) >= thr[-1]
+    b_ok[b_ok] = ctx.ue_capacity(judge, pts[b_ok]) >= thr[-1]
     a_idx = np.nonzero(a_ok)[0]
     b_idx = np.nonzero(b_ok)[0]
     if a_idx.size == 0 or b_idx.size == 0:
@@ -409,7 +409,7 @@ def _served_on_the_way_up(
             live = live[plan_ch.capacity(ctx.bs, pts[live]) >= thr_f[0]]
             live = live[judge.capacity(ctx.bs, pts[live]) >= thr[0]]
         else:
-            live = live[judge.capacity(pts[live], ctx.ue) >= thr[-1]]
+            live = live[ctx.ue_capacity(judge, pts[live]) >= thr[-1]]
         start = np.broadcast_to(ctx.starts[k], (live.size, 3))
         live = live[~scene.segments_blocked_flight(start, pts[live])]
         out = np.full(pts.shape[0], np.inf)

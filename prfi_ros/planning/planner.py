@@ -57,7 +57,12 @@ from prfi_ros.planning.sampling import sample_around_path, sample_uniform
 from prfi_ros.planning.scene import Scene
 from prfi_ros.planning.separation import closest_approach, configs_separated, start_separation
 from prfi_ros.planning.trajectory import Trajectory, trajectories_from_configs
-from prfi_ros.planning.validation import ValidRequest, stretch_parts, validate_request
+from prfi_ros.planning.validation import (
+    STRETCH_PLANNERS,
+    ValidRequest,
+    stretch_parts,
+    validate_request,
+)
 
 
 class Planner:
@@ -191,8 +196,11 @@ class Planner:
         t0 = time.perf_counter()
         try:
             self.validate(request)  # every field and stretch point, named as given
-        except PrfiError:
-            return self._plan_one(request)  # the same error, as a failure result
+        except PrfiError as err:
+            if err.field != "ue_stretch" or request.planner in STRETCH_PLANNERS:
+                return self._plan_one(request)  # the same error, as a failure result
+            # a planner judging ue alone (a benchmark): its stretches are refused one by
+            # one below, and the UE alone (a size 0) planned
         parts = stretch_parts(request)
         budget = request.time_budget_s
         tries: list[dict[str, object]] = []
@@ -509,6 +517,8 @@ _STRETCH_FAILURES = (
 def _another_stretch_may_plan(result: PlanResult) -> bool:
     """Whether a failed try of one stretch leaves the next one a chance (not a failure
     of the start, which every stretch shares)."""
+    if result.field == "ue_stretch":
+        return True  # a planner that judges ue alone refused it: the UE alone may plan
     return result.error_code in _STRETCH_FAILURES and result.field not in (
         "start_config",
         "takeoff_points",

@@ -95,6 +95,18 @@ def connected_configs(
     return _meets(channel or ctx.prepared.channel, ctx, q, ctx.thr_connect)
 
 
+def stretch_served(
+    ctx: RequestContext, q: np.ndarray, channel: Channel | None = None
+) -> np.ndarray:
+    """(M,) whether UAV-K of each (M, K, 3) CP carries r_UE^min to every ``ue_stretch``
+    point too, on ``channel`` (all True without a stretch): a walking UE's destination.
+    T_c stays judged at ``ue`` (:func:`connected_configs`)."""
+    if ctx.ue_stretch is None or q.shape[0] == 0:
+        return np.ones(q.shape[0], dtype=bool)
+    ch = channel or ctx.prepared.channel
+    return ctx.ue_capacity(ch, q[:, -1, :]) >= ctx.thr_connect[-1]
+
+
 def _in_fbar(ctx: RequestContext, q: np.ndarray) -> np.ndarray:
     """(M,) whether every UAV of each (M, K, 3) CP is in F̄."""
     scene = ctx.prepared.scene
@@ -144,6 +156,7 @@ def settle(
     first = int(np.argmax(met))
     done = met & _in_fbar(ctx, at)
     done[:first] = False
+    done[done] &= stretch_served(ctx, at[done], channel)
     if not np.any(done):
         return Settled(float(ts[first]), total, q)
     g = int(np.argmax(done))
@@ -158,6 +171,7 @@ def settle(
         p = configs_at(q, times, t)
         good = connected_configs(ctx, p, channel)
         good[good] &= _in_fbar(ctx, p[good])
+        good[good] &= stretch_served(ctx, p[good], channel)
         good[-1] = True
         i = int(np.argmax(good))
         lo, hi = (lo if i == 0 else float(t[i - 1])), float(t[i])
@@ -187,6 +201,7 @@ def _line_times(
     np.minimum.at(t_c, line[met], t[met])
     done = met & (t >= t_c[line])
     done[done] &= _in_fbar(ctx, pts[done])
+    done[done] &= stretch_served(ctx, pts[done], channel)
     np.minimum.at(t_end, line[done], t[done])
     return t_c, t_end
 
@@ -215,6 +230,7 @@ def sampled_keys(
     fbar_all = np.zeros(at.shape[0], dtype=bool)
     if np.any(met_all):
         fbar_all[met_all] = _in_fbar(ctx, at[met_all])
+        fbar_all[fbar_all] &= stretch_served(ctx, at[fbar_all], channel)
     keys = []
     start = 0
     for ts, total in zip(spans, totals, strict=True):
@@ -256,6 +272,7 @@ def direct_flights(
         return None
     keep = _in_fbar(ctx, targets) & feasible_configs(ctx, targets)
     keep[keep] &= connected_configs(ctx, targets[keep], channel)
+    keep[keep] &= stretch_served(ctx, targets[keep], channel)
     targets = targets[keep]
     dur = np.linalg.norm(targets - start[None], axis=2).max(axis=1) / v
     cand = np.nonzero((dur > 0) & (dur < best[1] + dt_s))[0]
@@ -310,7 +327,7 @@ def _served_pairs(
     thr = ctx.thr_connect
     dist = np.linalg.norm(pts - origin, axis=1)
     first = np.nonzero(ch.capacity(ctx.bs, pts) >= thr[0])[0]
-    last = np.nonzero(ch.capacity(pts, ctx.ue) >= thr[-1])[0]
+    last = np.nonzero(ctx.ue_capacity(ch, pts) >= thr[-1])[0]
     first = first[np.argsort(dist[first], kind="stable")[:nearest]]
     last = last[np.argsort(dist[last], kind="stable")[:nearest]]
     if k == 1:

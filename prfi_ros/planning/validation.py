@@ -348,9 +348,9 @@ def resolve_starts(
     return takeoff_ring(launch, ue, relays, spacing_m, scene), "takeoff_spacing_m"
 
 
-#: Planners whose destination sets honour ``ue_stretch`` (prfi_plus' refinement and the
-#: benchmarks judge ``ue`` alone).
-STRETCH_PLANNERS = ("prfi", "prm")
+#: Planners whose destinations honour ``ue_stretch`` (the benchmarks' fixed points are
+#: judged at ``ue`` alone; prfi_plus' refinement ends where the stretch is served too).
+STRETCH_PLANNERS = ("prfi", "prfi_plus", "prm")
 
 
 def _ue_stretch(request: PlanRequest, scene: Scene, planner: str) -> np.ndarray | None:
