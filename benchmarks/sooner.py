@@ -41,6 +41,7 @@ def main() -> int:
     worker = Worker(
         ExperimentConfig(figure="fig4", points=tuple(args.rates), mc=args.mc, seed=args.seed)
     )
+    worker.planner.prepare(METHODS)  # PRFI+'s lattice too
     print(
         "| r_UE^min (Mbit/s) | PRFI E[T_c] (s) | PRFI+ E[T_c] (s) | ratio | PRFI+ later | "
         "failures PRFI / PRFI+ | median (max) plan CPU PRFI / PRFI+ (ms) |"

@@ -22,6 +22,7 @@ from prfi_ros.planning.lattice_search import (
     lattice_candidates,
     lattice_of,
     lattice_slots,
+    prepare_lattice,
 )
 from prfi_ros.planning.refine import path_times, paths_feasible, sampled_keys
 
@@ -134,6 +135,25 @@ def test_no_lattice_is_built_for_a_city_sized_grid(worker: Worker) -> None:
     assert lattice_slots(planner.scene, fine) > MAX_LATTICE_SLOTS
     assert lattice_of(planner.prepared, fine) is None
     assert lattice_candidates(ctx, fine, 30.0, planner.evaluation_channel) == []
+
+
+def test_preparation_builds_the_lattice_when_prfi_plus_is_named(worker: Worker) -> None:
+    """The planner node prepares for its default planner at start-up: with prfi_plus its
+    first request does not build the lattice; other planners do not pay for it."""
+    scene, radio = worker.planner.scene, worker.planner.radio
+    spacing = worker.planner.settings.refine_lattice_m
+    plain = Planner(scene, radio)
+    plain.prepare(["prfi", "benchmark2"])
+    assert prepare_lattice(plain.prepared, spacing)  # it was not built: built now
+    plus = Planner(scene, radio)
+    plus.prepare(["prfi_plus"])
+    assert not prepare_lattice(plus.prepared, spacing)  # built by preparation
+    # named later (the node's planner parameter changed): built then, once, and counted
+    later = Planner(scene, radio)
+    before = later.prepare()
+    after = later.prepare(["prfi_plus"])
+    assert after > before and later.prepare(["prfi_plus"]) == after
+    assert not prepare_lattice(later.prepared, spacing)
 
 
 def test_one_relay_prfi_plus_is_sooner_and_valid() -> None:

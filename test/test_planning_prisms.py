@@ -474,8 +474,11 @@ def test_plan_on_a_polygon_city_stays_clear_of_every_building():
     scene = _scene(prisms, grid=GridSpec(counts=(12, 12, 7)))
     radio = load_radio_profile("paper")
     planner = Planner(scene, radio)
+    planner.prepare()
+    built = set(vars(scene))  # the scene's solid sets and indexes, built by preparation
     res = planner.plan(PlanRequest(bs=(2, 2, 0), ue=(98, 98, 0), rate_bps=100e6, seed=3))
     assert res.ok, res.message
+    assert set(vars(scene)) == built  # the first plan built none of them
     assert len(res.trajectories) == 2
     for tr in res.trajectories:
         t = np.linspace(tr.times[0], tr.times[-1], 20000)

@@ -166,7 +166,7 @@ class Worker:
         scene = load_scene(config.scene)
         radio = load_radio_profile(config.radio)
         self.planner = Planner(scene, radio, config.settings)
-        self.planner.prepare()
+        self.planner.prepare([METHOD_PLANNER[m] for m in config.methods])
         self.channel = self.planner.evaluation_channel
         self._bound: ReachabilityBound | None = None
 

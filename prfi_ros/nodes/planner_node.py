@@ -299,11 +299,12 @@ class PlannerNode(Node):
             entry = self._map
         if entry is None or entry.error:
             return
-        planner = self._planner_for(entry, current_values(self, PARAMETERS))
+        values = current_values(self, PARAMETERS)
+        planner = self._planner_for(entry, values)
 
         def prepare() -> None:
             try:
-                seconds = planner.prepare()
+                seconds = planner.prepare([str(values["planner"])])  # its one-off work too
                 self.get_logger().info(f"prepared map revision {entry.revision} in {seconds:.3f} s")
             except Exception as exc:  # reported again by the next plan
                 self.get_logger().error(f"preparation of revision {entry.revision} failed: {exc!r}")
@@ -311,7 +312,7 @@ class PlannerNode(Node):
         threading.Thread(target=prepare, name="prepare", daemon=True).start()
 
     def _on_parameters_set(self, params: list[Any]) -> None:
-        if {p.name for p in params} & set(SETTINGS_KEYS):
+        if {p.name for p in params} & {*SETTINGS_KEYS, "planner"}:  # the planner's own too
             self._prepare_in_background()
 
     # ------------------------------------------------------------------ planning

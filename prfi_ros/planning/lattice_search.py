@@ -117,6 +117,16 @@ def lattice_of(prepared: PreparedScene, spacing_m: float) -> FlightLattice | Non
     return per[spacing_m]
 
 
+def prepare_lattice(prepared: PreparedScene, spacing_m: float) -> bool:
+    """Build the scene's lattice of ``spacing_m`` now (see :func:`lattice_of`); True if it
+    was not built before."""
+    per = _LATTICES.get(prepared)
+    if per is not None and spacing_m in per:
+        return False
+    lattice_of(prepared, spacing_m)
+    return True
+
+
 def _reach(
     lat: FlightLattice,
     scene: Scene,

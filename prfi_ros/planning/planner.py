@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Iterable
 from dataclasses import replace
 
 import numpy as np
@@ -30,7 +31,7 @@ from prfi_ros.planning.errors import (
 from prfi_ros.planning.evaluation import Evaluation, evaluate
 from prfi_ros.planning.feasible_init import feasible_initialization
 from prfi_ros.planning.grid import FlightGrid
-from prfi_ros.planning.lattice_search import lattice_candidates, retimed
+from prfi_ros.planning.lattice_search import lattice_candidates, prepare_lattice, retimed
 from prfi_ros.planning.memory_guard import check_memory, grid_bytes, memory_limit_bytes
 from prfi_ros.planning.plan_types import Deadline, PlannerSettings, PlanRequest, PlanResult
 from prfi_ros.planning.prepared import (
@@ -88,8 +89,10 @@ class Planner:
         self.preparation_time_s = 0.0
 
     # ------------------------------------------------------------------ preparation
-    def prepare(self) -> float:
-        """Build the flight grid and its capacity cache once; returns the time it took (s)."""
+    def prepare(self, planners: Iterable[str] = ()) -> float:
+        """Build the flight grid, its capacity cache and the scene's solid sets once; with
+        ``"prfi_plus"`` among ``planners`` also PRFI+'s search lattice (else its first plan
+        builds it). Returns the time all preparation took so far (s)."""
         with self._lock:
             if self._prepared is None:
                 t0 = time.perf_counter()
@@ -110,6 +113,10 @@ class Planner:
                     memory_limit_bytes(s.memory_limit_mb),
                 )
                 self.preparation_time_s = time.perf_counter() - t0
+            if "prfi_plus" in set(planners) and self.settings.refine_lattice_m > 0:
+                t0 = time.perf_counter()
+                if prepare_lattice(self._prepared, self.settings.refine_lattice_m):
+                    self.preparation_time_s += time.perf_counter() - t0
         return self.preparation_time_s
 
     def _memory_check(self, n_all: int, n_upper: int) -> None:

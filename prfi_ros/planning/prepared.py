@@ -47,6 +47,7 @@ class PreparedScene:
         memory_limit_bytes: float | None = None,
     ) -> None:
         t0 = time.perf_counter()
+        scene.build_solid_sets()  # the scene's one-off work, not the first plan's
         self.scene = scene
         self.channel = channel
         self.grid = grid

@@ -407,6 +407,12 @@ class Scene:
             return SolidSet(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), self._flight_pieces)
         return box_set(*self.flight_block_arrays)
 
+    def build_solid_sets(self) -> None:
+        """Build the scene's solid sets and footprint index now (line of sight, absorption,
+        flight, the obstacles' STRtree), as the first query would: preparation calls this
+        so that no plan pays it (Helsinki, 446 polygon prisms: 0.08 s CPU, 0.1-0.3 s wall)."""
+        _ = self.radio_solids, self.los_solids, self.flight_solids, self._obstacle_tree
+
     @property
     def tallest_obstacle_m(self) -> float:
         """Height (m, z coordinate) of the highest obstacle top; the ground if none."""
