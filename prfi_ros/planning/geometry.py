@@ -107,18 +107,29 @@ def _chords_chunk(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray) 
 
 def _chord_one_box(p: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Chord length (m) of segments p + t·d, t ∈ [0, 1], inside one open box (1-D result)."""
+    return _chord_pairs(p, d, np.broadcast_to(lo, p.shape), np.broadcast_to(hi, p.shape))
+
+
+#: Most (segment, box) pairs :func:`segments_blocked` tests at once (else box by box).
+PAIRWISE_MAX = 4096
+
+
+def _chord_pairs(p: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """:func:`_chord_one_box` for pairs: segment i (p + t·d) in box i, all (P, 3) arrays;
+    the same operations per pair, so the same chords (m)."""
     t_enter = np.zeros(p.shape[0])
     t_exit = np.ones(p.shape[0])
     with np.errstate(divide="ignore", invalid="ignore"):
         for axis in range(3):
             da, pa = d[:, axis], p[:, axis]
+            lo_a, hi_a = lo[:, axis], hi[:, axis]
             parallel = da == 0.0
             inv = 1.0 / np.where(parallel, 1.0, da)
-            t1 = (lo[axis] - pa) * inv
-            t2 = (hi[axis] - pa) * inv
+            t1 = (lo_a - pa) * inv
+            t2 = (hi_a - pa) * inv
             tmin = np.where(parallel, -np.inf, np.minimum(t1, t2))
             tmax = np.where(parallel, np.inf, np.maximum(t1, t2))
-            outside = parallel & ~((pa > lo[axis]) & (pa < hi[axis]))
+            outside = parallel & ~((pa > lo_a) & (pa < hi_a))
             tmax[outside] = -np.inf
             np.maximum(t_enter, tmin, out=t_enter)
             np.minimum(t_exit, tmax, out=t_exit)
@@ -198,6 +209,14 @@ def segments_blocked(p: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarra
         return out
     d = q - p
     seg_lo, seg_hi = np.minimum(p, q), np.maximum(p, q)
+    if p.shape[0] * lo.shape[0] <= PAIRWISE_MAX:
+        # few segments (an edge check): every (segment, box) candidate pair at once
+        near = np.all((seg_lo[:, None, :] < hi[None]) & (seg_hi[:, None, :] > lo[None]), axis=2)
+        si, bj = np.nonzero(near)
+        if si.size:
+            hit = _chord_pairs(p[si], d[si], lo[bj], hi[bj]) > 0
+            out[si[hit]] = True
+        return out
     for j in range(lo.shape[0]):
         idx = _aabb_candidates(seg_lo, seg_hi, lo[j], hi[j])
         idx = idx[~out[idx]]
