@@ -115,19 +115,30 @@ def test_the_push_keeps_the_velocity_sent_at_the_limit_and_adds_acceleration():
 
 def test_a_flown_speed_near_the_limit_stops_the_push_at_once():
     """PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push: once the
-    flown speed passes the guard (a quarter of the margin above the target), the cap is
-    back at the target and no acceleration is pushed, in that very period."""
+    mean flown speed passes the guard (a quarter of the margin above the target), or one
+    sample comes within 0.03 m/s of the limit, the cap is back at the target and no
+    acceleration is pushed, in that very period; one sample of jitter above the guard
+    does not."""
     path = _level_leg()
     control = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08, push_per_s=3.0)
     for k in range(200):  # behind and slow: the cap adapts above the limit, pushing
         t = 5.0 + 0.05 * k
         control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.3, 0, 0]))
     assert control.cap > 2.5 and control.accel[0] > 0.1
-    t = 15.0
-    u = control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.46, 0, 0]))
+    behind = path.position_at(15.0)[0] - [3.0, 0, 0]
+    control.velocity(15.0, 0.05, behind, np.array([2.46, 0, 0]))  # one sample: jitter
     assert control.guard == pytest.approx(2.44)
-    assert control.cap == pytest.approx(2.42) and not control.accel.any()
-    assert np.linalg.norm(u) == pytest.approx(2.42)
+    assert control.cap > 2.5 and control.accel[0] > 0.1
+    for k in range(20):  # the mean (0.3 s) passes the guard
+        control.velocity(15.05 + 0.05 * k, 0.05, behind, np.array([2.46, 0, 0]))
+    assert control.cap <= 2.42 + 1e-9 and not control.accel.any()
+    for k in range(200):  # pushing again
+        t = 16.0 + 0.05 * k
+        control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.3, 0, 0]))
+    assert control.cap > 2.5
+    u = control.velocity(26.0, 0.05, path.position_at(26.0)[0] - [3.0, 0, 0], [2.48, 0, 0])
+    assert control.cap == pytest.approx(2.42) and not control.accel.any()  # one near 2.5
+    assert np.linalg.norm(u) == pytest.approx(2.42)  # sent at the target
 
 
 def _clock(stamps):
@@ -303,6 +314,34 @@ def test_a_take_off_that_stalls_near_the_ground_is_sent_on_to_its_hold(monkeypat
         assert [seq for _, seq in peers[1].set_current] == [missions[1].hold_seq]
         assert any(u == 2 and "take-off stalled at 0.3 m" in t for u, t in said)
         assert peers[0].set_current == []  # UAV 1 took off by itself
+    finally:
+        _close(peers, ups)
+
+
+def test_the_timed_mode_flies_a_stalled_take_off_up_itself_bounded(monkeypatch):
+    """In the timed mode a take-off that stalls near the ground (PX4 SITL: the hold item
+    did not lift it either) is left to the streamed mode: the relay is switched to it and
+    streamed its hold point; a stand-in that never gets there ends the start, bounded,
+    naming it, with every relay back on its mission."""
+    import prfi_ros.mission.start as start
+    import prfi_ros.mission.timed as timed
+
+    monkeypatch.setattr(start, "TAKEOFF_STALL_S", 1.0)
+    monkeypatch.setattr(timed, "CLIMB_TIMEOUT_S", 1.5)
+    scripts = [
+        PeerScript(position_for_s=30.0),
+        PeerScript(takeoff_s=None, takeoff_height_m=0.3, position_for_s=30.0),
+    ]
+    peers, ups, trajs, missions = _fleet(scripts)
+    said = []
+    try:
+        with pytest.raises(StartError) as err:
+            fly_timed(ups, missions, trajs, on_status=lambda u, t: said.append((u, t)))
+        assert "UAV 2's take-off stalled" in err.value.message
+        assert any(u == 2 and "the timed mode flies it up" in t for u, t in said)
+        assert peers[1].set_current == []  # not sent on to the hold item
+        assert [m[1] for m in peers[1].modes] == [4.0, 3.0]  # streamed, then back to AUTO
+        assert len(peers[1].velocity_targets) > 10  # streamed its hold point meanwhile
     finally:
         _close(peers, ups)
 

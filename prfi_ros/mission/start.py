@@ -59,6 +59,9 @@ class StartReport:
     acked_at_s: dict[int, float] = field(default_factory=dict)
     armed: list[int] = field(default_factory=list)
     holding_s: dict[int, float] = field(default_factory=dict)
+    #: Timed mode: the UAVs whose take-off stalled near the ground (the timed mode flies
+    #: them up to their hold itself).
+    stalled: list[int] = field(default_factory=list)
     release_monotonic: float | None = None
 
     @property
@@ -266,7 +269,8 @@ def _start_locked(
     started.scheduled_s = {_uav(*pairs[i]): d for i, d in delays.items()}
     failure = _start_all(pairs, started, delays, command_timeout_s, retries, say)
     if failure is None and timed_by_hold:
-        failure = _wait_holding(pairs, report, hold_timeout_s, say)
+        take_over = timed and not release
+        failure = _wait_holding(pairs, report, hold_timeout_s, say, take_over)
         if failure is None and release:
             failure = _release(pairs, report, command_timeout_s, retries, say)
     elif failure is None:
@@ -399,10 +403,13 @@ def _wait_holding(
     report: StartReport,
     timeout_s: float,
     say: Callable[[int, str], None],
+    take_over: bool = False,
 ) -> tuple[int, str] | None:
     """Wait until every UAV's current item is its hold (it reached the safe height). A
     take-off that stalls below the safe height is sent on to the hold item once; that
-    UAV then counts as holding only once it is near the safe height."""
+    UAV then counts as holding only once it is near the safe height. With ``take_over``
+    (the timed mode) it is listed in ``report.stalled`` instead, for the caller to fly up
+    (PX4 SITL's stalled take-off did not climb for the hold item either)."""
     t0 = time.monotonic()
     deadline = t0 + timeout_s
     waiting = {i for i in range(len(pairs))}
@@ -440,7 +447,15 @@ def _wait_holding(
             up, mission = pairs[i]
             low = height.get(i, np.inf) < TAKEOFF_STALL_FRACTION * mission.takeoff_alt_m
             before = last.get(i, 0) < (mission.hold_seq or 0)
-            if time.monotonic() - t0 > TAKEOFF_STALL_S and low and before:
+            if time.monotonic() - t0 > TAKEOFF_STALL_S and low and before and take_over:
+                waiting.discard(i)
+                report.stalled.append(_uav(up, mission))
+                say(
+                    _uav(up, mission),
+                    f"take-off stalled at {height.get(i, 0.0):.1f} m after "
+                    f"{TAKEOFF_STALL_S:g} s: the timed mode flies it up to its hold",
+                )
+            elif time.monotonic() - t0 > TAKEOFF_STALL_S and low and before:
                 resent.add(i)
                 up.link.mav.mission_set_current_send(
                     up.target_system, up.target_component, int(mission.hold_seq or 0)

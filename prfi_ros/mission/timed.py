@@ -63,8 +63,12 @@ from prfi_ros.mission.uploader import MissionUploader
 #: A relay that fell back to its mission is streamed again once its reports are back this
 #: long (s).
 RESUME_S = 1.0
-#: Where between the target speed and the limit the push's guard is (fraction).
+#: Where between the target speed and the limit the push's guard is (fraction), the time
+#: constant of the flown speed's mean it acts on (s), and how close below the limit (m/s) a
+#: single flown sample acts at once.
 GUARD_FRACTION = 0.25
+GUARD_MEAN_S = 0.3
+GUARD_SAMPLE_MPS = 0.03
 #: Plan time that means "hold the start" (before any lead).
 HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
@@ -428,7 +432,49 @@ def begin_timed(
                 started=[m.uav for m in missions],
             )
         say(f.mission.uav, f"{f.mode_name} mode")
+    if start.stalled:
+        _climb_to_hold([f for f in followers if f.mission.uav in start.stalled], followers, say)
     return TimedFlight(start, followers, opts, say)
+
+
+#: A stalled take-off flown up in the streamed mode must be this close to its hold point (m)
+#: within this long (s).
+CLIMB_TOLERANCE_M = 0.5
+CLIMB_TIMEOUT_S = 30.0
+
+
+def _climb_to_hold(
+    stalled: list[_Follower], followers: list[_Follower], say: Callable[[int, str], None]
+) -> None:
+    """Stream every relay its hold point until the ``stalled`` ones are there (PX4 SITL's
+    take-off once stayed on the ground in AUTO; a velocity setpoint in OFFBOARD lifts it);
+    bounded by :data:`CLIMB_TIMEOUT_S`, else every relay back on its mission and
+    :class:`StartError`."""
+    rate = followers[0].opts.rate_hz
+    deadline = time.monotonic() + CLIMB_TIMEOUT_S
+
+    def off(f: _Follower) -> float:
+        if f._where is None:
+            return math.inf
+        return float(np.linalg.norm(f._where[2] - f.path.position_at(0.0)[0]))
+
+    while any(off(f) > CLIMB_TOLERANCE_M for f in stalled):
+        if time.monotonic() > deadline:
+            worst = max(stalled, key=off)
+            for back in followers:
+                _set_mode(back.up, "mission")
+                back.restore_params()
+            raise StartError(
+                f"uav{worst.mission.uav}",
+                f"UAV {worst.mission.uav}'s take-off stalled and it did not climb to its hold "
+                f"in {worst.mode_name} mode either within {CLIMB_TIMEOUT_S:g} s "
+                f"({off(worst):.1f} m from it). Every relay is back on its mission (AUTO): "
+                "land them.",
+                started=[f.mission.uav for f in followers],
+            )
+        _step(followers, HOLD, time.monotonic(), 0.0, time.monotonic() + 1.0 / rate)
+    for f in stalled:
+        say(f.mission.uav, f"at its hold ({off(f):.2f} m) in {f.mode_name} mode")
 
 
 class TimedFlight:
@@ -692,8 +738,9 @@ class Controller:
     excess as an acceleration feed-forward: a
     vehicle whose velocity loop flies below its setpoint (PX4 SITL: 0.05-0.1 m/s in level
     flight) is pushed to the target speed, and its vertical command is limited to what
-    the cap leaves beside the horizontal speed it flies. A flown speed above
-    :attr:`guard` (a quarter of the margin above the target) takes the cap back to the
+    the cap leaves beside the horizontal speed it flies. A mean flown speed (over
+    :data:`GUARD_MEAN_S`) above :attr:`guard` (a quarter of the margin above the target),
+    or one sample within :data:`GUARD_SAMPLE_MPS` of the limit, takes the cap back to the
     target at once: no push near the limit.
     """
 
@@ -731,6 +778,7 @@ class Controller:
         self.cap = self.target
         self._saturated_s = 0.0
         self._smoothed = np.zeros(3)
+        self._mean_speed = 0.0
 
     @property
     def lead_total_s(self) -> float:
@@ -767,9 +815,13 @@ class Controller:
                     # goes up (the push acts at once; PX4 SITL flew 2.53 m/s for 2.50 sent).
                     fast = 4.0 if self.push_per_s > 0 and speed > self.target else 1.0
                     self.cap += fast * self.opts.cap_gain_per_s * (self.target - speed) * dt
-            if self.push_per_s > 0 and speed > self.guard:
+            self._mean_speed += (speed - self._mean_speed) * min(1.0, dt / GUARD_MEAN_S)
+            near = self._mean_speed > self.guard or speed > self.limit - GUARD_SAMPLE_MPS
+            if self.push_per_s > 0 and near:
                 # Flying near the limit: the push and any cap above the target go at once
                 # (PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push).
+                # On the mean speed, not one sample (under load PX4 SIH's reported speed
+                # jitters 0.05-0.1 m/s: a guard on single samples held it 0.1 m/s slow).
                 self.cap = min(self.cap, self.target)
             self.cap = min(max(self.cap, low), high)
         cap = min(self.cap, self.limit)
