@@ -594,3 +594,18 @@ def test_a_start_in_the_air_a_round_off_outside_the_region_is_taken_on_its_edge(
     config[0][0] = -1.5
     far = ring_city.plan(PlanRequest(start_config=config, **req))
     assert far.error_code == ErrorCode.OUTSIDE_REGION and far.field == "start_config[0]"
+
+
+def test_a_start_in_the_air_just_inside_a_building_corner_is_taken_outside_it(ring_city):
+    """A relay cutting a mission corner 0.35 m into building (10..20)² (seen in
+    replan_latency.py --from takeoff) is planned from just outside the nearer wall;
+    1.5 m inside is still refused, naming the point."""
+    req = dict(bs=(5, 5, 0), ue=(95, 95, 0), rate_bps=100e6, seed=1)
+    config = [[5.0, 25.0, 12.0], [10.35, 10.5, 10.0]]
+    res = ring_city.plan(PlanRequest(start_config=config, **req))
+    assert res.ok, res.message
+    start = res.trajectories[1].positions[0]
+    assert start[0] == pytest.approx(10.0, abs=1e-5) and start[0] < 10.0
+    assert start[1:].tolist() == [10.5, 10.0]
+    deep = ring_city.plan(PlanRequest(start_config=[[5.0, 25.0, 12.0], [11.5, 12.0, 10.0]], **req))
+    assert deep.error_code == ErrorCode.INSIDE_OBSTACLE and deep.field == "start_config[1]"

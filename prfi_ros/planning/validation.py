@@ -29,6 +29,7 @@ from prfi_ros.planning.errors import (
     UnknownPlannerError,
     UnsupportedRelayCountError,
 )
+from prfi_ros.planning.geometry import Box
 from prfi_ros.planning.plan_types import (
     PLANNER_NAMES,
     SUPPORTED_RELAYS,
@@ -259,6 +260,39 @@ def _snap_into_region(
     return np.where(near, clipped, points)
 
 
+#: Relays in the air (``start_config``) at most this far (m) inside a box building, past
+#: one of its walls or its roof, are planned from just outside that face: a relay cutting
+#: a mission corner at a building (0.35 m inside once, ``replan_latency.py --from
+#: takeoff``) flies there and cannot be refused. Deeper is refused (INSIDE_OBSTACLE).
+START_AIR_PUSH_M = 1.0
+
+#: How far (m) outside a face a pushed start is put (the interiors are open).
+_PUSH_MARGIN_M = 1e-6
+
+
+def _push_out_of_boxes(points: np.ndarray, scene: Scene) -> np.ndarray:
+    """(K, 3) ``points``; each within :data:`START_AIR_PUSH_M` inside a box obstacle moved
+    to just outside its nearest wall or roof if that is free, others unchanged."""
+    out = points.copy()
+    idx = scene.obstacle_index(points)
+    for i in np.nonzero(idx >= 0)[0]:
+        box = scene.obstacles[int(idx[i])]
+        if not isinstance(box, Box):
+            continue  # a prism's walls are not axis-aligned: refused as before
+        lo, hi = np.asarray(box.lo, dtype=float), np.asarray(box.hi, dtype=float)
+        depth = np.concatenate([points[i] - lo, hi - points[i]])
+        depth[2] = np.inf  # not out through the floor
+        face = int(np.argmin(depth))
+        if depth[face] > START_AIR_PUSH_M:
+            continue
+        q = points[i].copy()
+        axis = face % 3
+        q[axis] = lo[axis] - _PUSH_MARGIN_M if face < 3 else hi[axis] + _PUSH_MARGIN_M
+        if int(scene.obstacle_index(q)[0]) < 0 and bool(scene.in_region(q)[0]):
+            out[i] = q
+    return out
+
+
 def _check_start_points(points: np.ndarray, name: str, scene: Scene) -> None:
     """Each point in the region, above the ground, outside buildings and no-fly zones."""
     for i, p in enumerate(points):
@@ -335,6 +369,8 @@ def resolve_starts(
         if value is not None:
             limit = START_AIR_SNAP_M if name == "start_config" else START_SNAP_M
             points = _snap_into_region(_point_list(value, name, relays), scene, limit)
+            if name == "start_config":
+                points = _push_out_of_boxes(points, scene)
             _check_start_points(points, name, scene)
             if name == "takeoff_points":
                 _check_separated(points, name, min_separation_m)
