@@ -141,6 +141,37 @@ def test_a_flown_speed_near_the_limit_stops_the_push_at_once():
     assert np.linalg.norm(u) == pytest.approx(2.42)  # sent at the target
 
 
+def test_the_push_stops_before_a_descent_ends():
+    """PX4 SITL flew 2.50-2.52 m/s when a 0.1 m/s descent ended under the push: half a
+    second before the plan's vertical speed changes, the cap is back at the target and no
+    acceleration is pushed, though the flown speed is still low."""
+    path = trajectory_from_arrays(
+        1, [0.0, 30.0, 60.0], [[0.0, 0.0, 8.0], [74.0, 0.0, 5.0], [149.0, 0.0, 5.0]]
+    )
+    control = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08, push_per_s=3.0)
+    for k in range(400):  # behind and slow along the descent: pushing
+        t = 5.0 + 0.05 * k
+        control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.3, 0, -0.1]))
+    assert control.cap > 2.5 and control.accel[0] > 0.1
+    t = 29.7  # the descent ends at 30 s
+    control.velocity(t, 0.05, path.position_at(t)[0] - [3.0, 0, 0], np.array([2.3, 0, -0.1]))
+    assert control.cap <= 2.42 + 1e-9 and not control.accel.any()
+
+
+def test_the_guard_does_not_zero_the_vertical_command():
+    """A cap brought down by the guard below the horizontal speed flown must not cut the
+    vertical command to zero (PX4 SITL then jumped to 2.51 m/s): the room beside the
+    horizontal speed flown is the limit's."""
+    path = _level_leg()
+    control = Controller(path, 2.5, TimedOptions(), speed_margin_mps=0.08, push_per_s=3.0)
+    t = 10.0
+    above = path.position_at(t)[0] + [0.0, 0.0, 0.3]  # 0.3 m high: corrected down
+    u = control.velocity(t, 0.05, above, np.array([2.48, 0.0, 0.0]))
+    assert control.cap <= 2.42 + 1e-9  # the guard acted (a sample near the limit)
+    assert u[2] < -0.2  # still descending to the plan: 1 /s x 0.3 m
+    assert np.hypot(2.48, u[2]) <= 2.5 + 1e-9
+
+
 def _clock(stamps):
     clock = VehicleClock()
     for boot, received in stamps:

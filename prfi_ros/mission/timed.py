@@ -69,6 +69,10 @@ RESUME_S = 1.0
 GUARD_FRACTION = 0.25
 GUARD_MEAN_S = 0.3
 GUARD_SAMPLE_MPS = 0.03
+#: The guard also acts this long (s) before the plan's vertical speed changes by more than
+#: this (m/s).
+CORNER_AHEAD_S = 0.5
+CORNER_VZ_MPS = 0.05
 #: Plan time that means "hold the start" (before any lead).
 HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
@@ -740,8 +744,9 @@ class Controller:
     flight) is pushed to the target speed, and its vertical command is limited to what
     the cap leaves beside the horizontal speed it flies. A mean flown speed (over
     :data:`GUARD_MEAN_S`) above :attr:`guard` (a quarter of the margin above the target),
-    or one sample within :data:`GUARD_SAMPLE_MPS` of the limit, takes the cap back to the
-    target at once: no push near the limit.
+    or one sample within :data:`GUARD_SAMPLE_MPS` of the limit, or a change of the planned
+    vertical speed within :data:`CORNER_AHEAD_S`, takes the cap back to the target at once:
+    no push near the limit or into a corner.
     """
 
     def __init__(
@@ -817,6 +822,13 @@ class Controller:
                     self.cap += fast * self.opts.cap_gain_per_s * (self.target - speed) * dt
             self._mean_speed += (speed - self._mean_speed) * min(1.0, dt / GUARD_MEAN_S)
             near = self._mean_speed > self.guard or speed > self.limit - GUARD_SAMPLE_MPS
+            # A change of the planned climb or descent coming up (a corner): the vehicle's
+            # horizontal speed jumps as it ends (PX4 SITL: 2.50-2.52 m/s as a 0.1 m/s
+            # descent ended under the push).
+            soon = t + self.lead_z_s + smooth + CORNER_AHEAD_S
+            if soon >= 0:
+                vz_soon = float(velocity_at(self.path, soon)[0][2])
+                near = near or abs(vz_soon - float(plan_v[2])) > CORNER_VZ_MPS
             if self.push_per_s > 0 and near:
                 # Flying near the limit: the push and any cap above the target go at once
                 # (PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push).
@@ -827,11 +839,14 @@ class Controller:
         cap = min(self.cap, self.limit)
         out = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, cap)
         if v is not None and self.push_per_s > 0:
-            # The vertical command no faster than the cap leaves beside the horizontal speed
-            # flown now: at a corner the vertical speed (quick to answer) must not add to a
-            # horizontal one still coming down (PX4 SITL: 2.53 m/s flown at 2.42 sent).
+            # The vertical command no faster than the limit leaves beside the horizontal
+            # speed flown now: at a corner the vertical speed (quick to answer) must not add
+            # to a horizontal one still coming down (PX4 SITL: 2.53 m/s flown at 2.42 sent).
+            # The limit, not the cap: a cap brought down by the guard below the horizontal
+            # speed flown zeroed the vertical command at once, and PX4's horizontal speed
+            # then jumped (2.51 m/s).
             flown_h = float(np.hypot(v[0], v[1]))
-            room = math.sqrt(max(cap**2 - flown_h**2, 0.0))
+            room = math.sqrt(max(self.limit**2 - flown_h**2, 0.0))
             out[2] = min(max(out[2], -room), room)
         self.accel = self.accel_ff_per_s * out
         self.accel[2] = 0.0
