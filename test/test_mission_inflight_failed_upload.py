@@ -17,6 +17,7 @@ test_nodes_bridge_failed_switch.py.
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 
 import pytest
@@ -218,3 +219,31 @@ def test_arducopter_refusing_an_item_mid_upload_gets_its_old_mission_back(tmp_pa
         if link is not None:
             link.close()
         vehicle.stop()
+
+
+def test_a_later_switch_cancels_a_pending_deferred_release(airborne):
+    """A relay switched to wait at its hold (its new plan's ``start_delay_s``) and switched
+    again before that release is due stays on the second switch's item: the first switch's
+    background release must not set its item on the mission the relay flies by then (it
+    sent a relay straight through a building after two switches during the take-off)."""
+    fleet, ups, old, new = airborne
+    vehicle = fleet.vehicles[1]
+    delay_s = 4.0
+    for up, mission in zip(ups, new, strict=True):
+        assert up.upload(mission).verified
+    t_first = time.monotonic()
+    switch_missions(ups, [new[0], dataclasses.replace(new[1], start_delay_s=delay_s)])
+    # The second switch (the old missions, UAV 2 sent two items past the item after its
+    # hold) comes before UAV 2's first release is due.
+    skipped = dataclasses.replace(old[1], hold_seq=int(old[1].hold_seq) + 2)
+    for up, mission in zip(ups, old, strict=True):
+        assert up.upload(mission).verified
+    assert time.monotonic() - t_first < delay_s - 0.5
+    switch_missions(ups, [old[0], skipped])
+    target = int(skipped.hold_seq) + 1
+    wait_for(lambda: vehicle.current >= target, 5.0, "UAV 2 on the second switch's item")
+    seen = []
+    while time.monotonic() < t_first + delay_s + 1.5:
+        seen.append(vehicle.current)
+        time.sleep(0.02)
+    assert min(seen) >= target, f"UAV 2 was set back to item {min(seen)} (< {target})"

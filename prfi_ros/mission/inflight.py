@@ -8,7 +8,10 @@
   start point are skipped and the relays fly on from where they are without landing. A
   relay whose new plan waits before it moves (``start_delay_s`` > 0) is switched at the
   same moment to the hold at its start point (where it is) and released from there on
-  time by a background thread, so the switch itself never waits for it.
+  time by a background thread, so the switch itself never waits for it. A later switch,
+  hold or return of that relay cancels the pending release first: it would otherwise set
+  the old mission's item on whatever mission the relay then flies (seen: a relay sent
+  straight through a building after two switches during the take-off).
   ArduPilot and PX4 both take ``MISSION_SET_CURRENT`` in a running mission (PX4 while in
   mission mode).
 - :func:`hold_position` / :func:`return_home`: a mode change (``MAV_CMD_DO_SET_MODE``)
@@ -21,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -61,6 +65,49 @@ class SwitchReport:
         return max(times) - min(times) if times else 0.0
 
 
+#: Pending deferred releases: each uploader's background release (cancel event, thread).
+_PENDING: weakref.WeakKeyDictionary[MissionUploader, tuple[threading.Event, threading.Thread]] = (
+    weakref.WeakKeyDictionary()
+)
+_PENDING_LOCK = threading.Lock()
+#: How long (s) a cancel waits for the cancelled release's thread to end.
+CANCEL_JOIN_S = 0.5
+
+
+def cancel_deferred_release(uploaders: Sequence[MissionUploader]) -> None:
+    """Cancel the background release still pending on any of ``uploaders`` and wait
+    (bounded) until its thread has ended, so it sends nothing after this returns."""
+    with _PENDING_LOCK:
+        pending = [_PENDING.pop(up) for up in uploaders if up in _PENDING]
+    for event, thread in pending:
+        event.set()
+        if thread is not threading.current_thread():
+            thread.join(CANCEL_JOIN_S)
+
+
+def _defer_release(
+    later: list[tuple[MissionUploader, Mission]],
+    timeout_s: float,
+    retries: int,
+    say: Callable[[int, str], None],
+) -> None:
+    """Release ``later``'s relays at their delays on a background thread, cancellable."""
+    cancel = threading.Event()
+
+    def run() -> None:
+        _release(later, StartReport(), timeout_s, retries, say, cancel)
+        with _PENDING_LOCK:
+            for up, _ in later:
+                if up in _PENDING and _PENDING[up][0] is cancel:
+                    del _PENDING[up]
+
+    thread = threading.Thread(target=run, name="deferred-release", daemon=True)
+    with _PENDING_LOCK:
+        for up, _ in later:
+            _PENDING[up] = (cancel, thread)
+    thread.start()
+
+
 def switch_missions(
     uploaders: Sequence[MissionUploader],
     missions: Sequence[Mission],
@@ -76,6 +123,7 @@ def switch_missions(
     """
     say = on_status or (lambda _uav, _text: None)
     pairs = list(zip(uploaders, missions, strict=True))
+    cancel_deferred_release(uploaders)
     waits = {i for i, (_, m) in enumerate(pairs) if m.start_delay_s > DELAY_EPS_S and m.hold_seq}
     later = [pairs[i] for i in sorted(waits)]
     # All at once: the item after the hold, or (a relay that waits first) the hold itself,
@@ -96,12 +144,7 @@ def switch_missions(
         {m.uav: m.start_delay_s for _, m in later},
     )
     if failed is None and later:
-        threading.Thread(
-            target=_release,
-            args=(later, StartReport(), timeout_s, retries, say),
-            name="deferred-release",
-            daemon=True,
-        ).start()
+        _defer_release(later, timeout_s, retries, say)
     if failed is not None:
         index, reason = failed
         _, mission = pairs[index]
@@ -124,9 +167,11 @@ def _set_mode(up: MissionUploader, which: str, timeout_s: float) -> str | None:
 
 def hold_position(up: MissionUploader, timeout_s: float = 1.5) -> str | None:
     """The relay holds where it is; None when the autopilot took it, else the reason."""
+    cancel_deferred_release([up])
     return _set_mode(up, "hold", timeout_s)
 
 
 def return_home(up: MissionUploader, timeout_s: float = 1.5) -> str | None:
     """The relay returns to its launch point; None when the autopilot took it, else why."""
+    cancel_deferred_release([up])
     return _set_mode(up, "return", timeout_s)

@@ -28,6 +28,7 @@ flying and need the operator.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -487,9 +488,11 @@ def _release(
     timeout_s: float,
     retries: int,
     say: Callable[[int, str], None],
+    cancel: threading.Event | None = None,
 ) -> tuple[int, str] | None:
     """MISSION_SET_CURRENT to the item after the hold, each UAV at its ``start_delay_s``
-    after the common release; confirmed by MISSION_CURRENT moving past the hold."""
+    after the common release; confirmed by MISSION_CURRENT moving past the hold. Once
+    ``cancel`` is set nothing more is sent (a later command owns the relays)."""
     t0 = time.monotonic()
     report.release_monotonic = t0
     report.scheduled_s = {_uav(up, m): m.start_delay_s for up, m in pairs}
@@ -497,6 +500,8 @@ def _release(
     tries: dict[int, int] = {}
     resend: dict[int, float] = {}
     while due or resend:
+        if cancel is not None and cancel.is_set():
+            return None
         now = time.monotonic()
         for i in [i for i, at in due.items() if at <= now]:
             del due[i]
@@ -523,7 +528,11 @@ def _release(
                 tries[i] += 1
                 resend[i] = time.monotonic() + min(timeout_s, 0.3)
         if due and not resend:
-            time.sleep(max(0.0, min(min(due.values()) - time.monotonic(), 0.05)))
+            pause = max(0.0, min(min(due.values()) - time.monotonic(), 0.05))
+            if cancel is not None:
+                cancel.wait(pause)
+            else:
+                time.sleep(pause)
     return None
 
 
