@@ -9,6 +9,7 @@ planner_node:
     min_ue_rate_bps: 100.0e+6       # r_UE^min, bit/s
     cc_rate_bps: 1000.0             # r_CC, bit/s
     max_speed_mps: 2.5              # v_max, m/s
+    speed_reserve_mps: 0.0          # m/s of v_max kept for catching up (PX4 timed flights: 0.25)
     time_budget_s: 30.0             # s
     seed: 1                         # 0: a fresh seed every plan
     takeoff_spacing_m: 6.0          # m; take-off ring around the BS (0 and 0 below: the paper)

@@ -252,3 +252,21 @@ def test_a_mission_beyond_the_mavlink_item_limit_is_refused_naming_the_uav():
     assert info.value.field == "trajectories[1]"
     assert "65535" in info.value.message and "resample" in info.value.message
     assert build_mission(traj, ORIGIN, "px4", MissionOptions(resample_s=60.0)).count < 2000
+
+
+def test_a_plan_with_a_speed_reserve_may_catch_up_at_its_v_max():
+    """A plan made with speed_reserve_mps flies below its v_max_mps: its missions may
+    command up to v_max_mps (the speed limit), a plan without one its fastest leg."""
+    doc = demo_plan()
+    plain = build_missions(parse_plan(doc), ORIGIN, "px4")
+    reserved = {**doc, "v_max_mps": 3.0, "speed_reserve_mps": 0.5}
+    kept = build_missions(parse_plan(reserved), ORIGIN, "px4")
+    asked = build_missions(
+        parse_plan(reserved),
+        ORIGIN,
+        "px4",
+        options=MissionOptions(speed_limit_mps=2.8),
+    )
+    assert all(2.0 < m.speed_limit_mps < 2.7 for m in plain)  # each relay's fastest leg
+    assert [m.speed_limit_mps for m in kept] == [3.0, 3.0]
+    assert [m.speed_limit_mps for m in asked] == [2.8, 2.8]

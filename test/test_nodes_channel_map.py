@@ -332,6 +332,11 @@ def test_map_updates_flow_while_plan_requests_wait(ros_env, tmp_path):
         ("prfi_ros.nodes.planner_node", {"planner": "benchmark1", "relays": 3}, "relays"),
         ("prfi_ros.nodes.planner_node", {"planner": "astar"}, "planner"),
         ("prfi_ros.nodes.planner_node", {"max_speed_mps": "fast"}, "max_speed_mps"),
+        (
+            "prfi_ros.nodes.planner_node",
+            {"max_speed_mps": 2.0, "speed_reserve_mps": 2.0},
+            "speed_reserve_mps",
+        ),
     ],
 )
 def test_invalid_start_up_parameters_exit_non_zero_naming_the_key(

@@ -151,6 +151,12 @@ BAD_REQUESTS = [
     ("unknown planner", {"planner": "rrt_star"}, Code.UNKNOWN_PLANNER, "planner"),
     ("time budget too small", {"time_budget_s": 1e-6}, Code.TIMEOUT, "time_budget_s"),
     ("negative speed", {"max_speed_mps": -1.0}, Code.INVALID_ARGUMENT, "max_speed_mps"),
+    (
+        "reserve above the limit",
+        {"speed_reserve_mps": 3.0},
+        Code.INVALID_ARGUMENT,
+        "speed_reserve_mps",
+    ),
     # rclpy serialises a Python int in a float64 field as 5e-324: reported, not planned with.
     (
         "int in a float field",
@@ -230,6 +236,34 @@ def test_zero_fields_take_the_node_parameters(node_set, client):
     assert_good_plan(call_plan(client, request, node_set), node_set)
 
 
+def _fastest_leg_mps(path: Path) -> float:
+    xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses])
+    t = np.array([seconds(p.header.stamp) for p in path.poses])
+    return float(np.max(np.linalg.norm(np.diff(xyz, axis=0), axis=1) / np.diff(t)))
+
+
+def test_a_speed_reserve_plans_the_paths_below_the_limit(node_set, client):
+    """speed_reserve_mps: the paths fly at most max_speed_mps minus it, and later."""
+    plain = call_plan(client, plan_request(), node_set)
+    kept = call_plan(client, plan_request(speed_reserve_mps=0.5), node_set)
+    assert_good_plan(kept, node_set)
+    fastest = max(_fastest_leg_mps(path) for path in kept.paths)
+    assert 1.9 < fastest <= 2.0 + 1e-6
+    assert max(_fastest_leg_mps(path) for path in plain.paths) > 2.4
+    assert kept.connection_time_s > plain.connection_time_s
+    # The relay plan the bridge flies keeps the limit: a relay behind may catch up to it.
+    got: dict[str, RelayPlan] = {}
+    client.node.create_subscription(
+        RelayPlan, "relay_plan", lambda m: got.__setitem__("plan", m), LATCHED_QOS
+    )
+    client.wait_for(
+        lambda: "plan" in got and got["plan"].plan_id == kept.plan_id,
+        timeout_s=15.0,
+        what="the latched relay_plan of the plan with a reserve",
+    )
+    assert got["plan"].max_speed_mps == 2.5
+
+
 def test_time_budget_is_honoured(node_set, client):
     started = time.monotonic()
     response = call_plan(client, plan_request(time_budget_s=0.005), node_set)
@@ -295,6 +329,7 @@ def test_invalid_parameter_updates_are_rejected_with_a_reason(node_set, client):
         (Parameter("relays", value=7), "relays"),  # prfi supports 1 to 6
         (Parameter("planner", value="rrt"), "planner"),
         (Parameter("max_speed_mps", value=-2.0), "max_speed_mps"),
+        (Parameter("speed_reserve_mps", value=2.5), "below max_speed_mps"),
         (Parameter("grid_spacing_m", value=[5.0, 0.0, 5.0]), "grid_spacing_m"),
         (Parameter("planning_channel", value="magic"), "planning_channel"),
         (Parameter("n_samples", value="many"), "type"),

@@ -1,5 +1,6 @@
 """``prfi plan``: the JSON contract, the human summary and JSON-lines batches."""
 
+import itertools
 import json
 import math
 import subprocess
@@ -150,3 +151,23 @@ def test_batch_plans_every_line_in_order_and_survives_bad_lines(tmp_path):
     ]
     prep = {r["preparation_time_s"] for r in results if r["error_name"] == "SUCCESS"}
     assert len(prep) <= 2  # one preparation reused (benchmarks report none)
+
+
+def _fastest(trajectory: list[dict]) -> float:
+    pts = [(w["t"], w["x"], w["y"], w["z"]) for w in trajectory]
+    return max(
+        math.dist(a[1:], b[1:]) / (b[0] - a[0]) for a, b in itertools.pairwise(pts) if b[0] > a[0]
+    )
+
+
+def test_a_speed_reserve_plans_below_v_max_and_a_bad_one_names_the_field():
+    common = ("--scene", SCENE, "--bs", "5,5,0", "--ue", "95,95,0", "--rate", "1e8", "--json")
+    out = _prfi(*common, "--seed", "1", "--speed-reserve", "0.5")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert (d["v_max_mps"], d["speed_reserve_mps"]) == (2.5, 0.5)
+    assert max(_fastest(t) for t in d["trajectories"]) == pytest.approx(2.0, abs=1e-3)
+    bad = _prfi(*common, "--speed-reserve", "2.5")
+    assert bad.returncode == 2
+    d = json.loads(bad.stdout)
+    assert d["field"] == "speed_reserve_mps" and "below v_max" in d["message"]

@@ -20,8 +20,15 @@ are accepted too)::
 ``[lat, lon(, alt)]``) and ``rate_bps`` (or ``rate``, bit/s) are required; ``seed``,
 ``planner``, ``relays``, ``r_cc_bps`` (``r_cc``), ``v_max_mps`` (``v_max``),
 ``time_budget_s`` (``time_budget``), ``takeoff_spacing_m`` (``takeoff_spacing``),
-``min_separation_m`` (``min_separation``), ``takeoff_points`` and ``start_config``
-(``[[x, y, z], …]``, one point per relay, m) are optional.
+``min_separation_m`` (``min_separation``), ``speed_reserve_mps`` (``speed_reserve``),
+``takeoff_points`` and ``start_config`` (``[[x, y, z], …]``, one point per relay, m) are
+optional.
+
+Speed reserve: ``--speed-reserve R`` plans the trajectories at ``v_max - R`` (m/s), so a
+vehicle that falls behind its plan (a corner, a gust, an autopilot slower than its
+setpoint) can catch up without flying faster than ``v_max``; the plan's ``v_max_mps`` stays
+the limit and ``speed_reserve_mps`` says how much was kept back (0 by default: the paper's
+plans).
 
 Take-off and separation: by default the relays take off from a ring around the launch
 point, neighbours ``--takeoff-spacing`` (6 m) apart, and every pair keeps
@@ -61,6 +68,7 @@ BATCH_KEYS: dict[str, str] = {
     "time_budget_s": "time_budget",
     "takeoff_spacing_m": "takeoff_spacing",
     "min_separation_m": "min_separation",
+    "speed_reserve_mps": "speed_reserve",
     "takeoff_points": "takeoff_points",
     "start_config": "start_config",
 }
@@ -98,6 +106,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--r-cc", type=float, default=None, help="command-and-control rate, bit/s")
     p.add_argument("--v-max", type=float, default=None, help="maximum UAV speed, m/s")
     p.add_argument("--time-budget", type=float, default=None, help="planning budget, s")
+    p.add_argument(
+        "--speed-reserve",
+        type=float,
+        default=None,
+        help="speed kept back for catching up, m/s: trajectories fly at most v_max minus it, "
+        "so a vehicle behind its plan can catch up within v_max (default 0)",
+    )
     p.add_argument(
         "--takeoff-spacing",
         type=float,
@@ -274,6 +289,7 @@ def run(args: argparse.Namespace) -> int:
             time_budget_s=entry.get("time_budget"),
             takeoff_spacing_m=entry.get("takeoff_spacing"),
             min_separation_m=entry.get("min_separation"),
+            speed_reserve_mps=entry.get("speed_reserve"),
             takeoff_points=_points_field(entry.get("takeoff_points")),
             start_config=_points_field(entry.get("start_config")),
         )
@@ -293,6 +309,7 @@ def run(args: argparse.Namespace) -> int:
             "time_budget": args.time_budget,
             "takeoff_spacing": args.takeoff_spacing,
             "min_separation": args.min_separation,
+            "speed_reserve": args.speed_reserve,
         }
         try:
             entry["takeoff_points"] = _relay_points(args.takeoff, "takeoff_points")

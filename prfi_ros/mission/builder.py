@@ -27,7 +27,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -156,11 +156,17 @@ def build_missions(
 ) -> list[Mission]:
     """One :class:`Mission` per UAV of ``plan``, in UAV order (UAV 1 first).
 
-    ``resample_s`` overrides ``options.resample_s`` when options are not given.
+    ``resample_s`` overrides ``options.resample_s`` when options are not given. A plan made
+    with a speed reserve (``speed_reserve_mps`` > 0: trajectories below its ``v_max_mps``)
+    may catch up at up to its ``v_max_mps`` unless ``options.speed_limit_mps`` says otherwise.
     """
     trajectories = plan.trajectories if isinstance(plan, PlanDocument) else tuple(plan)
     if options is None:
         options = MissionOptions(resample_s=resample_s)
+    if isinstance(plan, PlanDocument) and options.speed_limit_mps is None:
+        reserve, limit = plan.extra.get("speed_reserve_mps"), plan.extra.get("v_max_mps")
+        if reserve and limit:
+            options = replace(options, speed_limit_mps=float(limit))
     profile = get_profile(autopilot)
     return [build_mission(traj, origin, profile, options) for traj in trajectories]
 

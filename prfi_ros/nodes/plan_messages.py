@@ -35,6 +35,7 @@ REQUEST_FIELDS = {
     "seed": "seed",
     "takeoff_spacing_m": "takeoff_spacing_m",
     "min_separation_m": "min_separation_m",
+    "speed_reserve_mps": "speed_reserve_mps",
 }
 
 #: Library fields that are lists of points (same names in PlanRelays): one per relay, or
@@ -87,6 +88,7 @@ class RequestDefaults:
     seed: int
     takeoff_spacing_m: float = 6.0
     min_separation_m: float = 5.0
+    speed_reserve_mps: float = 0.0
 
 
 #: Float fields of a PlanRelays request, by name.
@@ -109,6 +111,7 @@ FLOAT_FIELDS = (
     "time_budget_s",
     "takeoff_spacing_m",
     "min_separation_m",
+    "speed_reserve_mps",
 )
 
 
@@ -175,6 +178,7 @@ def plan_request(request: PlanRelays.Request, defaults: RequestDefaults) -> Plan
         time_budget_s=or_default(request.time_budget_s, defaults.time_budget_s),
         takeoff_spacing_m=or_default(request.takeoff_spacing_m, defaults.takeoff_spacing_m),
         min_separation_m=or_default(request.min_separation_m, defaults.min_separation_m),
+        speed_reserve_mps=or_default(request.speed_reserve_mps, defaults.speed_reserve_mps),
         takeoff_points=point_list(request.takeoff_points),
         start_config=point_list(request.start_config),
         ue_stretch=point_list(getattr(request, "ue_stretch", [])),

@@ -103,6 +103,13 @@ PARAMETERS = (
     ),
     ParamSpec("max_speed_mps", 2.5, "maximum UAV speed v_max, m/s", value_range=(0.01, 100.0)),
     ParamSpec(
+        "speed_reserve_mps",
+        0.0,
+        "default speed kept back for catching up, m/s: trajectories fly at most "
+        "max_speed_mps minus it (0: at max_speed_mps, the paper's setting)",
+        value_range=(0.0, 100.0),
+    ),
+    ParamSpec(
         "time_budget_s", 30.0, "default planning time budget, s", value_range=(0.001, 3600.0)
     ),
     ParamSpec(
@@ -161,6 +168,26 @@ def _relays_check(values: Mapping[str, Any]) -> str | None:
     return None
 
 
+def _speed_check(values: Mapping[str, Any]) -> str | None:
+    reserve, limit = values["speed_reserve_mps"], values["max_speed_mps"]
+    if reserve >= limit:
+        return f"speed_reserve_mps {reserve:g} must be below max_speed_mps {limit:g} m/s"
+    return None
+
+
+#: Checks across parameters, by the key each one names.
+CROSS_CHECKS = (("relays", _relays_check), ("speed_reserve_mps", _speed_check))
+
+
+def _cross_check(values: Mapping[str, Any]) -> str | None:
+    """The first cross-parameter problem of ``values`` (None: none)."""
+    for _, check in CROSS_CHECKS:
+        reason = check(values)
+        if reason:
+            return reason
+    return None
+
+
 def planner_settings(values: Mapping[str, Any]) -> PlannerSettings:
     """Library planner settings from the node's parameter values.
 
@@ -188,6 +215,7 @@ def request_defaults(values: Mapping[str, Any]) -> RequestDefaults:
         seed=int(values["seed"]),
         takeoff_spacing_m=float(values["takeoff_spacing_m"]),
         min_separation_m=float(values["min_separation_m"]),
+        speed_reserve_mps=float(values["speed_reserve_mps"]),
     )
 
 
@@ -208,9 +236,10 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
         values = declare(self, PARAMETERS)
-        reason = _relays_check(values)
-        if reason:
-            raise ConfigError("relays", reason)
+        for key, check in CROSS_CHECKS:
+            reason = check(values)
+            if reason:
+                raise ConfigError(key, reason)
         self._map: MapEntry | None = None
         self._map_arrived = threading.Condition()
         self._closing = False
@@ -231,7 +260,7 @@ class PlannerNode(Node):
         )
         self.plan_pub = self.create_publisher(RelayPlan, "relay_plan", LATCHED_QOS)
         self.add_on_set_parameters_callback(
-            parameter_validator(PARAMETERS, lambda: current_values(self, PARAMETERS), _relays_check)
+            parameter_validator(PARAMETERS, lambda: current_values(self, PARAMETERS), _cross_check)
         )
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(

@@ -46,6 +46,8 @@ class PlannerSettings:
 
     r_cc_bps: float = 1_000.0
     v_max_mps: float = 2.5
+    #: speed (m/s) of v_max kept back for catching up: trajectories fly at most v_max minus this
+    speed_reserve_mps: float = 0.0
     n_samples: int = 500  # C, the number of sampled configuration points
     neighbours: int = 50  # nearest neighbours per node of the roadmap
     planning_channel: str = "los"  # what PRFI/PRM plan on: "los" or "tomographic"
@@ -74,6 +76,12 @@ class PlannerSettings:
         """Reject a bad setting at construction, naming it (:class:`ConfigError`)."""
         _check_number(self.r_cc_bps, "r_cc_bps", minimum=0.0)
         _check_number(self.v_max_mps, "v_max_mps", positive=True)
+        _check_number(self.speed_reserve_mps, "speed_reserve_mps", minimum=0.0)
+        if self.speed_reserve_mps >= self.v_max_mps:
+            raise ConfigError(
+                "speed_reserve_mps",
+                f"must be below v_max_mps ({self.v_max_mps:g} m/s), got {self.speed_reserve_mps!r}",
+            )
         _check_int(self.n_samples, "n_samples", minimum=0)
         _check_int(self.neighbours, "neighbours", minimum=1)
         _check_int(self.max_lazy_iterations, "max_lazy_iterations", minimum=1)
@@ -164,6 +172,11 @@ class PlanRequest:
     at every one of them. ``None`` (the default): ``ue`` alone. The sets of ``prfi``,
     ``prfi_plus`` and ``prm`` honour it; T_c is judged at ``ue``.
 
+    ``speed_reserve_mps`` (m/s, >= 0, below ``v_max``): speed kept back for a vehicle that
+    falls behind its plan to catch up without flying faster than ``v_max``: the
+    trajectories are planned at ``v_max - speed_reserve_mps`` (T_c is theirs), the result's
+    ``v_max_mps`` stays the limit. ``None``: the planner's setting (0: plan at ``v_max``).
+
     ``ue_stretch_sizes`` (ints >= 0, summing to the number of ``ue_stretch`` points):
     ``ue_stretch`` then holds several stretches one after the other, best first (a size 0:
     ``ue`` alone); they are planned in turn, in one call sharing ``time_budget_s``, and
@@ -188,6 +201,7 @@ class PlanRequest:
     min_separation_m: float | None = None
     ue_stretch: Sequence[Sequence[float]] | None = None
     ue_stretch_sizes: Sequence[int] | None = None
+    speed_reserve_mps: float | None = None
 
 
 def _finite_or_none(value: float | None) -> float | None:
@@ -226,6 +240,7 @@ class PlanResult:
     rate_bps: float | None = None
     r_cc_bps: float | None = None
     v_max_mps: float | None = None
+    speed_reserve_mps: float = 0.0
     starts: list[list[float]] | None = None
     airborne: bool = False
     min_separation_m: float | None = None
@@ -270,6 +285,7 @@ class PlanResult:
             "rate_bps": _finite_or_none(self.rate_bps),
             "r_cc_bps": _finite_or_none(self.r_cc_bps),
             "v_max_mps": _finite_or_none(self.v_max_mps),
+            "speed_reserve_mps": float(self.speed_reserve_mps),
             "starts": self.starts,
             "airborne": self.airborne,
             "min_separation_m": _finite_or_none(self.min_separation_m),

@@ -259,7 +259,8 @@ class Planner:
             valid = self.validate(request)
             result.bs, result.ue = tuple(valid.bs.tolist()), tuple(valid.ue.tolist())
             result.rate_bps, result.r_cc_bps = valid.rate_bps, valid.r_cc_bps
-            result.v_max_mps, result.seed = valid.v_max_mps, valid.seed
+            result.v_max_mps, result.seed = valid.speed_limit_mps, valid.seed
+            result.speed_reserve_mps = valid.speed_reserve_mps
             result.starts, result.airborne = valid.starts.tolist(), valid.airborne
             result.min_separation_m = valid.min_separation_m
             deadline = Deadline(valid.time_budget_s)

@@ -54,6 +54,7 @@ class ValidRequest:
     planner: str
     seed: int
     r_cc_bps: float
+    #: the speed the trajectories are planned at (m/s): the limit less the reserve
     v_max_mps: float
     time_budget_s: float | None
     #: (K, 3) where each relay's trajectory begins (m): its take-off point, or its
@@ -70,6 +71,13 @@ class ValidRequest:
     takeoff_spacing_m: float = 0.0
     #: (N, 3) further UE positions a destination must serve too (m); None: ``ue`` alone
     ue_stretch: np.ndarray | None = None
+    #: speed (m/s) kept back below the limit (``v_max_mps`` + this) for catching up
+    speed_reserve_mps: float = 0.0
+
+    @property
+    def speed_limit_mps(self) -> float:
+        """The UAVs' speed limit (m/s): the request's ``v_max``."""
+        return self.v_max_mps + self.speed_reserve_mps
 
     def __post_init__(self) -> None:
         if self.starts is None:
@@ -474,6 +482,13 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
     v_max = settings.v_max_mps if v_max is None else v_max
     if v_max <= 0:
         raise InvalidArgumentError("v_max", f"v_max must be > 0 m/s, got {v_max:g}")
+    reserve = _number(request.speed_reserve_mps, "speed_reserve_mps", allow_none=True)
+    reserve = settings.speed_reserve_mps if reserve is None else reserve
+    if not 0 <= reserve < v_max:
+        raise InvalidArgumentError(
+            "speed_reserve_mps",
+            f"speed_reserve_mps must be >= 0 and below v_max ({v_max:g} m/s), got {reserve:g}",
+        )
     budget = _number(request.time_budget_s, "time_budget_s", allow_none=True)
     if budget is not None and budget <= 0:
         raise InvalidArgumentError("time_budget_s", f"time_budget_s must be > 0 s, got {budget:g}")
@@ -500,7 +515,7 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         planner=planner,
         seed=int(seed),
         r_cc_bps=r_cc,
-        v_max_mps=v_max,
+        v_max_mps=v_max - reserve,
         time_budget_s=budget,
         starts=starts,
         airborne=starts_field == "start_config",
@@ -508,4 +523,5 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         min_separation_m=separation,
         takeoff_spacing_m=spacing,
         ue_stretch=ue_stretch,
+        speed_reserve_mps=reserve,
     )
