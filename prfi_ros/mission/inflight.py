@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from prfi_ros.mission.errors import StartError
 from prfi_ros.mission.items import Mission
 from prfi_ros.mission.results import command_result_name
-from prfi_ros.mission.start import StartReport, _release
+from prfi_ros.mission.start import StartReport, release_from_hold
 from prfi_ros.mission.timed import set_custom_mode
 from prfi_ros.mission.uploader import MissionUploader
 
@@ -95,7 +95,7 @@ def _defer_release(
     cancel = threading.Event()
 
     def run() -> None:
-        _release(later, StartReport(), timeout_s, retries, say, cancel)
+        release_from_hold(later, StartReport(), timeout_s, retries, say, cancel)
         with _PENDING_LOCK:
             for up, _ in later:
                 if up in _PENDING and _PENDING[up][0] is cancel:
@@ -136,7 +136,7 @@ def switch_missions(
         for i, (up, m) in enumerate(pairs)
     ]
     start_report = StartReport()
-    failed = _release(now, start_report, timeout_s, retries, say)
+    failed = release_from_hold(now, start_report, timeout_s, retries, say)
     report = SwitchReport(
         start_report.release_monotonic or time.monotonic(),
         dict(start_report.sent_at_s),

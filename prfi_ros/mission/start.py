@@ -273,7 +273,7 @@ def _start_locked(
         take_over = timed and not release
         failure = _wait_holding(pairs, report, hold_timeout_s, say, take_over)
         if failure is None and release:
-            failure = _release(pairs, report, command_timeout_s, retries, say)
+            failure = release_from_hold(pairs, report, command_timeout_s, retries, say)
     elif failure is None:
         report.scheduled_s, report.sent_at_s = started.scheduled_s, started.sent_at_s
         report.acked_at_s = started.acked_at_s
@@ -482,7 +482,7 @@ def _wait_holding(
     return None
 
 
-def _release(
+def release_from_hold(
     pairs: list[tuple[MissionUploader, Mission]],
     report: StartReport,
     timeout_s: float,
@@ -490,9 +490,12 @@ def _release(
     say: Callable[[int, str], None],
     cancel: threading.Event | None = None,
 ) -> tuple[int, str] | None:
-    """MISSION_SET_CURRENT to the item after the hold, each UAV at its ``start_delay_s``
-    after the common release; confirmed by MISSION_CURRENT moving past the hold. Once
-    ``cancel`` is set nothing more is sent (a later command owns the relays)."""
+    """Release relays holding at their missions' hold: MISSION_SET_CURRENT to the item
+    after the hold, each UAV at its ``start_delay_s`` (s) after the common release (now,
+    recorded in ``report``); confirmed by MISSION_CURRENT moving past the hold, resent up
+    to ``retries`` times, every ``min(timeout_s, 0.3)`` s. ``None`` when every relay left
+    its hold, else ``(index in pairs, reason)`` of the first that did not. Once ``cancel``
+    is set nothing more is sent (a later command owns the relays)."""
     t0 = time.monotonic()
     report.release_monotonic = t0
     report.scheduled_s = {_uav(up, m): m.start_delay_s for up, m in pairs}
