@@ -1,9 +1,11 @@
 """Fly the demo plan on two real SITL vehicles per autopilot and say how on time they were.
 
     python benchmarks/sitl_flight.py [--autopilot ardupilot|px4|both] [--sitl DIR]
-        [--instances N,M] [--takeoff-alt M] [--resample S] [--json FILE]
+        [--instances N,M] [--takeoff-alt M] [--resample S] [--speed-reserve R] [--json FILE]
 
-The demo plan: paper city, BS 5,5,0, UE 90,92,0, 100 Mbit/s, seed 1, 2 relays (PRFI). Two
+The demo plan: paper city, BS 5,5,0, UE 90,92,0, 100 Mbit/s, seed 1, 2 relays (PRFI),
+planned with a 0.25 m/s speed reserve (trajectories at 2.25 m/s, the limit 2.5 m/s: planned
+T_c 36.8 s; ``--speed-reserve 0``: the plan at the limit, T_c 33.1 s). Two
 vehicles per autopilot are started with ``run-copter`` / ``run-px4`` from ``--sitl``
 (default ``../shared/sitl`` beside the repository) at the plan's take-off point, the
 missions are uploaded and started exactly as ``prfi mission start --confirm`` does
@@ -49,9 +51,10 @@ BS, UE, RATE, SEED = (5.0, 5.0, 0.0), (90.0, 92.0, 0.0), 1e8, 1
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _plan() -> tuple[dict, object]:
+def _plan(reserve_mps: float) -> tuple[dict, object]:
     scene, radio = load_scene("paper_city"), load_radio_profile("paper")
-    result = Planner(scene, radio).plan(PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=SEED))
+    request = PlanRequest(bs=BS, ue=UE, rate_bps=RATE, seed=SEED, speed_reserve_mps=reserve_mps)
+    result = Planner(scene, radio).plan(request)
     doc = result.to_json_dict()
     if doc["status"] != "success":
         raise SystemExit(f"the demo plan failed: {doc['message']}")
@@ -100,6 +103,8 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
             arrays |= {f"t{k}": rec.t, f"xyz{k}": rec.xyz, f"v{k}": rec.velocity}
         for k, sent in enumerate(flight.commands, start=1):
             arrays[f"cmd{k}"] = sent
+        for k, plan_t in enumerate(flight.plan_t, start=1):  # timed: on the plan clock
+            arrays[f"plan_t{k}"] = plan_t
         np.savez(args.json.with_suffix(f".{autopilot}.npz"), **arrays)
     paths = [flight_path(t, args.takeoff_alt) for t in plan.trajectories]
 
@@ -128,6 +133,7 @@ def run(autopilot: str, args: argparse.Namespace, doc: dict, channel: object) ->
         "autopilot": autopilot,
         "mode": "timed" if args.timed else "mission",
         "planned_tc_s": doc["connection_time_s"],
+        "speed_reserve_mps": doc["speed_reserve_mps"],
         "flown_tc_s": report.connection_time_s,
         "max_distance_m": report.max_distance_m,
         "max_distance_at_s": report.max_distance_at_s,
@@ -163,7 +169,9 @@ def _print(row: dict) -> None:
     print(f"{row['autopilot']} ({row['mode']}; times on {row['clock']} clock):")
     flown = "never" if tc is None else f"{tc:.1f} s"
     diff = "" if tc is None else f" ({tc - row['planned_tc_s']:+.1f} s)"
-    print(f"  T_c flown {flown} vs planned {row['planned_tc_s']:.1f} s{diff}")
+    reserve = row["speed_reserve_mps"]
+    kept = f" with a {reserve:g} m/s speed reserve" if reserve else " (no speed reserve)"
+    print(f"  T_c flown {flown} vs planned {row['planned_tc_s']:.1f} s{diff}{kept}")
     pairs = zip(row["max_distance_m"], row["max_distance_at_s"], strict=True)
     for k, (d, at) in enumerate(pairs, start=1):
         legs = ", ".join(f"{v:.2f}" for v in row["leg_max_speed_mps"][k - 1])
@@ -225,12 +233,20 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=VALUE",
         help="a TimedOptions setting for the timed mode, e.g. --set lead_s=0.7 (repeatable)",
     )
+    parser.add_argument(
+        "--speed-reserve",
+        type=float,
+        default=0.25,
+        help="plan the demo with this much of v_max kept back for catching up (m/s; "
+        "PlanRequest.speed_reserve_mps; default 0.25): trajectories at v_max minus it, the "
+        "limit v_max; 0: the paper's plan, at the limit",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args(argv)
     if not (args.sitl / "run-copter").exists():
         print(f"no SITL builds in {args.sitl}", file=sys.stderr)
         return 2
-    doc, channel = _plan()
+    doc, channel = _plan(args.speed_reserve)
     rows = []
     for autopilot in ("ardupilot", "px4") if args.autopilot == "both" else (args.autopilot,):
         row = run(autopilot, args, doc, channel)

@@ -20,6 +20,7 @@ from prfi_ros.mission import (
     build_mission,
     trajectory_from_arrays,
 )
+from prfi_ros.mission.flight_path import velocity_at
 from prfi_ros.mission.params import (
     prepare_vehicle,
     read_param,
@@ -29,6 +30,7 @@ from prfi_ros.mission.params import (
 )
 from prfi_ros.mission.testing import PX4_PARAMS, PeerScript, ScriptedPeer
 from prfi_ros.mission.timed import (
+    CORNER_S,
     STALL_S,
     Controller,
     PlanClock,
@@ -231,6 +233,57 @@ def test_ahead_follows_the_plan_that_far_ahead_of_its_clock():
     u = control.velocity(10.0, 0.05, at, np.array([2.5, 0.0, 0.0]))
     np.testing.assert_allclose(u, [2.5, 0.0, 0.0], atol=1e-9)
     assert control.lead_total_s == pytest.approx(0.8)
+
+
+def test_a_plan_below_the_target_speed_is_followed_on_time_without_the_push():
+    """The calibration's ahead_s and push serve a leg planned at the limit; a plan with a
+    speed reserve (here 2.5 m/s against a 3 m/s limit) is followed on time, unpushed,
+    unless the options ask for them."""
+    path = _level_leg()  # 2.5 m/s
+    cal = {"ahead_s": 0.8, "push_per_s": 3.0, "speed_margin_mps": 0.08}
+    at_the_limit = Controller(path, 2.5, TimedOptions(), **cal)
+    reserved = Controller(path, 3.0, TimedOptions(), **cal)
+    asked = Controller(path, 3.0, TimedOptions(ahead_s=0.8, push_per_s=3.0), **cal)
+    assert (at_the_limit.ahead_s, reserved.ahead_s, asked.ahead_s) == (0.8, 0.0, 0.8)
+    assert (at_the_limit.push_per_s, reserved.push_per_s, asked.push_per_s) == (3.0, 0.0, 3.0)
+    at = path.position_at(10.0)[0]
+    u = reserved.velocity(10.0, 0.05, at, np.array([2.5, 0.0, 0.0]))
+    np.testing.assert_allclose(u, [2.5, 0.0, 0.0], atol=1e-9)
+
+
+def test_a_plan_far_enough_below_the_limit_is_flown_with_the_reserve_margin():
+    """PX4's calibration: a plan 0.15 m/s or more below the limit is flown 0.15 m/s below
+    it (no push, not ahead); a plan closer to the limit as one at the limit."""
+    cal = {"ahead_s": 0.8, "push_per_s": 3.0, "speed_margin_mps": 0.08}
+    kept = Controller(_level_leg(), 2.7, TimedOptions(), **cal, reserve_margin_mps=0.15)
+    close = Controller(_level_leg(), 2.6, TimedOptions(), **cal, reserve_margin_mps=0.15)
+    assert kept.reserved and kept.target == pytest.approx(2.55)
+    assert (kept.push_per_s, kept.ahead_s) == (0.0, 0.0)
+    assert not close.reserved and close.target == pytest.approx(2.52)
+    assert (close.push_per_s, close.ahead_s) == (3.0, 0.8)
+    px4 = control_settings(TimedOptions(), 12)
+    assert (px4.speed_margin_mps, px4.reserve_margin_mps) == (0.08, 0.15)
+    assert control_settings(TimedOptions(speed_margin_mps=0.1), 12).reserve_margin_mps == 0.1
+
+
+def test_a_plan_with_a_speed_reserve_is_not_caught_up_with_at_a_corner():
+    """A relay 3 m behind a 2.5 m/s plan with a 3 m/s limit catches up on the straight
+    (above the plan's speed) but within CORNER_S of the corner is sent no more than the
+    plan's own speed (a vehicle overshoots a command that turns)."""
+    path = trajectory_from_arrays(1, [0.0, 20.0, 40.0], [[0, 0, 5], [50, 0, 5], [50, 50, 5]])
+    control = Controller(path, 3.0, TimedOptions(), speed_margin_mps=0.08)
+    assert control.reserved
+    sent = []
+    for k in range(400):
+        t = 10.0 + 0.05 * k
+        behind = path.position_at(max(t - 1.2, 0.0))[0]
+        flown = velocity_at(path, t - 1.2)[0] * max(control.cap - 0.2, 0.0) / 2.5
+        sent.append((t, float(np.linalg.norm(control.velocity(t, 0.05, behind, flown)))))
+    sent = np.array(sent)
+    straight = sent[(sent[:, 0] > 12) & (sent[:, 0] < 19)]
+    corner = sent[np.abs(sent[:, 0] - 20.0) < CORNER_S]
+    assert straight[:, 1].max() > 2.6
+    assert corner[:, 1].max() <= 2.5 + 1e-9
 
 
 def test_px4_gets_the_mission_s_vertical_speeds_and_a_low_take_off_is_refused():

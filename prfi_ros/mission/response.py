@@ -181,10 +181,17 @@ def sitl_response(autopilot: str) -> VehicleResponse:
 
 def sitl_control(autopilot: str) -> dict:
     """How the timed mode flies ``autopilot``'s SITL vehicle (``accel_ff_per_s``,
-    ``speed_margin_mps``, ``push_per_s``, ``flight_params``, ``ahead_s``: see
-    :class:`~prfi_ros.mission.timed.TimedOptions`), from its calibration."""
+    ``speed_margin_mps``, ``reserve_margin_mps``, ``push_per_s``, ``flight_params``,
+    ``ahead_s``: see :class:`~prfi_ros.mission.timed.TimedOptions`), from its calibration."""
     from prfi_ros.mission.sitl_calibration import CALIBRATION
 
     sitl_response(autopilot)  # the name is checked there
-    keys = ("accel_ff_per_s", "speed_margin_mps", "push_per_s", "flight_params", "ahead_s")
+    keys = (
+        "accel_ff_per_s",
+        "speed_margin_mps",
+        "reserve_margin_mps",
+        "push_per_s",
+        "flight_params",
+        "ahead_s",
+    )
     return {k: CALIBRATION[autopilot][k] for k in keys if k in CALIBRATION[autopilot]}

@@ -23,6 +23,7 @@ CALIBRATION: dict[str, dict] = {
         },
         "accel_ff_per_s": 0.0,
         "speed_margin_mps": 0.03,
+        "reserve_margin_mps": 0.03,
         "push_per_s": 0.0,
         "flight_params": {},
         "vehicle": "ArduCopter 4.7.0-dev SITL (ArduPilot 90700977c5), GUIDED, WPNAV_ACCEL 250",
@@ -47,8 +48,13 @@ CALIBRATION: dict[str, dict] = {
         # cap over the limit sent as acceleration (3 /s), the plan followed 0.8 s ahead.
         # The response above is still the fit to the default gains (its mean delay, 1.29 s
         # with no feed-forward, is the lead these settings were measured with).
+        # A plan with a speed reserve (its fastest leg at least 0.15 m/s below the limit)
+        # is flown 0.15 m/s below the limit, without push or ahead: saturated at a cap
+        # 0.08 below, PX4 SIH's 3-D speed wobbled 0.10-0.14 m/s above it on climbing legs
+        # (it climbs 0.1-0.2 m/s faster than commanded); 2026-12-20 night, load 1-4.
         "accel_ff_per_s": 0.0,
         "speed_margin_mps": 0.08,
+        "reserve_margin_mps": 0.15,
         "push_per_s": 3.0,
         "ahead_s": 0.8,
         "flight_params": {"MPC_XY_VEL_P_ACC": 3.0, "MPC_XY_VEL_I_ACC": 3.0},

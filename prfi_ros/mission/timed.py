@@ -73,6 +73,10 @@ GUARD_SAMPLE_MPS = 0.03
 #: this (m/s).
 CORNER_AHEAD_S = 0.5
 CORNER_VZ_MPS = 0.05
+#: A plan with a speed reserve is flown no faster than the plan itself this long (s) either
+#: side of a change of its velocity by more than this (m/s, 3-D) that the command will see.
+CORNER_S = 0.5
+CORNER_MPS = 0.05
 #: Plan time that means "hold the start" (before any lead).
 HOLD = -1e9
 MAV_CMD_DO_SET_MODE = 176
@@ -104,12 +108,20 @@ class TimedOptions:
     than its velocity setpoint), the velocity sent stays at the limit and the excess, times
     this gain, is sent as a horizontal acceleration feed-forward instead (1/s; at most
     ``push_high_mps`` above the limit; ``None``: the calibration's, PX4 3.0, ArduCopter 0:
-    off). ``flight_params``: vehicle parameters set for the timed flight and restored at its
-    end (``None``: the calibration's; PX4 SITL: its horizontal velocity-loop gains).
+    off, and off for a plan with a speed reserve, below). ``flight_params``: vehicle
+    parameters set for the timed flight and restored at its end (``None``: the
+    calibration's; PX4 SITL: its horizontal velocity-loop gains).
     ``ahead_s``: follow the plan this far ahead of its clock (s; ``None``: the calibration's,
-    PX4 0.4, ArduCopter 0): a vehicle that flies a leg planned at the speed limit
-    ``speed_margin_mps`` slower falls behind along it; starting the leg that much ahead
-    splits that lag around the plan instead of only behind it.
+    PX4 0.8, ArduCopter 0, and 0 for a plan with a speed reserve): a vehicle that flies a
+    leg planned at the speed limit ``speed_margin_mps`` slower falls behind along it;
+    starting the leg that much ahead splits that lag around the plan instead of only
+    behind it.
+
+    A plan with a speed reserve (its fastest leg at least the calibration's
+    ``reserve_margin_mps`` below the limit: PX4 0.15, ArduCopter 0.03 m/s; planned with
+    ``PlanRequest.speed_reserve_mps``) is flown that far below the limit instead, on time
+    (no ``ahead_s``), without the push, and no faster than the plan itself within
+    :data:`CORNER_S` of a corner; ``speed_margin_mps`` given sets both margins.
 
     ``vehicle_clock``: the plan's clock is the vehicles' own (each one's boot clock from
     the release; the slowest of them, :class:`PlanClock`), not ours: a simulator short of
@@ -203,6 +215,7 @@ class ControlSettings:
     push_per_s: float = 0.0
     flight_params: dict[str, float] = field(default_factory=dict)
     ahead_s: float = 0.0
+    reserve_margin_mps: float = 0.03
 
 
 def control_settings(opts: TimedOptions, autopilot: int) -> ControlSettings:
@@ -234,6 +247,9 @@ def control_settings(opts: TimedOptions, autopilot: int) -> ControlSettings:
         float(cal.get("push_per_s", 0.0)) if push is None else push,
         dict(cal.get("flight_params", {})) if params is None else dict(params),
         float(cal.get("ahead_s", 0.0)) if ahead is None else ahead,
+        float(cal.get("reserve_margin_mps", cal.get("speed_margin_mps", 0.03)))
+        if margin is None
+        else margin,
     )
 
 
@@ -726,6 +742,14 @@ def vehicle_times(seen: np.ndarray, t0: float, window_s: float = 3.0) -> np.ndar
     return seen[:, 1] + first - t0
 
 
+def fastest_mps(path: Trajectory) -> float:
+    """The fastest 3-D speed along ``path`` (m/s; 0 for a path that never moves)."""
+    dt = np.diff(path.t)
+    steps = np.linalg.norm(np.diff(path.xyz, axis=0), axis=1)
+    moving = dt > 1e-9
+    return float(np.max(steps[moving] / dt[moving])) if moving.any() else 0.0
+
+
 class Controller:
     """The timed mode's control law for one relay, without any link (so a simulation can
     run it: :func:`~prfi_ros.mission.replay.replay_timed`).
@@ -761,15 +785,33 @@ class Controller:
         speed_margin_mps: float = 0.03,
         push_per_s: float = 0.0,
         ahead_s: float = 0.0,
+        reserve_margin_mps: float | None = None,
     ) -> None:
         self.path, self.opts, self.lead_s = path, opts, float(lead_s)
         self.lead_z_s = self.lead_s if lead_z_s is None else float(lead_z_s)
         self.accel_ff_per_s = float(accel_ff_per_s)
         self.push_per_s = float(push_per_s)
-        self.ahead_s = float(opts.ahead_s if opts.ahead_s is not None else ahead_s)
         self.limit = float(limit_mps)
         margin = opts.speed_margin_mps if opts.speed_margin_mps is not None else speed_margin_mps
         self.target = max(self.limit - margin, 0.5 * self.limit)
+        self.ahead_s = float(opts.ahead_s if opts.ahead_s is not None else ahead_s)
+        if opts.speed_margin_mps is None and reserve_margin_mps is not None:
+            reserve_target = max(self.limit - reserve_margin_mps, 0.5 * self.limit)
+        else:
+            reserve_target = self.target
+        #: Whether the plan keeps a speed reserve: its fastest leg no faster than the speed
+        #: the vehicle is flown at with one (``reserve_margin_mps`` below the limit).
+        self.reserved = fastest_mps(path) <= reserve_target
+        if self.reserved:
+            self.target = reserve_target
+            # A plan the vehicle can fly at its own speed leaves no lag along a leg to split
+            # and needs no push up to the limit: followed on time, not ahead, without the
+            # push, unless asked for (PX4 SITL with a 0.15 m/s reserve: 0.8 s ahead flew
+            # 2.0 m ahead of the plan, T_c 0.8 s early; with the push 2.49 m/s flown).
+            if opts.ahead_s is None:
+                self.ahead_s = 0.0
+            if opts.push_per_s is None:
+                self.push_per_s = 0.0
         #: With the push: a flown speed above this (m/s) brings the cap down to the
         #: target at once (a quarter of the margin above it).
         self.guard = self.target + GUARD_FRACTION * (self.limit - self.target)
@@ -784,6 +826,20 @@ class Controller:
         self._saturated_s = 0.0
         self._smoothed = np.zeros(3)
         self._mean_speed = 0.0
+
+    def _corner_cap(self, at: float) -> float:
+        """With a speed reserve: the plan's own speed (m/s, the faster side) where its
+        velocity changes within :data:`CORNER_S` of plan time ``at`` (a corner, a climb
+        that ends), else inf. A vehicle overshoots a command that turns: PX4 SITL flew
+        2.52 m/s for 2.42 sent as its climb ended at a corner; so no catching up there."""
+        times = at + np.linspace(-CORNER_S, CORNER_S, 11)
+        times = times[times >= 0]
+        if len(times) < 2:
+            return math.inf
+        vs = velocity_at(self.path, times)
+        if float(np.max(np.linalg.norm(vs[:, None] - vs[None], axis=2))) <= CORNER_MPS:
+            return math.inf
+        return max(float(np.max(np.linalg.norm(vs, axis=1))), 0.5 * self.limit)
 
     @property
     def lead_total_s(self) -> float:
@@ -805,6 +861,7 @@ class Controller:
             self._smoothed += (plan_v - self._smoothed) * (1.0 - math.exp(-dt / smooth))
             plan_v = self._smoothed.copy()
         wanted = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, 1e9)
+        corner_cap = math.inf
         if xyz is not None and v is not None:
             speed = float(np.linalg.norm(v))
             low, high = self.cap_bounds
@@ -829,14 +886,17 @@ class Controller:
             if soon >= 0:
                 vz_soon = float(velocity_at(self.path, soon)[0][2])
                 near = near or abs(vz_soon - float(plan_v[2])) > CORNER_VZ_MPS
-            if self.push_per_s > 0 and near:
+            if self.reserved:
+                corner_cap = self._corner_cap(t + self.lead_s + smooth)
+                near = near or corner_cap < math.inf
+            if (self.push_per_s > 0 or self.reserved) and near:
                 # Flying near the limit: the push and any cap above the target go at once
                 # (PX4 SITL flew 2.52 m/s for 2.50 sent as a descent ended under the push).
                 # On the mean speed, not one sample (under load PX4 SIH's reported speed
                 # jitters 0.05-0.1 m/s: a guard on single samples held it 0.1 m/s slow).
                 self.cap = min(self.cap, self.target)
             self.cap = min(max(self.cap, low), high)
-        cap = min(self.cap, self.limit)
+        cap = min(self.cap, self.limit, corner_cap)
         out = velocity_command(plan_xyz, plan_v, xyz, self.opts.gain_per_s, cap)
         if v is not None and self.push_per_s > 0:
             # The vertical command no faster than the limit leaves beside the horizontal
@@ -877,6 +937,7 @@ class _Follower:
             speed_margin_mps=got.speed_margin_mps,
             push_per_s=got.push_per_s,
             ahead_s=got.ahead_s,
+            reserve_margin_mps=got.reserve_margin_mps,
         )
         self.px4 = kind == 12
         #: The parameters set for the flight (restored at its end).
