@@ -122,6 +122,32 @@ def test_with_its_calibrated_settings_the_controller_keeps_the_plan(autopilot):
 
 
 @pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
+def test_a_plan_with_a_speed_reserve_is_flown_within_its_reserve_margin(autopilot):
+    """The demo-like path planned 0.25 m/s below a 2.5 m/s limit (its times scaled), flown
+    with the autopilot's calibration against its fitted response: within 1.5 m of the plan
+    throughout, never faster than the limit less the calibration's reserve margin, at the
+    plan's end 3 s after it."""
+    at_the_limit = _demo_like_path()
+    path = trajectory_from_arrays(2, at_the_limit.t * 2.5 / 2.25, at_the_limit.xyz)
+    cal = sitl_control(autopilot)
+    flight = replay_timed(
+        path,
+        sitl_response(autopilot),
+        TimedOptions(lead_s=None, accel_ff_per_s=None),
+        limit_mps=2.5,
+        accel_ff_per_s=cal["accel_ff_per_s"],
+        push_per_s=cal["push_per_s"],
+        speed_margin_mps=cal["speed_margin_mps"],
+        reserve_margin_mps=cal["reserve_margin_mps"],
+    )
+    on = flight.t >= 0
+    worst = np.linalg.norm(path.position_at(flight.t[on]) - flight.xyz[on], axis=1).max()
+    assert worst < 1.5
+    assert np.linalg.norm(flight.velocity, axis=1).max() <= 2.5 - cal["reserve_margin_mps"]
+    np.testing.assert_allclose(flight.xyz[-1], path.xyz[-1], atol=0.5)
+
+
+@pytest.mark.parametrize("autopilot", ["ardupilot", "px4"])
 def test_the_fitted_model_predicts_a_stored_sitl_flight(autopilot):
     """UAV 2's commands from a SITL timed flight of the demo plan, flown open loop through
     the fitted model from the recorded start, give the recorded velocities and positions."""

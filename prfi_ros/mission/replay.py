@@ -159,6 +159,7 @@ def replay_timed(
     accel_ff_per_s: float = 0.0,
     push_per_s: float = 0.0,
     speed_margin_mps: float | None = None,
+    reserve_margin_mps: float | None = None,
 ) -> TimedReplay:
     """The timed mode's controller (:class:`~prfi_ros.mission.timed.Controller`) flying
     ``path`` with a vehicle that answers as ``response`` (fitted to SITL:
@@ -169,8 +170,9 @@ def replay_timed(
     controller extrapolates them by the reported velocity as the real one does. Options
     left ``None`` (``lead_s``, ``accel_ff_per_s``, ``push_per_s``, ``speed_margin_mps``) are
     taken as the real flight takes them: the feed-forward ``accel_ff_per_s``, the push
-    ``push_per_s`` and margin given here (as the autopilot's calibration gives them) and the
-    mean delays of ``response`` with that feed-forward.
+    ``push_per_s`` and margins given here (as the autopilot's calibration gives them; a
+    path at least ``reserve_margin_mps`` below ``limit_mps`` is flown as a plan with a speed
+    reserve) and the mean delays of ``response`` with that feed-forward.
     """
     from prfi_ros.mission.timed import Controller, TimedOptions
 
@@ -186,7 +188,16 @@ def replay_timed(
         if opts.lead_s is None
         else (opts.lead_s, opts.lead_s)
     )
-    control = Controller(path, limit, opts, *leads, ff, speed_margin_mps=margin, push_per_s=push)
+    control = Controller(
+        path,
+        limit,
+        opts,
+        *leads,
+        ff,
+        speed_margin_mps=margin,
+        push_per_s=push,
+        reserve_margin_mps=reserve_margin_mps,
+    )
     lead = control.lead_total_s
     period, dt = 1.0 / opts.rate_hz, 0.01
     steps = round(period / dt)
