@@ -61,6 +61,14 @@ def flight_path(
     return trajectory_from_arrays(trajectory.uav, t, xyz)
 
 
+def fastest_mps(path: Trajectory) -> float:
+    """The fastest 3-D speed along ``path`` (m/s; 0 for a path that never moves)."""
+    dt = np.diff(path.t)
+    steps = np.linalg.norm(np.diff(path.xyz, axis=0), axis=1)
+    moving = dt > 1e-9
+    return float(np.max(steps[moving] / dt[moving])) if moving.any() else 0.0
+
+
 def velocity_at(path: Trajectory, times: np.ndarray | float) -> np.ndarray:
     """Planned velocity (m/s, ENU) at ``times`` (s): the leg's, zero before and after."""
     times = np.atleast_1d(np.asarray(times, dtype=float))

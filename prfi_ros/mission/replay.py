@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from prfi_ros.mission.errors import MissionConfigError
+from prfi_ros.mission.flight_path import fastest_mps
 from prfi_ros.mission.geodesy import global_to_enu
 from prfi_ros.mission.items import (
     MAV_CMD_DO_CHANGE_SPEED,
@@ -177,9 +178,7 @@ def replay_timed(
     from prfi_ros.mission.timed import Controller, TimedOptions
 
     opts = options or TimedOptions()
-    limit = limit_mps or float(
-        np.max(np.linalg.norm(np.diff(path.xyz, axis=0), axis=1) / np.diff(path.t))
-    )
+    limit = limit_mps or fastest_mps(path)
     ff = accel_ff_per_s if opts.accel_ff_per_s is None else opts.accel_ff_per_s
     push = push_per_s if opts.push_per_s is None else opts.push_per_s
     margin = 0.03 if speed_margin_mps is None else speed_margin_mps

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from prfi_ros.mission.errors import MissionError, StartError
-from prfi_ros.mission.flight_path import flight_path, velocity_at
+from prfi_ros.mission.flight_path import fastest_mps, flight_path, velocity_at
 from prfi_ros.mission.geodesy import global_to_enu
 from prfi_ros.mission.items import (
     MAV_CMD_DO_CHANGE_SPEED,
@@ -740,14 +740,6 @@ def vehicle_times(seen: np.ndarray, t0: float, window_s: float = 3.0) -> np.ndar
     offset = seen[:, 0] - seen[:, 1]
     first = offset[seen[:, 0] <= seen[0, 0] + window_s].min()
     return seen[:, 1] + first - t0
-
-
-def fastest_mps(path: Trajectory) -> float:
-    """The fastest 3-D speed along ``path`` (m/s; 0 for a path that never moves)."""
-    dt = np.diff(path.t)
-    steps = np.linalg.norm(np.diff(path.xyz, axis=0), axis=1)
-    moving = dt > 1e-9
-    return float(np.max(steps[moving] / dt[moving])) if moving.any() else 0.0
 
 
 class Controller:
