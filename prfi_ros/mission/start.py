@@ -448,24 +448,20 @@ def _wait_holding(
             up, mission = pairs[i]
             low = height.get(i, np.inf) < TAKEOFF_STALL_FRACTION * mission.takeoff_alt_m
             before = last.get(i, 0) < (mission.hold_seq or 0)
-            if time.monotonic() - t0 > TAKEOFF_STALL_S and low and before and take_over:
+            if not (time.monotonic() - t0 > TAKEOFF_STALL_S and low and before):
+                continue
+            uav = _uav(up, mission)
+            stalled = f"take-off stalled at {height.get(i, 0.0):.1f} m after {TAKEOFF_STALL_S:g} s"
+            if take_over:
                 waiting.discard(i)
-                report.stalled.append(_uav(up, mission))
-                say(
-                    _uav(up, mission),
-                    f"take-off stalled at {height.get(i, 0.0):.1f} m after "
-                    f"{TAKEOFF_STALL_S:g} s: the timed mode flies it up to its hold",
-                )
-            elif time.monotonic() - t0 > TAKEOFF_STALL_S and low and before:
+                report.stalled.append(uav)
+                say(uav, f"{stalled}: the timed mode flies it up to its hold")
+            else:
                 resent.add(i)
                 up.link.mav.mission_set_current_send(
                     up.target_system, up.target_component, int(mission.hold_seq or 0)
                 )
-                say(
-                    _uav(up, mission),
-                    f"take-off stalled at {height.get(i, 0.0):.1f} m after "
-                    f"{TAKEOFF_STALL_S:g} s: sent on to its hold (item #{mission.hold_seq})",
-                )
+                say(uav, f"{stalled}: sent on to its hold (item #{mission.hold_seq})")
     if waiting:
         i = min(waiting)
         up, mission = pairs[i]
@@ -496,6 +492,7 @@ def release_from_hold(
     to ``retries`` times, every ``min(timeout_s, 0.3)`` s. ``None`` when every relay left
     its hold, else ``(index in pairs, reason)`` of the first that did not. Once ``cancel``
     is set nothing more is sent (a later command owns the relays)."""
+    cancel = cancel or threading.Event()  # never set: nothing cancels it
     t0 = time.monotonic()
     report.release_monotonic = t0
     report.scheduled_s = {_uav(up, m): m.start_delay_s for up, m in pairs}
@@ -503,7 +500,7 @@ def release_from_hold(
     tries: dict[int, int] = {}
     resend: dict[int, float] = {}
     while due or resend:
-        if cancel is not None and cancel.is_set():
+        if cancel.is_set():
             return None
         now = time.monotonic()
         for i in [i for i, at in due.items() if at <= now]:
@@ -531,11 +528,7 @@ def release_from_hold(
                 tries[i] += 1
                 resend[i] = time.monotonic() + min(timeout_s, 0.3)
         if due and not resend:
-            pause = max(0.0, min(min(due.values()) - time.monotonic(), 0.05))
-            if cancel is not None:
-                cancel.wait(pause)
-            else:
-                time.sleep(pause)
+            cancel.wait(max(0.0, min(min(due.values()) - time.monotonic(), 0.05)))
     return None
 
 
