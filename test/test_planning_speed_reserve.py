@@ -56,6 +56,14 @@ def test_the_planner_setting_is_the_default_and_a_request_overrides_it():
     assert fastest_mps(planner.plan(demo(speed_reserve_mps=0.0))) == pytest.approx(2.5, abs=1e-6)
 
 
+def test_the_limit_is_the_request_s_v_max_exactly(planner):
+    """(2.9 - 0.7) + 0.7 is 2.9000000000000004: the result says the v_max asked for."""
+    kept = planner.plan(demo(v_max=2.9, speed_reserve_mps=0.7))
+    assert kept.ok, kept.message
+    assert kept.v_max_mps == 2.9 and kept.to_json_dict()["v_max_mps"] == 2.9
+    assert fastest_mps(kept) == pytest.approx(2.2, abs=1e-6)
+
+
 @pytest.mark.parametrize("reserve", [-0.1, 2.5, 3.0, math.nan])
 def test_a_bad_reserve_is_refused_naming_the_field(planner, reserve):
     result = planner.plan(demo(speed_reserve_mps=reserve))

@@ -71,15 +71,15 @@ class ValidRequest:
     takeoff_spacing_m: float = 0.0
     #: (N, 3) further UE positions a destination must serve too (m); None: ``ue`` alone
     ue_stretch: np.ndarray | None = None
-    #: speed (m/s) kept back below the limit (``v_max_mps`` + this) for catching up
+    #: speed (m/s) kept back below the limit for catching up
     speed_reserve_mps: float = 0.0
-
-    @property
-    def speed_limit_mps(self) -> float:
-        """The UAVs' speed limit (m/s): the request's ``v_max``."""
-        return self.v_max_mps + self.speed_reserve_mps
+    #: the UAVs' speed limit (m/s): the request's ``v_max`` as given (None: ``v_max_mps``
+    #: plus the reserve; their sum is off by a rounding step for some values)
+    speed_limit_mps: float | None = None
 
     def __post_init__(self) -> None:
+        if self.speed_limit_mps is None:
+            object.__setattr__(self, "speed_limit_mps", self.v_max_mps + self.speed_reserve_mps)
         if self.starts is None:
             starts = np.repeat(np.asarray(self.launch, dtype=float)[None, :], self.relays, 0)
             object.__setattr__(self, "starts", starts)
@@ -524,4 +524,5 @@ def validate_request(request: PlanRequest, scene: Scene, settings: PlannerSettin
         takeoff_spacing_m=spacing,
         ue_stretch=ue_stretch,
         speed_reserve_mps=reserve,
+        speed_limit_mps=v_max,
     )
