@@ -179,13 +179,19 @@ def _speed_check(values: Mapping[str, Any]) -> str | None:
 CROSS_CHECKS = (("relays", _relays_check), ("speed_reserve_mps", _speed_check))
 
 
-def _cross_check(values: Mapping[str, Any]) -> str | None:
-    """The first cross-parameter problem of ``values`` (None: none)."""
-    for _, check in CROSS_CHECKS:
+def _cross_problem(values: Mapping[str, Any]) -> tuple[str, str] | None:
+    """The first cross-parameter problem of ``values``: (key, reason), or None."""
+    for key, check in CROSS_CHECKS:
         reason = check(values)
         if reason:
-            return reason
+            return key, reason
     return None
+
+
+def _cross_check(values: Mapping[str, Any]) -> str | None:
+    """The reason of :func:`_cross_problem` (a parameter update's check)."""
+    problem = _cross_problem(values)
+    return problem[1] if problem else None
 
 
 def planner_settings(values: Mapping[str, Any]) -> PlannerSettings:
@@ -236,10 +242,9 @@ class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
         values = declare(self, PARAMETERS)
-        for key, check in CROSS_CHECKS:
-            reason = check(values)
-            if reason:
-                raise ConfigError(key, reason)
+        problem = _cross_problem(values)
+        if problem:
+            raise ConfigError(*problem)
         self._map: MapEntry | None = None
         self._map_arrived = threading.Condition()
         self._closing = False
